@@ -1,0 +1,114 @@
+"""Command-line interface: argument parsing and dispatch only; every number comes from a stage module.
+
+``pa10-tune <command> ...`` (or ``python cli.py <command> ...`` from a checkout). Exit codes: 0 success,
+1 a negative verdict where a command defines one, 2 bad input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+from .errors import InputError, ToolkitError
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _angles(text: str) -> np.ndarray:
+    try:
+        return np.array([float(v) for v in text.split(",")], dtype=float)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of angles [rad]") from exc
+
+
+def _add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", default="pa10_7ce", help="shipped robot name or path to a URDF/robot folder")
+    parser.add_argument(
+        "--tip-frame", default=None, help="end-effector frame (default: the sidecar's or the URDF's last)"
+    )
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pa10-tune", description=__doc__.splitlines()[0])
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"pa10-tune {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    bounds = commands.add_parser("bounds", help="bound the model constants over the configuration domain")
+    _add_robot_arguments(bounds)
+    bounds.add_argument("--samples", type=int, default=100_000, help="random configurations (default 100000)")
+    bounds.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
+    bounds.add_argument("--s-min", type=float, default=0.1, help="smallest admissible sigma_min(J) (default 0.1)")
+    bounds.add_argument("--c-min", type=float, default=0.2, help="smallest admissible |cos beta| (default 0.2)")
+    bounds.add_argument("--joint-speed-bound", type=float, default=None, help="V̄ [rad/s] for k_dJp (default |q̇_max|)")
+    bounds.add_argument("--safety-factor", type=float, default=1.1, help="sup x factor, inf / factor (default 1.1)")
+    bounds.add_argument("--operating-limits", action="store_true", help="use the sidecar's operating limits as box")
+    bounds.add_argument("--q-lower", type=_angles, default=None, help="user box, lower corner [rad], comma-separated")
+    bounds.add_argument("--q-upper", type=_angles, default=None, help="user box, upper corner [rad], comma-separated")
+    bounds.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
+    bounds.add_argument("--batch-size", type=int, default=2048, help="configurations per batch (default 2048)")
+    bounds.add_argument("--refine-starts", type=int, default=4, help="local searches per constant (default 4)")
+    bounds.add_argument("--out", type=Path, default=None, help="output JSON (default reports/<robot>/bounds.json)")
+    bounds.set_defaults(handler=_run_bounds)
+    return parser
+
+
+def _run_bounds(args: argparse.Namespace) -> int:
+    from .bounds import ConfigurationDomain, SamplingOptions, compute_model_bounds, format_bounds_table
+    from .robot import load_robot
+
+    robot = load_robot(args.robot, tip_frame=args.tip_frame)
+    if (args.q_lower is None) != (args.q_upper is None):
+        raise InputError("--q-lower/--q-upper", "only one given", "both corners of the user box, or neither")
+    box = None if args.q_lower is None else (args.q_lower, args.q_upper)
+    domain = ConfigurationDomain.for_robot(
+        robot,
+        s_min=args.s_min,
+        c_min=args.c_min,
+        joint_speed_bound_rad_s=args.joint_speed_bound,
+        box=box,
+        operating_limits=args.operating_limits,
+    )
+    options = SamplingOptions(
+        samples=args.samples,
+        seed=args.seed,
+        batch_size=args.batch_size,
+        workers=args.workers,
+        refine_starts=args.refine_starts,
+        safety_factor=args.safety_factor,
+    )
+    out = args.out if args.out is not None else Path("reports") / robot.name / "bounds.json"
+    result = compute_model_bounds(robot, domain, options)
+    result.save(out)
+    print(format_bounds_table(result))
+    print(f"wrote {out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 success, 1 negative verdict, 2 bad input)."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors (the latter already printed)
+        return int(exc.code or 0)
+    try:
+        return int(args.handler(args))
+    except ToolkitError as exc:
+        print(f"pa10-tune {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Atomic file output and provenance helpers shared by every stage that writes files."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+from collections.abc import Iterable
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+
+def write_atomic(path: str | Path, content: str | bytes) -> Path:
+    """Write ``content`` to ``path`` through a temporary file in the same folder and a rename.
+
+    A reader never sees a partial file, and a failure leaves any earlier file untouched.
+
+    Returns:
+        The path written.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    data = content.encode("utf-8") if isinstance(content, str) else content
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def write_json_atomic(path: str | Path, document: Any) -> Path:
+    """Serialise ``document`` as indented, strictly valid JSON (no NaN) and write it atomically."""
+    return write_atomic(path, json.dumps(document, indent=2, allow_nan=False) + "\n")
+
+
+def package_versions(names: Iterable[str] = ("pa10-tuning", "pin", "numpy", "scipy")) -> dict[str, str]:
+    """Installed versions of ``names`` plus the Python version, for provenance records."""
+    from . import __version__
+
+    versions = {"python": platform.python_version()}
+    for name in names:
+        if name == "pa10-tuning":
+            versions[name] = __version__
+            continue
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
