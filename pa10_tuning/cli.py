@@ -61,6 +61,15 @@ def _build_parser() -> argparse.ArgumentParser:
     bounds.add_argument("--refine-starts", type=int, default=4, help="local searches per constant (default 4)")
     bounds.add_argument("--out", type=Path, default=None, help="output JSON (default reports/<robot>/bounds.json)")
     bounds.set_defaults(handler=_run_bounds)
+
+    certify = commands.add_parser("certify", help="assess a gain set with Proposition 1 (exit 0 certified, 1 not)")
+    certify.add_argument("--bounds", required=True, help="bounds JSON written by 'bounds'")
+    certify.add_argument("--gains", required=True, help="gain file (YAML/JSON) or shipped set name")
+    certify.add_argument("--task", required=True, help="task file (YAML) or shipped task name")
+    certify.add_argument("--mode", choices=("rigorous", "paper"), default="rigorous", help="default rigorous")
+    certify.add_argument("--theta", type=float, default=None, help="fixed θ in (0, 1) (default: searched)")
+    certify.add_argument("--json", type=Path, default=None, help="write the certificate as JSON")
+    certify.set_defaults(handler=_run_certify)
     return parser
 
 
@@ -94,6 +103,19 @@ def _run_bounds(args: argparse.Namespace) -> int:
     print(format_bounds_table(result))
     print(f"wrote {out}")
     return 0
+
+
+def _run_certify(args: argparse.Namespace) -> int:
+    from .certificate import CertificateOptions, certify_files, format_certificate
+    from .fileio import write_json_atomic
+
+    options = CertificateOptions(mode=args.mode, theta=args.theta)
+    certificate = certify_files(args.bounds, args.gains, args.task, options)
+    print(format_certificate(certificate))
+    if args.json is not None:
+        write_json_atomic(args.json, certificate.to_json())
+        print(f"wrote {args.json}")
+    return 0 if certificate.certified else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:
