@@ -28,13 +28,13 @@ import numpy as np
 from scipy import optimize
 
 from .bounds import ModelBounds
-from .errors import InputError
+from .errors import InputError, RobotModelError
 from .gains import GainSet
 from .task import Task
 
 Mode = Literal["paper", "rigorous"]
 MODES: tuple[Mode, ...] = ("paper", "rigorous")
-SPLIT_FRACTIONS = np.linspace(0.01, 0.99, 99)
+SPLIT_FRACTIONS = np.unique(np.concatenate([np.logspace(-8, -2, 25), np.linspace(0.01, 0.99, 99)]))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -283,7 +283,11 @@ def _finite(value: float | None) -> float | None:
 def _block_eigenvalues(p: np.ndarray, r: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues (min, max) of symmetric 2x2 blocks [[p, r], [r, t]], closed form (theory.md §3)."""
     root = np.sqrt((p - t) ** 2 + 4 * r**2)
-    return 0.5 * (p + t - root), 0.5 * (p + t + root)
+    high = 0.5 * (p + t + root)
+    # λmin = det / λmax avoids the cancellation of (p + t - root) when λmin << λmax.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        low = np.where(high > 0, (p * t - r * r) / high, 0.5 * (p + t - root))
+    return low, high
 
 
 def lyapunov_bounds(lambda_m: float, lambda_M: float, split: Split) -> dict[str, Any]:
@@ -509,11 +513,12 @@ class Analysis:
 
     def _theta_at_r0(self) -> float:
         """θ where η̄(θ) = r0 (η̄ increases from 0 to infinity); 0 when r0 = 0."""
-        if self.r0 <= 0:
+        low, high = 1e-300, 1 - 1e-15
+        if self.r0 <= 0 or self.eta_bar(low) >= self.r0:
             return 0.0
-        return optimize.brentq(
-            lambda t: self.eta_bar(t) - self.r0, 1e-300, 1 - 1e-15, xtol=1e-300, rtol=1e-15, maxiter=500
-        )
+        if self.eta_bar(high) <= self.r0:
+            return high
+        return optimize.brentq(lambda t: self.eta_bar(t) - self.r0, low, high, xtol=1e-300, rtol=1e-15, maxiter=500)
 
     def optimal_theta(self) -> ThetaPoint:
         """The θ minimising γ_req(θ) and the numbers there (theory.md §5.4).
@@ -702,8 +707,9 @@ def search_split(
 ) -> tuple[SplitOutcome, dict[str, SplitOutcome]]:
     """Search the split parameter in (0, min_j K_p,jj) for each strategy (theory.md §5.6, §8.1).
 
-    A grid of 99 values (1 % to 99 % of min K_p) followed by a bounded Brent refinement around the
-    best grid point. Uniform gains have one family, reported as strategy ``scalar``.
+    A grid of fractions of min K_p (log-spaced from 1e-8 to 1 %, then linear from 1 % to 99 %) followed
+    by a bounded Brent refinement between the neighbours of the best grid point. Uniform gains have one
+    family, reported as strategy ``scalar``.
 
     Returns:
         The best outcome overall and the best per strategy.
@@ -1029,11 +1035,18 @@ def certify(
     gamma_available = analysis.split.gamma_min
     conditions: dict[str, Condition] = {"eq33": analysis.eq33, "eq39": analysis.eq39}
     if point is not None and gamma_available is not None:
+        searched = options.theta is None and optimum is not None
+        required = optimum.gamma_required if searched and optimum is not None else point.gamma_required
         conditions["eq48"] = Condition.compare(
-            "eq48", "(48)" if settings.gamma_factor == 1 else "(48)/(D6)",
-            f"γ >= ρ(σ)/({settings.gamma_factor:g} ε): required γ <= available γ_min",
-            point.gamma_required, gamma_available, strict=False,
-        )  # fmt: skip
+            "eq48",
+            "(48)" if settings.gamma_factor == 1 else "(48)/(D6)",
+            f"γ >= ρ(σ)/({settings.gamma_factor:g} ε) for some θ: "
+            + ("min over θ of required γ" if searched else "required γ at the given θ")
+            + " <= available γ_min",
+            required,
+            gamma_available,
+            strict=False,
+        )
         conditions["eq49"] = Condition.compare("eq49", "(49)", "0 < ε < λ3/ς2", point.epsilon, analysis.epsilon_max)
     certified = bool(best.certified and all(c.holds for c in conditions.values() if c.required))
     reaching = None
@@ -1130,7 +1143,10 @@ def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, rela
     spec = robot_spec
     if relative_to and not Path(spec).is_absolute() and (Path(relative_to).parent / spec).exists():
         spec = str(Path(relative_to).parent / spec)
-    robot = load_robot(spec, tip_frame=str(bounds.robot.get("tip_frame") or "") or None)
+    try:  # the bounds may have been computed with a tip-frame override
+        robot = load_robot(spec, tip_frame=str(bounds.robot.get("tip_frame") or "") or None)
+    except RobotModelError:
+        robot = load_robot(spec)
     if robot.model_hash != bounds.model_hash:
         raise InputError(
             "bounds.robot.model_hash",

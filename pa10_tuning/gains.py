@@ -135,7 +135,18 @@ class GainSet:
         return yaml.safe_dump(self.to_dict(), sort_keys=False, allow_unicode=True, width=100)
 
 
+def _as_number(value: Any) -> Any:
+    """YAML 1.1 reads ``1.0e9`` (no exponent sign) as a string: accept numeric strings as numbers."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def _positive(value: Any, where: str, unit: str) -> float:
+    value = _as_number(value)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
         raise SchemaError(where, value, f"a positive finite number [{unit}]")
     return float(value)
@@ -212,7 +223,7 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         raise SchemaError(f"{where}inner_loop.Kp_Nm_s_per_rad", None, "known gains when the PI runs in the controller")
     controller_period = _positive(controller.get("period_s"), f"{where}controller.period_s", "s")
     inner_period = _positive(inner.get("period_s", controller_period), f"{where}inner_loop.period_s", "s")
-    gain = null_space.get("gain", 0.0)
+    gain = _as_number(null_space.get("gain", 0.0))
     if isinstance(gain, bool) or not isinstance(gain, int | float) or not math.isfinite(gain) or gain < 0:
         raise SchemaError(f"{where}null_space.gain", gain, "a number >= 0 (λ of Eq. (55))")
     notes = data.get("notes") or []

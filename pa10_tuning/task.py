@@ -147,6 +147,11 @@ def _number(
     if key not in data:
         raise SchemaError(f"{where}.{key}", None, "a number (the key is missing)")
     value = data[key]
+    if isinstance(value, str):  # YAML 1.1 reads 1.0e9 (no exponent sign) as a string
+        try:
+            value = float(value)
+        except ValueError:
+            pass
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise SchemaError(f"{where}.{key}", value, "a finite number")
     if positive and value <= 0:
