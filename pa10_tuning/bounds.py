@@ -139,7 +139,7 @@ class ConfigurationDomain:
         robot: Robot,
         *,
         s_min: float = 0.1,
-        c_min: float = 0.2,
+        c_min: float = 0.5,
         joint_speed_bound_rad_s: float | None = None,
         box: tuple[np.ndarray, np.ndarray] | None = None,
         operating_limits: bool = False,
@@ -148,7 +148,7 @@ class ConfigurationDomain:
 
         Args:
             robot: The robot.
-            s_min, c_min: Thresholds of theory.md §7 (defaults 0.1 and 0.2).
+            s_min, c_min: Thresholds of theory.md §7 (defaults 0.1 and 0.5: beta within ±60 deg).
             joint_speed_bound_rad_s: V̄; defaults to the norm of the robot's joint speed limits.
             box: ``(lower, upper)`` [rad] replacing the joint limits.
             operating_limits: Use the sidecar's symmetric operating limits as the box.
@@ -301,6 +301,7 @@ class ModelBounds:
     versions: Mapping[str, str]
     histograms: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     checks: Mapping[str, Any] = field(default_factory=dict)
+    joint_inertia: Mapping[str, Any] = field(default_factory=dict)
 
     def value(self, name: str) -> float:
         """Value (after the safety factor) of constant ``name``."""
@@ -310,6 +311,16 @@ class ModelBounds:
     def model_hash(self) -> str:
         """Hash of the robot model the bounds belong to."""
         return str(self.robot["model_hash"])
+
+    def joint_inertia_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sampled range of each diagonal entry M_jj(q) [kg m^2] over the box, safety factor applied.
+
+        Falls back to [λmin{M}, λmax{M}] (which always contains M_jj) for files without the range.
+        """
+        if self.joint_inertia:
+            return np.array(self.joint_inertia["min_kg_m2"]), np.array(self.joint_inertia["max_kg_m2"])
+        n = int(self.robot["n_joints"])
+        return np.full(n, self.value("lambda_min_M")), np.full(n, self.value("lambda_max_M"))
 
     def to_json(self) -> dict[str, Any]:
         """The versioned JSON document written by ``pa10-tune bounds``."""
@@ -333,6 +344,7 @@ class ModelBounds:
             },
             "constants": {name: self.constants[name].to_json() for name in CONSTANT_ORDER},
             "checks": dict(self.checks),
+            "joint_inertia": dict(self.joint_inertia),
             "histograms": {k: dict(v) for k, v in self.histograms.items()},
             "versions": dict(self.versions),
             "wall_time_s": self.wall_time_s,
@@ -380,6 +392,7 @@ class ModelBounds:
                 wall_time_s=float(document["wall_time_s"]),
                 versions=document.get("versions", {}),
                 histograms=document.get("histograms", {}),
+                joint_inertia=document.get("joint_inertia", {}),
                 checks=document.get("checks", {}),
             )
         except (KeyError, TypeError, ValueError) as exc:
@@ -457,6 +470,7 @@ class Measures:
     """Per-sample values of the measures (NaN where a Jacobian measure is outside D_q)."""
 
     values: Mapping[str, np.ndarray]  # name -> (B,)
+    mass_diagonal: np.ndarray  # (B, n) M_jj [kg m^2]
     admissible: np.ndarray  # (B,) bool
     sigma_min: np.ndarray  # (B,)
     tensors: Mapping[str, np.ndarray]  # tensor measure -> (B, a, b, c) (zeros outside D_q)
@@ -508,7 +522,8 @@ def measures_from_raw(
         "k_dJp_rate": k_dpinv,
     }
     tensors = {"k_C": raw.coriolis, "k_H": jacobian_partials, "k_dJp_rate": pinv_partials}
-    return Measures(values, admissible, sigma_min, tensors)
+    mass_diagonal = np.diagonal(raw.mass, axis1=1, axis2=2).copy()
+    return Measures(values, mass_diagonal, admissible, sigma_min, tensors)
 
 
 def evaluate(arm: ArmModel, q: np.ndarray, domain: ConfigurationDomain) -> Measures:
@@ -551,6 +566,8 @@ class _BatchSummary:
     sigma_min_max: float
     extremes: dict[str, _Extreme]
     histograms: dict[str, np.ndarray]
+    diagonal_min: np.ndarray
+    diagonal_max: np.ndarray
 
 
 def _batch_configurations(domain: ConfigurationDomain, seed: int, index: int, count: int) -> np.ndarray:
@@ -592,7 +609,10 @@ def _summarise(
         "sigma_min_J": _histogram(measures.sigma_min),
     }
     sigma_min_max = float(np.max(measures.sigma_min))
-    return _BatchSummary(index, count, int(measures.admissible.sum()), sigma_min_max, extremes, histograms)
+    return _BatchSummary(
+        index, count, int(measures.admissible.sum()), sigma_min_max, extremes, histograms,
+        measures.mass_diagonal.min(axis=0), measures.mass_diagonal.max(axis=0),
+    )  # fmt: skip
 
 
 _WORKER: dict[str, Any] = {}
@@ -682,11 +702,15 @@ def compute_model_bounds(
     histograms = {name: np.zeros(HISTOGRAM_EDGES.size + 1, dtype=np.int64) for name in HISTOGRAM_MEASURES}
     admissible = 0
     sigma_min_max = 0.0
+    diagonal_min = np.full(robot.n_joints, np.inf)
+    diagonal_max = np.zeros(robot.n_joints)
 
     def absorb(summary: _BatchSummary) -> None:
         nonlocal admissible, sigma_min_max
         admissible += summary.admissible
         sigma_min_max = max(sigma_min_max, summary.sigma_min_max)
+        np.minimum(diagonal_min, summary.diagonal_min, out=diagonal_min)
+        np.maximum(diagonal_max, summary.diagonal_max, out=diagonal_max)
         for name, extreme in summary.extremes.items():
             extremes[name].merge(extreme)
         for name, counts in summary.histograms.items():
@@ -769,6 +793,13 @@ def compute_model_bounds(
             for name, counts in histograms.items()
         },
         checks=checks,
+        joint_inertia={
+            "min_kg_m2": (diagonal_min / options.safety_factor).tolist(),
+            "max_kg_m2": (diagonal_max * options.safety_factor).tolist(),
+            "sampled_min_kg_m2": diagonal_min.tolist(),
+            "sampled_max_kg_m2": diagonal_max.tolist(),
+            "statement": "sampled range of the diagonal entries M_jj(q) over the box (used by the sampled-data checks)",
+        },
     )
 
 

@@ -50,7 +50,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bounds.add_argument("--samples", type=int, default=100_000, help="random configurations (default 100000)")
     bounds.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
     bounds.add_argument("--s-min", type=float, default=0.1, help="smallest admissible sigma_min(J) (default 0.1)")
-    bounds.add_argument("--c-min", type=float, default=0.2, help="smallest admissible |cos beta| (default 0.2)")
+    bounds.add_argument("--c-min", type=float, default=0.5, help="smallest admissible |cos beta| (default 0.5)")
     bounds.add_argument("--joint-speed-bound", type=float, default=None, help="V̄ [rad/s] for k_dJp (default |q̇_max|)")
     bounds.add_argument("--safety-factor", type=float, default=1.1, help="sup x factor, inf / factor (default 1.1)")
     bounds.add_argument("--operating-limits", action="store_true", help="use the sidecar's operating limits as box")

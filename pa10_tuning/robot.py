@@ -143,6 +143,10 @@ class Robot:
             "locked_joints": list(self.locked_joints),
             "tip_frame": self.tip_frame,
             "task_coordinates": list(self.task_coordinates),
+            "effort_limit_Nm": self.effort_limit_Nm.tolist(),
+            "velocity_limit_rad_s": self.velocity_limit_rad_s.tolist(),
+            "lower_limit_rad": self.lower_limit_rad.tolist(),
+            "upper_limit_rad": self.upper_limit_rad.tolist(),
         }
 
 
