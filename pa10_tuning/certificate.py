@@ -34,7 +34,7 @@ from .task import Task
 
 Mode = Literal["paper", "rigorous"]
 MODES: tuple[Mode, ...] = ("paper", "rigorous")
-SPLIT_FRACTIONS = np.unique(np.concatenate([np.logspace(-8, -2, 25), np.linspace(0.01, 0.99, 99)]))
+SPLIT_FRACTIONS = np.linspace(0.01, 0.99, 99)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -707,9 +707,11 @@ def search_split(
 ) -> tuple[SplitOutcome, dict[str, SplitOutcome]]:
     """Search the split parameter in (0, min_j K_p,jj) for each strategy (theory.md §5.6, §8.1).
 
-    A grid of fractions of min K_p (log-spaced from 1e-8 to 1 %, then linear from 1 % to 99 %) followed
-    by a bounded Brent refinement between the neighbours of the best grid point. Uniform gains have one
-    family, reported as strategy ``scalar``.
+    The grid is over the smallest nominal gain p_min that the split leaves (S1: the common p; S2:
+    min K_p - γ̂): 99 values from 1 % to 99 % of min K_p, plus 40 log-spaced values from the (39)
+    boundary ``k_J^2 / (4 λmin(K))`` up to 1 % (very large gains are certified, if at all, with a tiny
+    nominal part). A bounded Brent refinement between the neighbours of the best grid point follows.
+    Uniform gains have one family, reported as strategy ``scalar``.
 
     Returns:
         The best outcome overall and the best per strategy.
@@ -717,22 +719,28 @@ def search_split(
     uniform = bool(np.all(Kp == Kp[0]) and np.all(Ki == Ki[0]))
     families = ("scalar",) if uniform else strategies
     top = float(Kp.min())
+    floor = constants.k_J**2 / (4 * float(np.linalg.eigvalsh(K)[0])) * (1 + 1e-9)
+    levels = SPLIT_FRACTIONS * top
+    if floor < 0.01 * top:
+        levels = np.unique(np.concatenate([np.logspace(math.log10(floor), math.log10(0.01 * top), 40), levels]))
 
-    def outcome(strategy: str, parameter: float) -> SplitOutcome:
-        split = Split.from_gains(Kp, Ki, strategy, parameter)
+    def parameter_of(strategy: str, level: float) -> float:
+        return top - level if strategy == "S2" else level
+
+    def outcome(strategy: str, level: float) -> SplitOutcome:
+        split = Split.from_gains(Kp, Ki, strategy, parameter_of(strategy, level))
         return evaluate_split(analyse(constants, task, K, split, settings), theta)
 
     best_per: dict[str, SplitOutcome] = {}
     for strategy in families:
-        grid = [outcome(strategy, f * top) for f in SPLIT_FRACTIONS]
+        grid = [outcome(strategy, level) for level in levels]
         index = min(range(len(grid)), key=lambda i: grid[i].rank)
         best = grid[index]
         if math.isfinite(best.rank[1]):
-            low = SPLIT_FRACTIONS[max(index - 1, 0)] * top
-            high = SPLIT_FRACTIONS[min(index + 1, len(grid) - 1)] * top
+            low, high = levels[max(index - 1, 0)], levels[min(index + 1, len(grid) - 1)]
             found = optimize.minimize_scalar(
                 _same_kind_score, bounds=(low, high), args=(outcome, strategy, best.rank[0]),
-                method="bounded", options={"xatol": 1e-9 * top},
+                method="bounded", options={"xatol": 1e-9 * (high - low)},
             )  # fmt: skip
             refined = outcome(strategy, float(found.x))
             if refined.rank < best.rank:
@@ -742,10 +750,10 @@ def search_split(
     return overall, best_per
 
 
-def _same_kind_score(parameter: float, outcome: Any, strategy: str, kind: int) -> float:
+def _same_kind_score(level: float, outcome: Any, strategy: str, kind: int) -> float:
     """Rank value of a split, infinite when it changes kind (certified versus not)."""
-    rank = outcome(strategy, parameter).rank
-    return rank[1] if rank[0] == kind else math.inf
+    rank = outcome(strategy, level).rank
+    return rank[1] if rank[0] == kind and math.isfinite(rank[1]) else 1e300  # finite: Brent's steps stay defined
 
 
 def task_constants(task: Task, gains: GainSet) -> TaskConstants:
@@ -1021,7 +1029,10 @@ def certify(
         strategy = "scalar" if uniform else options.strategies[0]
         if not 0 < options.split_parameter < Kp.min():
             raise InputError("split_parameter", options.split_parameter, f"a number in (0, {Kp.min():g}) (min K_p)")
-        split = Split.from_gains(Kp, Ki, strategy, options.split_parameter)
+        parameter = options.split_parameter
+        if uniform and options.strategies[0] == "S2":  # the scalar family is parametrised by the nominal k_p
+            parameter = float(Kp[0] - options.split_parameter)
+        split = Split.from_gains(Kp, Ki, strategy, parameter)
         best = evaluate_split(analyse(constants, task_c, gains.K, split, settings), options.theta)
         per_strategy = {strategy: best}
     else:

@@ -70,6 +70,24 @@ def _build_parser() -> argparse.ArgumentParser:
     certify.add_argument("--theta", type=float, default=None, help="fixed θ in (0, 1) (default: searched)")
     certify.add_argument("--json", type=Path, default=None, help="write the certificate as JSON")
     certify.set_defaults(handler=_run_certify)
+
+    tune = commands.add_parser("tune", help="choose gains by optimisation and write gain files (exit 1: none)")
+    tune.add_argument("--bounds", required=True, help="bounds JSON written by 'bounds'")
+    tune.add_argument("--task", required=True, help="task file (YAML) or shipped task name")
+    tune.add_argument("--objective", choices=("ultimate-bound", "gamma"), default="ultimate-bound")
+    tune.add_argument("--target-ultimate-bound", type=float, default=None, help="κη̄ target for --objective gamma")
+    tune.add_argument("--mode", choices=("rigorous", "paper"), default="rigorous", help="default rigorous")
+    tune.add_argument("--period-s", type=float, default=0.01, help="RMRC controller period [s] (default 0.01)")
+    tune.add_argument("--inner-period-s", type=float, default=None, help="PI period [s] (default: --period-s)")
+    tune.add_argument("--gain-margin", type=float, default=2.0, help="required gain margin (default 2)")
+    tune.add_argument("--phase-margin-deg", type=float, default=30.0, help="required phase margin (default 30)")
+    tune.add_argument(
+        "--null-space-gain", type=float, default=None, help="λ of Eq. (55) (default 2.5 with a secondary task)"
+    )
+    tune.add_argument("--out-dir", type=Path, default=None, help="output folder (default reports/<robot>/gains)")
+    tune.add_argument("--write-certified", action="store_true", help="also write the certified, not implementable set")
+    tune.add_argument("--json", type=Path, default=None, help="write the synthesis result as JSON")
+    tune.set_defaults(handler=_run_tune)
     return parser
 
 
@@ -116,6 +134,38 @@ def _run_certify(args: argparse.Namespace) -> int:
         write_json_atomic(args.json, certificate.to_json())
         print(f"wrote {args.json}")
     return 0 if certificate.certified else 1
+
+
+def _run_tune(args: argparse.Namespace) -> int:
+    from .bounds import ModelBounds
+    from .certificate import check_same_robot
+    from .fileio import write_json_atomic
+    from .gainfiles import write_gain_files
+    from .sampled_data import MarginRequirement
+    from .synthesis import SynthesisOptions, format_synthesis, synthesize
+    from .task import load_task
+
+    options = SynthesisOptions(
+        objective=args.objective,
+        target_ultimate_bound=args.target_ultimate_bound,
+        mode=args.mode,
+        controller_period_s=args.period_s,
+        inner_period_s=args.inner_period_s,
+        margins=MarginRequirement(args.gain_margin, args.phase_margin_deg),
+        null_space_gain=args.null_space_gain,
+    )
+    bounds = ModelBounds.load(args.bounds)
+    task = load_task(args.task)
+    check_same_robot(bounds, task.robot, "the task", task.source)
+    result = synthesize(bounds, task, options)
+    print(format_synthesis(result))
+    out_dir = args.out_dir if args.out_dir is not None else Path("reports") / str(bounds.robot["name"]) / "gains"
+    written = write_gain_files(result, bounds, task, out_dir, args.bounds, args.write_certified)
+    if args.json is not None:
+        written.append(write_json_atomic(args.json, result.to_json()))
+    for path in written:
+        print(f"wrote {path}")
+    return 0 if result.recommended is not None else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:

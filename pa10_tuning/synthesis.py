@@ -32,6 +32,7 @@ Who does what:
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
@@ -202,7 +203,9 @@ def sdp_decay_bound(constants: ModelConstants, alpha: np.ndarray, k_max: float, 
         p >= 0,
     ]
     problem = cp.Problem(cp.Maximize(lam), constraints)
-    problem.solve(solver=cp.CLARABEL)
+    with warnings.catch_warnings():  # "inaccurate" is reported in the status
+        warnings.simplefilter("ignore", UserWarning)
+        problem.solve(solver=cp.CLARABEL)
     return {"status": problem.status, "lambda3_max": float(lam.value) if lam.value is not None else -math.inf}
 
 
@@ -229,7 +232,9 @@ def sdp_kappa_bound(
             constraints += [0.5 * (minus + minus.T) >> 0, 0.5 * (plus + plus.T) >> 0]
         problem = cp.Problem(cp.Minimize(cp.sum(p)), constraints)
         try:
-            problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():  # "inaccurate" is judged by the status below
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=cp.CLARABEL)
         except cp.SolverError:
             return None
         return None if problem.status not in ("optimal", "optimal_inaccurate") else np.asarray(p.value)
@@ -282,12 +287,14 @@ def build_problem(
     n: int,
     m: int,
     relax_39: bool = False,
+    fixed: Mapping[str, np.ndarray] | None = None,
 ) -> SynthesisProblem:
     """Formulate one of the three problems (see the module docstring) as a casadi ``Opti``.
 
     With ``relax_39`` (the ``implementable`` problem when no set within the limits satisfies (39)),
     the program maximises the (39) ratio ``λmin(K) p_min / (k_J^2/4)`` instead, with the effort checked
-    at |z| = r0 (there is no σ without (39)).
+    at |z| = r0 (there is no σ without (39)). ``fixed`` pins some of ``K``, ``p``, ``alpha`` (arrays)
+    to given values, which turns the program into one whose optimum is known in closed form.
     """
     opti = ca.Opti()
     lk, lp, la = opti.variable(m), opti.variable(n), opti.variable(n)
@@ -344,6 +351,9 @@ def build_problem(
     require("θ in (0, 1)", opti.bounded(-30, t_theta, 30))
     require("gains within 1e-6 .. 1e30", opti.bounded(math.log(1e-6), ca.vertcat(lk, lp, lg), math.log(1e30)))
 
+    for key, variable in (("K", lk), ("p", lp), ("alpha", la)):
+        if fixed and key in fixed:
+            require(f"{key} fixed", variable == np.log(np.asarray(fixed[key], dtype=float)))
     certified = kind in ("recommended", "certified")
     implementable = kind in ("recommended", "implementable")
     if certified:
@@ -636,6 +646,16 @@ def _recheck(
     return SynthesizedSet(kind, gains, certificate, report, effort_use(gains, sigma, limits.effort_Nm), solver)
 
 
+def _robot_spec(bounds: ModelBounds) -> str:
+    """How gain files name the robot: the shipped name when it is a shipped robot, else its file path."""
+    from .robot import robot_params_dir
+
+    name = str(bounds.robot.get("name", ""))
+    if name and (robot_params_dir() / name / "robot.yaml").is_file():
+        return name
+    return str(bounds.robot.get("sidecar") or bounds.robot.get("urdf") or name)
+
+
 def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None = None) -> SynthesisResult:
     """Choose gains: the recommended set, and when no set is both certified and implementable, the
     certified set and the implementable set closest to certification (see the module docstring).
@@ -652,7 +672,7 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
     )
     task_c = task_constants(task, placeholder)
     limits = Limits.compute(bounds, options)
-    robot_name = str(bounds.robot.get("name", ""))
+    robot_name = _robot_spec(bounds)
 
     # Semidefinite bounds and the start point.
     alpha0 = float(np.exp(np.median(limits.log_alpha)))

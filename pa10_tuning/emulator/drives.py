@@ -1,0 +1,246 @@
+"""The seven servo drives inside the cabinet: velocity PI, torque mode, current-loop lag, brakes, alarms.
+
+Each drive runs at its own sampling period ``velocity_period_s`` (400 µs by default). Once per drive tick the
+cabinet calls :meth:`DriveBank.compute_torque` with the measured joint velocities; the torque it returns is
+held over the tick (zero-order hold) while the plant integrates.
+
+Per axis, the latest 'C' status word (arcnet_pa10.md §2.4) selects:
+
+* brake bit 0x0001 set: the joint is held by its brake and the command is ignored (§5.7), torque 0;
+* servo bit 0x0002 clear: servo power off, torque 0 (§5.7);
+* torque bit 0x0004 set: torque mode: the commanded counts, clamped to ±4096, times the count scale (§2.5);
+* otherwise velocity mode: the drive's digital velocity PI tracks the commanded speed (§2.5).
+
+An axis with an alarm code (§2.7) behaves as braked and servo off whatever the command says.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import SettingsError
+from .protocol import BRAKE, N_AXES, SERVO_ON, TORQUE_COUNTS_AT_RATED, TORQUE_MODE, U8_MAX, Scaling
+
+#: Velocity-PI proportional gains, this emulator's choice [N m s/rad].
+DEFAULT_VELOCITY_KP_NM_S_PER_RAD = (240.0, 240.0, 60.0, 60.0, 3.0, 3.0, 2.0)
+#: Velocity-PI integral gains, 20 x the proportional gains [N m/rad].
+DEFAULT_VELOCITY_KI_NM_PER_RAD = tuple(20.0 * kp for kp in DEFAULT_VELOCITY_KP_NM_S_PER_RAD)
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    """Settings of the seven servo drives.
+
+    The gains of the PA10 drives' internal velocity loop are not public (nothing in arcnet_pa10.md §0's
+    sources gives them). The defaults are **this emulator's choice, not MHI data**: plausible values picked
+    so that the sampled loop is stable and well damped over the PA10's joint inertias, about 0.0058 kg m²
+    (axis 7) to about 7 kg m² (axis 1, arm stretched). With ``J`` the joint inertia, the loop crosses over
+    near ``Kp / J``: about 34 rad/s for axis 1 at 7 kg m², about 350 rad/s for axis 7 at 0.0058 kg m². The
+    PI sampled at T = 400 µs with a full one-sample computation delay on ``J q̈ = τ`` stays stable while
+    ``Kp T / J`` is below about 1 (eigenvalues of the sampled loop), i.e. for J above 0.096 kg m² (axes 1-2),
+    0.024 (axes 3-4), 0.0012 (axes 5-6) and 0.0008 kg m² (axis 7), below the inertias those joints see.
+    The integral zero at ``Ki / Kp = 20`` rad/s lies below every crossover, so the phase margin stays large.
+
+    Attributes:
+        velocity_period_s: Sampling period T of the drives [s]; also the cabinet's simulation tick.
+        velocity_kp_Nm_s_per_rad: Velocity-PI proportional gain per axis [N m s/rad], (7,).
+        velocity_ki_Nm_per_rad: Velocity-PI integral gain per axis [N m/rad], (7,).
+        current_lag_s: Time constant of the first-order current-loop lag applied to the torque in both
+            modes [s]; None applies the torque without lag.
+    """
+
+    velocity_period_s: float = 0.0004
+    velocity_kp_Nm_s_per_rad: tuple[float, ...] = DEFAULT_VELOCITY_KP_NM_S_PER_RAD
+    velocity_ki_Nm_per_rad: tuple[float, ...] = DEFAULT_VELOCITY_KI_NM_PER_RAD
+    current_lag_s: float | None = 0.0001
+
+    def __post_init__(self) -> None:
+        if not _positive_number(self.velocity_period_s):
+            raise SettingsError("velocity_period_s", self.velocity_period_s, "a positive period [s]")
+        object.__setattr__(self, "velocity_period_s", float(self.velocity_period_s))
+        for name in ("velocity_kp_Nm_s_per_rad", "velocity_ki_Nm_per_rad"):
+            object.__setattr__(self, name, _gain_tuple(name, getattr(self, name)))
+        if self.current_lag_s is not None:
+            if not _positive_number(self.current_lag_s):
+                raise SettingsError("current_lag_s", self.current_lag_s, "a positive time constant [s] or None")
+            object.__setattr__(self, "current_lag_s", float(self.current_lag_s))
+
+
+class DriveBank:
+    """The seven drives, vectorised over the axes (numpy arrays of shape (7,)).
+
+    After construction every axis has brake on, servo off (status 0x0001) and no alarm.
+
+    Args:
+        settings: Drive settings.
+        scaling: Count scaling; its effort limit (4096 counts) saturates both modes.
+    """
+
+    n_axes = N_AXES
+
+    def __init__(self, settings: DriveSettings | None = None, scaling: Scaling | None = None) -> None:
+        self._settings = settings if settings is not None else DriveSettings()
+        self._scaling = scaling if scaling is not None else Scaling()
+        self._effort = np.array(self._scaling.effort_limit_Nm)
+        self._kp = np.array(self._settings.velocity_kp_Nm_s_per_rad)
+        self._ki = np.array(self._settings.velocity_ki_Nm_per_rad)
+        self._status = np.full(N_AXES, BRAKE, dtype=np.int64)
+        self._torque_counts = np.zeros(N_AXES, dtype=np.int64)
+        self._speed_counts = np.zeros(N_AXES, dtype=np.int64)
+        self._alarm_codes = np.zeros(N_AXES, dtype=np.int64)
+        self._integrator = np.zeros(N_AXES)
+        self._applied = np.zeros(N_AXES)
+
+    @property
+    def settings(self) -> DriveSettings:
+        """The drive settings."""
+        return self._settings
+
+    @property
+    def scaling(self) -> Scaling:
+        """The count scaling."""
+        return self._scaling
+
+    def set_command(self, statuses: ArrayLike, torque_counts: ArrayLike, speed_counts: ArrayLike) -> None:
+        """Latch a 'C' command (§2.3): status words, torque [counts] and speed [counts], each (7,) integers.
+
+        The command takes effect at the next :meth:`compute_torque`.
+        """
+        self._status = _integer_vector("statuses", statuses)
+        self._torque_counts = _integer_vector("torque_counts", torque_counts)
+        self._speed_counts = _integer_vector("speed_counts", speed_counts)
+
+    @property
+    def statuses(self) -> np.ndarray:
+        """The latched status words, (7,) int64 (a copy)."""
+        return self._status.copy()
+
+    @property
+    def alarm_codes(self) -> np.ndarray:
+        """Per-axis alarm codes (§2.7; 0 = none), (7,) int64 (a copy)."""
+        return self._alarm_codes.copy()
+
+    @property
+    def brakes_engaged(self) -> np.ndarray:
+        """Axes held by their brake: brake bit set or alarm active, (7,) bool."""
+        return ((self._status & BRAKE) != 0) | (self._alarm_codes != 0)
+
+    @property
+    def servo_on(self) -> np.ndarray:
+        """Axes with servo power on: servo bit set and no alarm, (7,) bool."""
+        return ((self._status & SERVO_ON) != 0) & (self._alarm_codes == 0)
+
+    @property
+    def torque_mode(self) -> np.ndarray:
+        """Axes whose latched status selects torque mode (bit 0x0004), (7,) bool."""
+        return (self._status & TORQUE_MODE) != 0
+
+    @property
+    def active(self) -> np.ndarray:
+        """Axes that produce torque: servo on and brake released, (7,) bool."""
+        return self.servo_on & ~self.brakes_engaged
+
+    @property
+    def applied_torque_Nm(self) -> np.ndarray:
+        """Joint torque applied over the last drive tick [N m], (7,) (a copy)."""
+        return self._applied.copy()
+
+    @property
+    def integrator_Nm(self) -> np.ndarray:
+        """Velocity-PI integrator states ``Ki ∫ e dt`` [N m], (7,) (a copy)."""
+        return self._integrator.copy()
+
+    def set_alarm(self, code: int, axes: ArrayLike | None = None) -> None:
+        """Put alarm ``code`` (1..255, §2.7) on the given axis indices (0..6; default all): brake on, servo off."""
+        if isinstance(code, bool) or not isinstance(code, int | np.integer) or not 1 <= int(code) <= U8_MAX:
+            raise SettingsError("code", code, "an alarm code 1..255 (§2.7)")
+        self._alarm_codes[_axis_indices(axes)] = int(code)
+        self.reset_integrators()
+
+    def clear_alarm(self, axis: int) -> None:
+        """Clear the alarm code of axis index ``axis`` (0..6)."""
+        self._alarm_codes[_axis_indices([axis])] = 0
+
+    def reset_integrators(self) -> None:
+        """Zero the velocity-PI integrators of every axis."""
+        self._integrator[:] = 0.0
+
+    def compute_torque(self, velocities: ArrayLike, dt: float) -> np.ndarray:
+        """One drive tick: the joint torques [N m], (7,), to hold over the next ``dt`` [s].
+
+        Args:
+            velocities: Measured joint velocities [rad/s], (7,), sampled at the start of the tick.
+            dt: Tick length [s] (normally ``settings.velocity_period_s``).
+
+        The reference torque is, per axis: 0 when inactive (brake on, servo off or alarm; the integrator is
+        reset); ``clip(counts, ±4096) x scale`` in torque mode; in velocity mode the PI
+        ``u = Kp e + I``, ``I += Ki e dt``, ``e = speed_cmd - velocity``, saturated at the effort limit; the
+        integrator is clamped so that it grows only until ``Kp e + I`` reaches the limit, and to ±effort limit
+        (anti-windup). Active axes then pass through the current-loop lag
+        ``τ += (1 - exp(-dt / T_c)) (τ_ref - τ)`` (exact for a held reference); inactive axes drop to 0 at once.
+        """
+        velocity = np.asarray(velocities, dtype=float)
+        if velocity.shape != (N_AXES,):
+            raise SettingsError("velocities", velocity.tolist(), f"{N_AXES} joint velocities [rad/s]")
+        if not _positive_number(dt):
+            raise SettingsError("dt", dt, "a positive tick length [s]")
+        active = self.active
+        torque_axes = active & self.torque_mode
+        speed_axes = active & ~self.torque_mode
+
+        reference = np.zeros(N_AXES)
+        counts = np.clip(self._torque_counts, -TORQUE_COUNTS_AT_RATED, TORQUE_COUNTS_AT_RATED)
+        reference[torque_axes] = self._scaling.counts_to_joint_torque(counts)[torque_axes]
+
+        error = self._scaling.counts_to_speed(self._speed_counts) - velocity
+        candidate = self._integrator + self._ki * error * dt
+        proportional = self._kp * error
+        # Anti-windup: the integrator may grow only until the output reaches the limit (never pushed back).
+        upper = np.maximum(self._integrator, self._effort - proportional)
+        lower = np.minimum(self._integrator, -self._effort - proportional)
+        integrator = np.clip(np.clip(candidate, lower, upper), -self._effort, self._effort)
+        output = np.clip(proportional + integrator, -self._effort, self._effort)
+        reference[speed_axes] = output[speed_axes]
+        self._integrator = np.where(speed_axes, integrator, 0.0)
+
+        lag = self._settings.current_lag_s
+        if lag is None:
+            self._applied = reference
+        else:
+            self._applied = self._applied + (1.0 - math.exp(-dt / lag)) * (reference - self._applied)
+        self._applied[~active] = 0.0
+        return self._applied.copy()
+
+
+def _positive_number(value: object) -> bool:
+    return isinstance(value, int | float | np.floating | np.integer) and math.isfinite(value) and value > 0
+
+
+def _gain_tuple(name: str, value: object) -> tuple[float, ...]:
+    try:
+        gains = tuple(float(v) for v in value)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        raise SettingsError(name, value, f"{N_AXES} non-negative gains") from None
+    if len(gains) != N_AXES or not all(math.isfinite(g) and g >= 0 for g in gains):
+        raise SettingsError(name, value, f"{N_AXES} non-negative finite gains")
+    return gains
+
+
+def _integer_vector(name: str, value: ArrayLike) -> np.ndarray:
+    array = np.asarray(value)
+    if array.shape != (N_AXES,) or not np.issubdtype(array.dtype, np.integer):
+        raise SettingsError(name, array.tolist(), f"{N_AXES} integers")
+    return array.astype(np.int64)
+
+
+def _axis_indices(axes: ArrayLike | None) -> np.ndarray:
+    if axes is None:
+        return np.arange(N_AXES)
+    indices = np.asarray(axes).reshape(-1)
+    if not np.issubdtype(indices.dtype, np.integer) or np.any((indices < 0) | (indices >= N_AXES)):
+        raise SettingsError("axes", indices.tolist(), f"axis indices 0..{N_AXES - 1}")
+    return indices.astype(np.int64)

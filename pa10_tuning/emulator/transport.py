@@ -1,0 +1,367 @@
+"""Transports between a controller and a :class:`~.cabinet.Cabinet`: in-process lockstep, and UDP in real time.
+
+Both sides see one interface, :class:`Link`: ``exchange(packet) -> reply or None``, one request and at most one
+reply, as on the real link (arcnet_pa10.md §2.10).
+
+* :class:`LockstepLink`: deterministic and in-process. The packet is encoded to bytes (compact, page or raw
+  form, §1), handed to :meth:`Cabinet.handle_frame`, and the reply decoded. Simulated time moves only with
+  :meth:`LockstepLink.advance`: a simulation calls ``exchange`` once per controller period and
+  ``advance(period)`` between exchanges.
+* :class:`UdpCabinetServer` and :class:`UdpLink`: the cabinet served over UDP (compact datagrams
+  ``[SID][DID] + data``), paced by the wall clock, for controllers that run as separate programs.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import select
+import socket
+import threading
+import time
+from types import TracebackType
+from typing import Protocol
+
+from .cabinet import Cabinet, CabinetStats
+from .errors import SettingsError
+from .protocol import Packet, check_form, decode_compact, decode_form, encode_compact, encode_form
+
+Address = tuple[str, int]
+_MAX_DATAGRAM = 65535
+
+
+class Link(Protocol):
+    """A controller's view of the cabinet: one request, at most one reply."""
+
+    def exchange(self, packet: Packet) -> Packet | None:
+        """Send ``packet``; the cabinet's reply, or None when none came (dropped packet or timeout)."""
+        ...
+
+
+class LockstepLink:
+    """In-process, deterministic link to a cabinet through one of the byte forms.
+
+    Args:
+        cabinet: The cabinet.
+        form: Byte form used on the way: ``"compact"`` (default), ``"page"`` or ``"raw"`` (§1).
+    """
+
+    def __init__(self, cabinet: Cabinet, form: str = "compact") -> None:
+        self._cabinet = cabinet
+        self._form = check_form(form)
+
+    @property
+    def cabinet(self) -> Cabinet:
+        """The cabinet at the other end."""
+        return self._cabinet
+
+    @property
+    def form(self) -> str:
+        """The byte form in use."""
+        return self._form
+
+    @property
+    def time_s(self) -> float:
+        """The cabinet clock [s]."""
+        return self._cabinet.time_s
+
+    def exchange(self, packet: Packet) -> Packet | None:
+        """Encode ``packet``, let the cabinet handle it at its current time, decode the reply (None if dropped).
+
+        Raises:
+            ProtocolError: ``packet`` cannot be put in the byte form (for example no data byte).
+        """
+        reply = self._cabinet.handle_frame(encode_form(packet, self._form), self._form)
+        return None if reply is None else decode_form(reply, self._form)
+
+    def advance(self, duration_s: float) -> None:
+        """Advance the cabinet's simulated time by ``duration_s`` [s] (:meth:`Cabinet.advance`)."""
+        self._cabinet.advance(duration_s)
+
+
+class UdpCabinetServer:
+    """Serves a cabinet over UDP, paced by the wall clock.
+
+    While serving, a loop (a background thread after :meth:`start`, or the caller's thread in
+    :meth:`serve_for`) advances the cabinet by the wall-clock time elapsed since serving began, in whole drive
+    ticks, receives compact datagrams, lets the cabinet handle each one at the time it arrived, and sends the
+    reply to the address it came from after ``cabinet.settings.reply_latency_s``.
+
+    The cabinet must not be used by anyone else while it is served; read its counters through
+    :meth:`stats_snapshot`, or directly after :meth:`stop`.
+
+    Args:
+        cabinet: The cabinet.
+        host: Local IPv4 address to bind (loopback by default).
+        port: UDP port; 0 picks a free one (see :attr:`address`).
+        poll_interval_s: Longest wait for a datagram before the loop advances the cabinet [s].
+
+    Raises:
+        SettingsError: The address cannot be bound, or ``poll_interval_s`` is not positive.
+    """
+
+    def __init__(
+        self, cabinet: Cabinet, host: str = "127.0.0.1", port: int = 0, *, poll_interval_s: float = 0.002
+    ) -> None:
+        if not (isinstance(poll_interval_s, int | float) and math.isfinite(poll_interval_s) and poll_interval_s > 0):
+            raise SettingsError("poll_interval_s", poll_interval_s, "a positive time [s]")
+        self._cabinet = cabinet
+        self._poll_interval_s = float(poll_interval_s)
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._socket.bind((host, port))
+        except OSError as exc:
+            self._socket.close()
+            raise SettingsError("address", (host, port), f"a free local UDP address ({exc.strerror})") from exc
+        self._socket.setblocking(False)
+        self._lock = threading.Lock()
+        self._stop_requested = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self._pending: list[tuple[float, int, bytes, Address]] = []
+        self._order = itertools.count()
+        self._datagrams = 0
+        self._send_errors = 0
+
+    @property
+    def address(self) -> Address:
+        """The bound (host, port), with the actual port when 0 was asked for."""
+        host, port = self._socket.getsockname()[:2]
+        return str(host), int(port)
+
+    @property
+    def cabinet(self) -> Cabinet:
+        """The served cabinet."""
+        return self._cabinet
+
+    @property
+    def running(self) -> bool:
+        """True while the background thread serves."""
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def datagrams_received(self) -> int:
+        """Datagrams read from the socket."""
+        return self._datagrams
+
+    @property
+    def send_errors(self) -> int:
+        """Replies the socket refused to send."""
+        return self._send_errors
+
+    def stats_snapshot(self) -> CabinetStats:
+        """The cabinet's counters, read safely while serving."""
+        with self._lock:
+            return self._cabinet.stats_snapshot()
+
+    def start(self) -> None:
+        """Serve in a background thread until :meth:`stop` (no effect if already serving)."""
+        self._check_open()
+        if self.running:
+            return
+        self._stop_requested.clear()
+        self._thread = threading.Thread(target=self._serve, args=(None,), name="pa10-cabinet-udp", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the background thread (replies already computed are sent first)."""
+        thread = self._thread
+        if thread is not None:
+            self._stop_requested.set()
+            thread.join()
+            self._thread = None
+
+    def close(self) -> None:
+        """Stop and release the socket."""
+        self.stop()
+        if not self._closed:
+            self._closed = True
+            self._socket.close()
+
+    def serve_for(self, seconds: float) -> None:
+        """Serve in the calling thread for ``seconds`` [s] of wall-clock time, then return."""
+        self._check_open()
+        if self.running:
+            raise SettingsError("server", "running in the background", "a stopped server for serve_for()")
+        if not (isinstance(seconds, int | float) and math.isfinite(seconds) and seconds >= 0):
+            raise SettingsError("seconds", seconds, "a time >= 0 [s]")
+        self._stop_requested.clear()
+        self._serve(time.perf_counter() + seconds)
+
+    def __enter__(self) -> UdpCabinetServer:
+        self.start()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, traceback: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise SettingsError("server", "closed", "an open server")
+
+    def _serve(self, deadline: float | None) -> None:
+        period_s = self._cabinet.drives.settings.velocity_period_s
+        latency_s = self._cabinet.settings.reply_latency_s
+        origin_s = time.perf_counter()
+        with self._lock:
+            origin_tick = self._cabinet.tick
+
+        def catch_up(now: float) -> None:
+            with self._lock:
+                due = math.floor((now - origin_s) / period_s) - (self._cabinet.tick - origin_tick)
+                if due > 0:
+                    self._cabinet.advance_ticks(due)
+
+        while not self._stop_requested.is_set():
+            now = time.perf_counter()
+            if deadline is not None and now >= deadline:
+                break
+            catch_up(now)
+            self._send_due(now)
+            timeout = self._poll_interval_s
+            if self._pending:
+                timeout = min(timeout, self._pending[0][0] - now)
+            if deadline is not None:
+                timeout = min(timeout, deadline - now)
+            readable, _, _ = select.select([self._socket], [], [], max(timeout, 0.0))
+            if not readable:
+                continue
+            while True:
+                try:
+                    frame, sender = self._socket.recvfrom(_MAX_DATAGRAM)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    self._send_errors += 1
+                    break
+                self._datagrams += 1
+                arrival = time.perf_counter()
+                catch_up(arrival)
+                with self._lock:
+                    reply = self._cabinet.handle_frame(frame, "compact")
+                if reply is None:
+                    continue
+                if latency_s > 0:
+                    heapq.heappush(self._pending, (arrival + latency_s, next(self._order), reply, sender))
+                else:
+                    self._send(reply, sender)
+        self._send_due(math.inf)
+
+    def _send_due(self, now: float) -> None:
+        while self._pending and self._pending[0][0] <= now:
+            _, _, reply, sender = heapq.heappop(self._pending)
+            self._send(reply, sender)
+
+    def _send(self, reply: bytes, sender: Address) -> None:
+        try:
+            self._socket.sendto(reply, sender)
+        except OSError:
+            self._send_errors += 1
+
+
+class UdpLink:
+    """The controller's end of :class:`UdpCabinetServer`: one compact datagram out, at most one back.
+
+    Args:
+        address: The server's (host, port).
+        timeout_s: How long :meth:`exchange` waits for the reply [s].
+
+    Replies pair with requests by the echoed sequence byte and type letter (§2.10): a reply that arrives after
+    its exchange timed out, or whose seq and type differ from the request's, is discarded (counted in
+    :attr:`stale_replies`).
+    """
+
+    def __init__(self, address: Address, timeout_s: float = 0.05) -> None:
+        if not (isinstance(timeout_s, int | float) and math.isfinite(timeout_s) and timeout_s > 0):
+            raise SettingsError("timeout_s", timeout_s, "a positive time [s]")
+        self._timeout_s = float(timeout_s)
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._socket.connect(tuple(address))
+        except OSError as exc:
+            self._socket.close()
+            raise SettingsError("address", address, f"a reachable (host, port) ({exc.strerror})") from exc
+        self._socket.setblocking(False)
+        self._stale = 0
+        self._timeouts = 0
+
+    @property
+    def timeout_s(self) -> float:
+        """Reply timeout [s]."""
+        return self._timeout_s
+
+    @property
+    def stale_replies(self) -> int:
+        """Late replies discarded before an exchange."""
+        return self._stale
+
+    @property
+    def timeouts(self) -> int:
+        """Exchanges that got no reply."""
+        return self._timeouts
+
+    def exchange(self, packet: Packet, timeout_s: float | None = None) -> Packet | None:
+        """Send ``packet`` as a compact datagram; the decoded reply, or None after the timeout.
+
+        Args:
+            packet: The request.
+            timeout_s: Wait for this exchange [s]; default :attr:`timeout_s`.
+
+        Raises:
+            ProtocolError: ``packet`` cannot be encoded, or the reply datagram is malformed.
+        """
+        wait_s = self._timeout_s if timeout_s is None else timeout_s
+        if not (isinstance(wait_s, int | float) and math.isfinite(wait_s) and wait_s > 0):
+            raise SettingsError("timeout_s", wait_s, "a positive time [s]")
+        frame = encode_compact(packet)
+        self._discard_stale()
+        try:
+            self._socket.send(frame)
+        except ConnectionRefusedError:
+            return self._timed_out()
+        deadline = time.perf_counter() + wait_s
+        while True:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                return self._timed_out()
+            readable, _, _ = select.select([self._socket], [], [], remaining)
+            if not readable:
+                continue
+            try:
+                frame = self._socket.recv(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                continue
+            except ConnectionRefusedError:
+                return self._timed_out()
+            reply = decode_compact(frame)
+            if reply.data[:2] != packet.data[:2]:
+                self._stale += 1  # A late answer to an earlier request: its seq or type differs (§2.10).
+                continue
+            return reply
+
+    def close(self) -> None:
+        """Release the socket."""
+        self._socket.close()
+
+    def __enter__(self) -> UdpLink:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, traceback: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def _discard_stale(self) -> None:
+        while True:
+            try:
+                self._socket.recv(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                return
+            self._stale += 1
+
+    def _timed_out(self) -> None:
+        self._timeouts += 1
+        return None

@@ -1,0 +1,219 @@
+"""Gain configuration files for runtime controllers, written atomically into an output folder.
+
+* ``gains.yaml``: the toolkit's own schema (:mod:`pa10_tuning.gains`), readable back by ``certify``
+  and the simulator, with provenance (bounds-file hash, model hash, mode, task, package versions)
+  and the certificate summary;
+* ``gains.json``: the same document as JSON;
+* ``gains.ros2_control.yaml``: parameters for ros2_controllers' ``pid_controller`` (control_toolbox
+  PID gains per joint: ``gains.<joint>.p, .i, .d, .i_clamp_max, .i_clamp_min, .u_clamp_max,
+  .u_clamp_min, .antiwindup_strategy``) plus the RMRC parameters. The mapping between the
+  continuous-time gains and the discrete runtime law is in the README ("Gain files for runtime
+  controllers").
+
+A certified set that is not implementable is written only on request, to
+``gains.certified_not_implementable.yaml``, and says so inside.
+
+All files of one call are first written to temporary names and renamed together at the end: a
+failure leaves no partial set behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .bounds import ModelBounds
+from .fileio import package_versions
+from .gains import GainSet
+from .synthesis import SynthesisResult, SynthesizedSet
+from .task import Task
+
+CERTIFIED_ONLY_FILE = "gains.certified_not_implementable.yaml"
+
+
+def file_hash(path: str | Path) -> str:
+    """``sha256:<hex>`` of a file's bytes."""
+    return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _clean(value: Any) -> Any:
+    """JSON/YAML-safe: numpy to Python, non-finite floats to None, tuples to lists."""
+    if isinstance(value, Mapping):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, np.generic):
+        return _clean(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def gain_document(
+    item: SynthesizedSet, bounds: ModelBounds, bounds_path: str | Path | None, task: Task, note: str
+) -> dict[str, Any]:
+    """The gains.yaml mapping of a synthesized set: the gain schema plus provenance and verdicts."""
+    certificate = item.certificate
+    provenance = {
+        "written_by": "pa10-tune tune",
+        "note": note,
+        "bounds_file": None if bounds_path is None else str(bounds_path),
+        "bounds_file_hash": None if bounds_path is None else file_hash(bounds_path),
+        "model_hash": bounds.model_hash,
+        "robot": bounds.robot.get("name"),
+        "mode": certificate.mode,
+        "task": task.name,
+        "task_source": task.source,
+        "versions": package_versions(
+            ("pa10-tuning", "pin", "numpy", "scipy", "casadi", "cvxpy", "clarabel", "control")
+        ),
+        "certificate": {
+            "certified": certificate.certified,
+            "verdict": certificate.verdict,
+            "ultimate_bound": certificate.ultimate_bound,
+            "sigma": None if certificate.point is None else certificate.point.sigma,
+            "gamma_required_min": None if certificate.optimum is None else certificate.optimum.gamma_required,
+            "gamma_available": certificate.gamma_available,
+            "gamma_gap": certificate.gap,
+            "assumptions": list(certificate.assumptions),
+        },
+        "implementable": item.implementable,
+        "sampled_data_ok": item.sampled_data.ok,
+        "sampled_data_failing_joints": item.sampled_data.failing_joints(),
+        "effort_use": item.effort_use.tolist(),
+    }
+    document = item.gains.to_dict()
+    document["provenance"] = provenance
+    return _clean(document)
+
+
+def ros2_control_document(gains: GainSet, joint_names: Sequence[str], effort_Nm: np.ndarray) -> dict[str, Any]:
+    """ros2_control parameters: ros2_controllers' pid_controller for the inner PI and the RMRC gains.
+
+    Per joint: ``p = K_p,jj``, ``i = K_i,jj``, ``d = 0``; integral and output clamps at the effort
+    limit [N m]; anti-windup by conditional integration. The PI acts on the joint-velocity error
+    ``ṽ = v_d - q̇`` and commands effort.
+    """
+    n = len(joint_names)
+    Kp, Ki = gains.joint_gains(n)
+    per_joint = {
+        name: {
+            "p": float(Kp[j]),
+            "i": float(Ki[j]),
+            "d": 0.0,
+            "i_clamp_max": float(effort_Nm[j]),
+            "i_clamp_min": -float(effort_Nm[j]),
+            "u_clamp_max": float(effort_Nm[j]),
+            "u_clamp_min": -float(effort_Nm[j]),
+            "antiwindup_strategy": "conditional_integration",
+        }
+        for j, name in enumerate(joint_names)
+    }
+    rate = round(1.0 / gains.inner_period_s)
+    return {
+        "controller_manager": {
+            "ros__parameters": {
+                "update_rate": rate,
+                "pa10_joint_velocity_pi": {"type": "pid_controller/PidController"},
+            }
+        },
+        "pa10_joint_velocity_pi": {
+            "ros__parameters": {
+                "dof_names": list(joint_names),
+                "command_interface": "effort",
+                "reference_and_state_interfaces": ["velocity"],
+                "gains": per_joint,
+            }
+        },
+        "pa10_rmrc": {
+            "ros__parameters": {
+                "K_per_s": np.diag(gains.K).tolist(),
+                "null_space_gain": gains.null_space_gain,
+                "period_s": gains.controller_period_s,
+            }
+        },
+    }
+
+
+def _yaml(document: Mapping[str, Any], header: str) -> str:
+    body = yaml.safe_dump(_clean(document), sort_keys=False, allow_unicode=True, width=100)
+    return "".join(f"# {line}\n" for line in header.splitlines()) + body
+
+
+def write_gain_files(
+    result: SynthesisResult,
+    bounds: ModelBounds,
+    task: Task,
+    out_dir: str | Path,
+    bounds_path: str | Path | None = None,
+    write_certified: bool = False,
+) -> list[Path]:
+    """Write the recommended set (three files) and, on request, the certified-not-implementable set.
+
+    Returns:
+        The files written. Nothing is written when there is no recommended set.
+    """
+    folder = Path(out_dir)
+    recommended = result.recommended
+    if recommended is None:
+        return []
+    joints = list(bounds.robot.get("joint_names") or [f"joint{j + 1}" for j in range(int(bounds.robot["n_joints"]))])
+    effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)
+    verdict = "certified and implementable" if recommended.certified else "implementable, NOT certified"
+    note = f"Recommended set ({verdict}). {result.statement}"
+    document = gain_document(recommended, bounds, bounds_path, task, note)
+    header = (
+        "Gain set written by pa10-tune (schema pa10_tuning.gains v1; see README).\n"
+        f"Recommended: {verdict}. Not certified is not unstable."
+    )
+    files: dict[str, str] = {
+        "gains.yaml": _yaml(document, header),
+        "gains.json": json.dumps(document, indent=2, allow_nan=False) + "\n",
+        "gains.ros2_control.yaml": _yaml(
+            ros2_control_document(recommended.gains, joints, effort),
+            "ros2_control parameters written by pa10-tune from gains.yaml (recommended set).\n"
+            "pid_controller on the joint-velocity error, effort command; see README for the discrete law.",
+        ),
+    }
+    if write_certified and result.certified is not None and result.certified is not recommended:
+        extra = gain_document(
+            result.certified, bounds, bounds_path, task,
+            "CERTIFIED BUT NOT IMPLEMENTABLE: this set fails the effort and/or sampled-data checks; "
+            "do not load it into a controller. Written on request (--write-certified) for analysis.",
+        )  # fmt: skip
+        files[CERTIFIED_ONLY_FILE] = _yaml(
+            extra, "CERTIFIED BUT NOT IMPLEMENTABLE: fails the effort and/or sampled-data limits. Do not load it."
+        )
+    return _write_all(folder, files)
+
+
+def _write_all(folder: Path, files: Mapping[str, str]) -> list[Path]:
+    """Write every file to a temporary name first, then rename them all: no partial set survives."""
+    folder.mkdir(parents=True, exist_ok=True)
+    temporary: list[tuple[Path, Path]] = []
+    try:
+        for name, text in files.items():
+            handle, path = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
+            with os.fdopen(handle, "w", encoding="utf-8") as stream:
+                stream.write(text)
+                stream.flush()
+                os.fsync(stream.fileno())
+            temporary.append((Path(path), folder / name))
+        for source, target in temporary:
+            os.replace(source, target)
+    except BaseException:
+        for source, _ in temporary:
+            source.unlink(missing_ok=True)
+        raise
+    return [target for _, target in temporary]
