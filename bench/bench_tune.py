@@ -1,0 +1,90 @@
+"""Benchmark of the tune stage on the PA10 default against a bare random search.
+
+    python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60]
+
+Prints, from one run: the wall time of ``synthesize`` (SDP bounds, Ipopt programs, re-certification)
+on the PA10-7CE with the default task; then a bare random search that draws implementable gain sets
+(log-uniform inside the same sampled-data limits) and scores each with the same certificate code,
+until it matches the toolkit's recommended set or exhausts its time budget; and the time ratio.
+
+Quality of an implementable set: 1/gap when (39) holds, else the (39) ratio λmin(K) k_p/(k_J^2/4)
+(larger is closer to certification).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pa10_tuning.bounds import SamplingOptions, compute_model_bounds
+from pa10_tuning.certificate import Certificate, CertificateOptions, certify
+from pa10_tuning.gains import GainSet
+from pa10_tuning.robot import load_robot
+from pa10_tuning.sampled_data import assess_loops
+from pa10_tuning.synthesis import Limits, SynthesisOptions, effort_use, synthesize
+from pa10_tuning.task import load_task
+
+
+def quality(certificate: Certificate) -> float:
+    if certificate.gap is not None and math.isfinite(certificate.gap):
+        return 1.0 / certificate.gap
+    eq39 = certificate.conditions.get("eq39")
+    return 0.0 if eq39 is None else min(1.0, eq39.rhs / eq39.lhs) * 1e-30
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=100_000, help="bounds samples (not timed)")
+    parser.add_argument("--baseline-budget-s", type=float, default=60.0)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    robot = load_robot("pa10_7ce")
+    bounds = compute_model_bounds(robot, options=SamplingOptions(args.samples, seed=args.seed, progress=False))
+    task = load_task("paper_line")
+    options = SynthesisOptions()
+
+    started = time.perf_counter()
+    result = synthesize(bounds, task, options)
+    toolkit_s = time.perf_counter() - started
+    target = quality(result.recommended.certificate) if result.recommended is not None else 0.0
+
+    limits = Limits.compute(bounds, options)
+    rng = np.random.default_rng(args.seed)
+    n, m = robot.n_joints, robot.task_dim
+    best, tried = 0.0, 0
+    started = time.perf_counter()
+    while time.perf_counter() - started < args.baseline_budget_s and best < target:
+        log_alpha = rng.uniform(limits.log_alpha[0], limits.log_alpha[-1], n)
+        low = np.exp(np.interp(log_alpha, limits.log_alpha, limits.log_ratio_low)) * limits.inertia_max
+        high = np.exp(np.interp(log_alpha, limits.log_alpha, limits.log_ratio_high)) * limits.inertia_min
+        Kp = np.exp(rng.uniform(np.log(np.minimum(low, high)), np.log(high)))
+        K = np.diag(np.exp(rng.uniform(math.log(1e-2), math.log(limits.rmrc_gain_max), m)))
+        gains = GainSet("random", K, Kp, np.exp(log_alpha) * Kp, "controller", 0.01, 0.01, 2.5)
+        tried += 1
+        report = assess_loops(K, gains.Kp, gains.Ki, limits.inertia_min, limits.inertia_max, 0.01, 0.01)
+        if not report.ok:
+            continue
+        certificate = certify(bounds, task, gains, CertificateOptions())
+        sigma = certificate.point.sigma if certificate.point is not None else None
+        if sigma is None and certificate.analysis is not None and certificate.analysis.lambda1 > 0:
+            sigma = certificate.analysis.kappa * task.initial_error_bound
+        if np.all(effort_use(gains, sigma, limits.effort_Nm) <= 1.0):
+            best = max(best, quality(certificate))
+    baseline_s = time.perf_counter() - started
+
+    print(f"toolkit synthesize (PA10-7CE, paper_line): {toolkit_s:8.2f} s, quality {target:.4g}")
+    reached = "reached" if best >= target else "did NOT reach"
+    print(f"bare random search ({tried} sets)        : {baseline_s:8.2f} s, quality {best:.4g} ({reached} it)")
+    print(f"ratio baseline time / toolkit time       : {baseline_s / toolkit_s:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
