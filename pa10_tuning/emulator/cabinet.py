@@ -371,8 +371,8 @@ class Cabinet:
             self._run_tick()
 
     def _run_tick(self) -> None:
-        torque = self._drives.compute_torque(self._plant.velocities(), self._period_s)
-        self._plant.step(torque, self._period_s, self._drives.brakes_engaged)
+        torque = self._drives.step(self._plant.velocities(), self._period_s)
+        self._plant.step(torque, self._period_s, self._drives.braked_axes)
         self._tick += 1
         if self._state is CabinetState.CONTROL and self._tick - self._last_command_tick > self._watchdog_ticks:
             self._trip_watchdog()

@@ -94,6 +94,19 @@ class DriveBank:
         self._alarm_codes = np.zeros(N_AXES, dtype=np.int64)
         self._integrator = np.zeros(N_AXES)
         self._applied = np.zeros(N_AXES)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Derive the per-command quantities once per latched command or alarm change (the hot path is per tick)."""
+        active = self.active
+        torque_axes = active & self.torque_mode
+        self._brakes = self.brakes_engaged
+        self._brakes.setflags(write=False)
+        self._active_mask = active.astype(float)
+        self._speed_axes = active & ~self.torque_mode
+        counts = np.clip(self._torque_counts, -TORQUE_COUNTS_AT_RATED, TORQUE_COUNTS_AT_RATED)
+        self._torque_reference = np.where(torque_axes, self._scaling.counts_to_joint_torque(counts), 0.0)
+        self._speed_target = self._scaling.counts_to_speed(self._speed_counts)
 
     @property
     def settings(self) -> DriveSettings:
@@ -113,6 +126,7 @@ class DriveBank:
         self._status = _integer_vector("statuses", statuses)
         self._torque_counts = _integer_vector("torque_counts", torque_counts)
         self._speed_counts = _integer_vector("speed_counts", speed_counts)
+        self._refresh()
 
     @property
     def statuses(self) -> np.ndarray:
@@ -160,10 +174,12 @@ class DriveBank:
             raise SettingsError("code", code, "an alarm code 1..255 (§2.7)")
         self._alarm_codes[_axis_indices(axes)] = int(code)
         self.reset_integrators()
+        self._refresh()
 
     def clear_alarm(self, axis: int) -> None:
         """Clear the alarm code of axis index ``axis`` (0..6)."""
         self._alarm_codes[_axis_indices([axis])] = 0
+        self._refresh()
 
     def reset_integrators(self) -> None:
         """Zero the velocity-PI integrators of every axis."""
@@ -188,32 +204,37 @@ class DriveBank:
             raise SettingsError("velocities", velocity.tolist(), f"{N_AXES} joint velocities [rad/s]")
         if not _positive_number(dt):
             raise SettingsError("dt", dt, "a positive tick length [s]")
-        active = self.active
-        torque_axes = active & self.torque_mode
-        speed_axes = active & ~self.torque_mode
+        return self.step(velocity, float(dt)).copy()
 
-        reference = np.zeros(N_AXES)
-        counts = np.clip(self._torque_counts, -TORQUE_COUNTS_AT_RATED, TORQUE_COUNTS_AT_RATED)
-        reference[torque_axes] = self._scaling.counts_to_joint_torque(counts)[torque_axes]
+    @property
+    def braked_axes(self) -> np.ndarray:
+        """:attr:`brakes_engaged` as cached for the current command (read-only array, no copy)."""
+        return self._brakes
 
-        error = self._scaling.counts_to_speed(self._speed_counts) - velocity
-        candidate = self._integrator + self._ki * error * dt
+    def step(self, velocity: np.ndarray, dt: float) -> np.ndarray:
+        """:meth:`compute_torque` without the argument checks (the cabinet's per-tick hot path).
+
+        Returns the internal array of applied torques [N m]: read it, do not keep or modify it.
+        """
+        effort = self._effort
+        error = self._speed_target - velocity
         proportional = self._kp * error
+        candidate = self._integrator + (self._ki * dt) * error
         # Anti-windup: the integrator may grow only until the output reaches the limit (never pushed back).
-        upper = np.maximum(self._integrator, self._effort - proportional)
-        lower = np.minimum(self._integrator, -self._effort - proportional)
-        integrator = np.clip(np.clip(candidate, lower, upper), -self._effort, self._effort)
-        output = np.clip(proportional + integrator, -self._effort, self._effort)
-        reference[speed_axes] = output[speed_axes]
+        upper = np.maximum(self._integrator, effort - proportional)
+        lower = np.minimum(self._integrator, -effort - proportional)
+        integrator = np.minimum(np.maximum(np.minimum(np.maximum(candidate, lower), upper), -effort), effort)
+        output = np.minimum(np.maximum(proportional + integrator, -effort), effort)
+        speed_axes = self._speed_axes
+        reference = np.where(speed_axes, output, self._torque_reference)
         self._integrator = np.where(speed_axes, integrator, 0.0)
-
         lag = self._settings.current_lag_s
         if lag is None:
-            self._applied = reference
+            applied = reference
         else:
-            self._applied = self._applied + (1.0 - math.exp(-dt / lag)) * (reference - self._applied)
-        self._applied[~active] = 0.0
-        return self._applied.copy()
+            applied = self._applied + (1.0 - math.exp(-dt / lag)) * (reference - self._applied)
+        self._applied = applied * self._active_mask
+        return self._applied
 
 
 def _positive_number(value: object) -> bool:

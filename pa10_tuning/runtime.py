@@ -1,0 +1,267 @@
+"""The runtime controller: RMRC of Eq. (13) and, in torque mode, the joint-velocity PI of Eqs. (14)-(15).
+
+It talks to a PA10 servo cabinet only through ARCNET frames (:mod:`pa10_tuning.emulator`), one 'C'
+exchange per controller period, over any :class:`~pa10_tuning.emulator.Link`: the in-process lockstep
+link of the simulator, or UDP to ``pa10-tune emulate`` (or to a real cabinet bridge).
+
+Per period k, with the state q_k, q̇_k decoded from the cabinet's reply:
+
+* x̃_k = x_d(t_k) - h(q_k) (angle errors wrapped to (-π, π]);
+* v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q), q̇0 of Eq. (55) with gain λ (Eq. (13));
+* torque mode (Case A): ṽ = v_d - q̇, τ_k = K_p ṽ_k + K_i ξ_k, then ξ_{k+1} = ξ_k + T ṽ_k (Eqs. (14)-(15),
+  forward Euler), sent as torque counts with the torque-mode bit;
+* velocity mode (Case B): v_d is sent as speed counts; the drives' own PI closes the inner loop.
+
+The command computed from the reply of period k is sent at period k + 1: one period of computation
+delay, as the sampled-data check assumes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from .emulator import (
+    SERVO_ON,
+    TORQUE_MODE,
+    UNCONTROLLABLE,
+    ControlCommand,
+    ControlReply,
+    EmulatorError,
+    Link,
+    Packet,
+    Scaling,
+    SimpleCommand,
+    command_packet,
+    decode_reply,
+)
+from .emulator.protocol import alarm_code
+from .errors import InputError, ToolkitError
+from .gains import GainSet
+from .model import ArmModel
+from .robot import Robot
+from .task import Task
+
+Case = Literal["A", "B"]
+
+
+class LinkError(ToolkitError):
+    """The cabinet did not answer, or answered with something other than the expected reply."""
+
+
+def wrap_angles(error: np.ndarray, angle_rows: np.ndarray) -> np.ndarray:
+    """Wrap the Euler-angle rows of a task error to (-π, π]."""
+    wrapped = error.copy()
+    wrapped[angle_rows] = (wrapped[angle_rows] + math.pi) % (2 * math.pi) - math.pi
+    return wrapped
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """What the controller computed at one period (for logs)."""
+
+    time_s: float
+    q: np.ndarray
+    qdot: np.ndarray
+    x_error: np.ndarray
+    v_desired: np.ndarray
+    v_error: np.ndarray
+    xi: np.ndarray
+    torque: np.ndarray | None
+
+
+class TwoLoopController:
+    """RMRC + joint-velocity PI (torque mode) or RMRC alone (velocity mode), in counts on the wire.
+
+    Args:
+        robot: The arm (kinematics for h, J, J†).
+        gains: The gain set; Case A needs known K_p, K_i.
+        task: The task: cycloid of Eq. (54) from h(q0), secondary task of Eq. (55).
+        case: ``A`` (torque mode, PI here) or ``B`` (velocity mode, PI in the drives).
+        scaling: Count scaling of the cabinet.
+    """
+
+    def __init__(self, robot: Robot, gains: GainSet, task: Task, case: Case, scaling: Scaling | None = None) -> None:
+        if case not in ("A", "B"):
+            raise InputError("case", case, "'A' (torque mode) or 'B' (velocity mode)")
+        if case == "A" and not gains.inner_gains_known:
+            raise InputError("case", case, "known PI gains for torque mode (the gain file has none): use case B")
+        self.robot, self.gains, self.task, self.case = robot, gains, task, case
+        self.arm = ArmModel(robot)
+        self.scaling = scaling or Scaling()
+        self.period_s = gains.controller_period_s
+        n = robot.n_joints
+        self.start_pose = self.arm.pose(task.start_configuration_rad)
+        self.angle_rows = np.array(
+            [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")], dtype=int
+        )
+        self.Kp, self.Ki = gains.joint_gains(n) if gains.inner_gains_known else (np.zeros(n), np.zeros(n))
+        self.xi = np.zeros(n)
+        self.sequence = 0
+
+    def _next_sequence(self) -> int:
+        self.sequence = (self.sequence + 1) % 0x80
+        return self.sequence
+
+    def start_packet(self) -> Packet:
+        """The 'S' packet that starts control mode."""
+        return command_packet(SimpleCommand(self._next_sequence(), "S"))
+
+    def end_packet(self) -> Packet:
+        """The 'E' packet that ends control mode (brakes on)."""
+        return command_packet(SimpleCommand(self._next_sequence(), "E"))
+
+    def hold_command(self) -> ControlCommand:
+        """Servo on, brakes released, zero command: the first 'C' before a reply is known."""
+        status = SERVO_ON | (TORQUE_MODE if self.case == "A" else 0)
+        return ControlCommand.from_arrays(self._next_sequence(), np.full(7, status, dtype=np.int64))
+
+    def state_from_reply(self, reply: ControlReply) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles [rad] and speeds [rad/s] decoded from a 'C' reply's counts (arcnet_pa10.md §2.8)."""
+        angles = self.scaling.counts_to_angle(np.array([a.angle_counts for a in reply.axes]))
+        speeds = self.scaling.counts_to_speed(np.array([a.speed_counts for a in reply.axes]))
+        n = self.robot.n_joints
+        return np.asarray(angles, float)[:n], np.asarray(speeds, float)[:n]
+
+    def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
+        """The command for the next period from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55))."""
+        x_d, xdot_d, _ = self.task.desired(time_s, self.start_pose, self.robot.task_coordinates)
+        x_error = wrap_angles(x_d - self.arm.pose(q), self.angle_rows)
+        jacobian = self.arm.analytic_jacobian(q)
+        pinv = np.linalg.pinv(jacobian)
+        v_desired = pinv @ (xdot_d + self.gains.K @ x_error)
+        if self.task.secondary is not None and self.gains.null_space_gain > 0:
+            q0dot = self.task.secondary.null_space_velocity(q, self.gains.null_space_gain)
+            v_desired = v_desired + (np.eye(q.size) - pinv @ jacobian) @ q0dot
+        v_error = v_desired - qdot
+        n = q.size
+        if self.case == "A":
+            torque = self.Kp * v_error + self.Ki * self.xi
+            xi = self.xi.copy()
+            self.xi = self.xi + self.period_s * v_error
+            torque_counts = np.zeros(7, dtype=np.int64)
+            torque_counts[:n] = self.scaling.joint_torque_to_counts(np.pad(torque, (0, 7 - n)))[:n]
+            status = np.full(7, SERVO_ON | TORQUE_MODE, dtype=np.int64)
+            command = ControlCommand.from_arrays(self._next_sequence(), status, torque_counts=torque_counts)
+        else:
+            torque, xi = None, self.xi.copy()
+            speed_counts = np.zeros(7, dtype=np.int64)
+            speed_counts[:n] = self.scaling.speed_to_counts(np.pad(v_desired, (0, 7 - n)))[:n]
+            status = np.full(7, SERVO_ON, dtype=np.int64)
+            command = ControlCommand.from_arrays(self._next_sequence(), status, speed_counts=speed_counts)
+        return command, ControlStep(time_s, q, qdot, x_error, v_desired, v_error, xi, torque)
+
+    def exchange(self, link: Link, command: ControlCommand, reply_length: int = 74) -> ControlReply:
+        """Send one 'C' command and decode the cabinet's reply; raise :class:`LinkError` if there is none."""
+        packet = link.exchange(command_packet(command))
+        if packet is None:
+            raise LinkError(f"no reply to 'C' (seq {command.seq}) from the cabinet")
+        reply = decode_reply(packet.data, reply_length)
+        if not isinstance(reply, ControlReply) or reply.seq != command.seq:
+            raise LinkError(
+                f"unexpected reply {type(reply).__name__} (seq {getattr(reply, 'seq', '?')}) to 'C' seq {command.seq}"
+            )
+        return reply
+
+
+def reply_alarm(reply: ControlReply) -> str | None:
+    """A reason to stop when the reply reports an alarm or an uncontrollable arm (arcnet_pa10.md §2.7)."""
+    for j, axis in enumerate(reply.axes):
+        code = alarm_code(axis.status)
+        if code or axis.status & UNCONTROLLABLE:
+            return f"cabinet alarm on axis {j + 1} (status 0x{axis.status:04X}, code 0x{code:02X})"
+    if reply.master_status & UNCONTROLLABLE:
+        return f"cabinet reports the arm uncontrollable (master status 0x{reply.master_status:04X})"
+    return None
+
+
+@dataclass
+class SessionLog:
+    """Per-period records of a control session (lists, stacked by :meth:`arrays`)."""
+
+    records: dict[str, list[Any]] = field(
+        default_factory=lambda: {k: [] for k in ("t", "x_error", "xi", "v_error", "z_norm", "tau", "q", "qdot")}
+    )
+    ended: str = "completed"
+    periods: int = 0
+    overruns: int = 0
+
+    def add(self, step: ControlStep, xi: np.ndarray, torque: np.ndarray) -> None:
+        z_norm = math.sqrt(float(step.x_error @ step.x_error + xi @ xi + step.v_error @ step.v_error))
+        for key, value in (("t", step.time_s), ("x_error", step.x_error), ("xi", xi), ("v_error", step.v_error),
+                           ("z_norm", z_norm), ("tau", torque), ("q", step.q), ("qdot", step.qdot)):  # fmt: skip
+            self.records[key].append(value)
+
+    def arrays(self, n: int, m: int) -> dict[str, np.ndarray]:
+        shapes = {"t": (0,), "z_norm": (0,), "x_error": (0, m)}
+        return {k: np.array(v) if v else np.zeros(shapes.get(k, (0, n))) for k, v in self.records.items()}
+
+
+def run_session(
+    controller: TwoLoopController,
+    link: Link,
+    duration_s: float,
+    between: Callable[[int], bool],
+    *,
+    check: Callable[[ControlReply, np.ndarray, np.ndarray], str | None] | None = None,
+    integral: Callable[[ControlStep], np.ndarray] | None = None,
+    applied: Callable[[ControlStep], np.ndarray] | None = None,
+    log_every: int = 1,
+    reply_length: int = 74,
+) -> SessionLog:
+    """Run S, one 'C' per period for ``duration_s``, then E; never raises on a failing link or alarm.
+
+    Args:
+        controller: The controller.
+        link: Lockstep or UDP link to the cabinet.
+        duration_s: Session length [s].
+        between: Called after period k's exchange to let time pass (advance the lockstep cabinet, or
+            sleep until the next period); returns False when the period was overrun.
+        check: Extra stop condition on (reply, q, q̇); :func:`reply_alarm` is always checked.
+        integral: The PI integral state ξ for the log (default: the controller's own).
+        applied: The applied joint torque for the log (default: the controller's command).
+        log_every: Log every k-th period.
+        reply_length: Expected 'C' reply length (74, 82 or 84).
+    """
+    log = SessionLog()
+    n = controller.robot.n_joints
+    period = controller.period_s
+    try:
+        if link.exchange(controller.start_packet()) is None:
+            log.ended = "the cabinet did not answer 'S'"
+            return log
+    except EmulatorError as exc:
+        log.ended = f"link error on 'S': {exc}"
+        return log
+    command = controller.hold_command()
+    steps = round(duration_s / period)
+    for k in range(steps + 1):
+        time_s = k * period
+        try:
+            reply = controller.exchange(link, command, reply_length)
+        except (LinkError, EmulatorError) as exc:
+            log.ended = f"link error at t = {time_s:.3f} s: {exc}"
+            break
+        q, qdot = controller.state_from_reply(reply)
+        reason = reply_alarm(reply) if k > 0 else None
+        if reason is None and check is not None:
+            reason = check(reply, q, qdot)
+        if reason is not None:
+            log.ended = f"stopped at t = {time_s:.3f} s: {reason}"
+            break
+        command, step = controller.compute(time_s, q, qdot)
+        log.periods += 1
+        if k % log_every == 0:
+            torque = applied(step) if applied is not None else (step.torque if step.torque is not None else np.zeros(n))
+            log.add(step, integral(step) if integral is not None else step.xi, torque)
+        if not between(k):
+            log.overruns += 1
+    try:
+        link.exchange(controller.end_packet())
+    except EmulatorError:
+        pass
+    return log
