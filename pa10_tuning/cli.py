@@ -14,6 +14,7 @@ from typing import NoReturn
 
 import numpy as np
 
+from .emulator.errors import EmulatorError
 from .errors import InputError, ToolkitError
 
 
@@ -88,6 +89,43 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--write-certified", action="store_true", help="also write the certified, not implementable set")
     tune.add_argument("--json", type=Path, default=None, help="write the synthesis result as JSON")
     tune.set_defaults(handler=_run_tune)
+
+    simulate = commands.add_parser("simulate", help="closed-loop simulation against the emulated cabinet")
+    simulate.add_argument("--gains", required=True, help="gain file or shipped set name")
+    simulate.add_argument("--task", required=True, help="task file or shipped task name")
+    simulate.add_argument(
+        "--case", choices=("A", "B", "C", "ideal"), default=None,
+        help="A torque mode, B velocity mode, ideal continuous time (default: from the gains' location)",
+    )  # fmt: skip
+    simulate.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
+    simulate.add_argument("--robot", default=None, help="robot (default: the task's)")
+    simulate.add_argument("--bounds", default=None, help="bounds JSON: certify the gains and check σ and κη̄")
+    simulate.add_argument("--no-friction", action="store_true", help="ignore the robot file's friction")
+    simulate.add_argument("--viscous", type=_angles, default=None, help="viscous friction per joint [N m s/rad]")
+    simulate.add_argument("--coulomb", type=_angles, default=None, help="Coulomb friction per joint [N m]")
+    simulate.add_argument("--offset-deg", type=_angles, default=None, help="start offset from the task's q0 [deg]")
+    simulate.add_argument("--out", type=Path, default=None, help="output folder (default reports/<robot>/sim_<case>)")
+    simulate.set_defaults(handler=_run_simulate)
+
+    emulate = commands.add_parser("emulate", help="serve the emulated PA10 cabinet over UDP")
+    emulate.add_argument("--port", type=int, default=50000, help="UDP port (default 50000; 0 picks one)")
+    emulate.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    emulate.add_argument("--robot", default="pa10_7ce", help="the arm behind the cabinet")
+    emulate.add_argument("--task", default=None, help="start the arm at this task's q0 (default: q = 0)")
+    emulate.add_argument("--watchdog-s", type=float, default=None, help="watchdog limit (default 0.030 s)")
+    emulate.add_argument("--duration-s", type=float, default=None, help="serve this long (default: until Ctrl-C)")
+    emulate.set_defaults(handler=_run_emulate)
+
+    control = commands.add_parser("control", help="run the runtime controller against a cabinet over UDP")
+    control.add_argument("--gains", required=True, help="gain file or shipped set name")
+    control.add_argument("--task", required=True, help="task file or shipped task name")
+    control.add_argument("--port", type=int, default=50000, help="cabinet UDP port (default 50000)")
+    control.add_argument("--host", default="127.0.0.1", help="cabinet address (default 127.0.0.1)")
+    control.add_argument("--case", choices=("A", "B"), default=None, help="default: from the gains")
+    control.add_argument("--duration-s", type=float, default=None, help="session length (default: the task's)")
+    control.add_argument("--robot", default=None, help="robot (default: the task's)")
+    control.add_argument("--out", type=Path, default=None, help="write log.npz and summary.json here")
+    control.set_defaults(handler=_run_control)
     return parser
 
 
@@ -168,6 +206,123 @@ def _run_tune(args: argparse.Namespace) -> int:
     return 0 if result.recommended is not None else 1
 
 
+def _default_case(gains: object, case: str | None) -> str:
+    if case is not None:
+        return case
+    return "A" if getattr(gains, "location", "controller") == "controller" else "B"
+
+
+def _run_simulate(args: argparse.Namespace) -> int:
+    from .certificate import CertificateOptions, certify_files
+    from .gains import load_gains
+    from .robot import load_robot
+    from .simulation import SimulationOptions, format_summary, simulate
+    from .task import load_task
+
+    gains, task = load_gains(args.gains), load_task(args.task)
+    robot = load_robot(args.robot or task.robot or "pa10_7ce")
+    case = _default_case(gains, args.case)
+    n = robot.n_joints
+    for name, values in (("--viscous", args.viscous), ("--coulomb", args.coulomb), ("--offset-deg", args.offset_deg)):
+        if values is not None and values.shape != (n,):
+            raise InputError(name, values.tolist(), f"{n} comma-separated numbers, one per joint")
+    options = SimulationOptions(
+        case=case,  # type: ignore[arg-type]
+        duration_s=args.duration_s,
+        friction=not args.no_friction,
+        viscous_Nm_s_per_rad=None if args.viscous is None else tuple(args.viscous),
+        coulomb_Nm=None if args.coulomb is None else tuple(args.coulomb),
+        initial_offset_rad=None if args.offset_deg is None else tuple(np.deg2rad(args.offset_deg)),
+    )
+    certificate = None
+    if args.bounds is not None:
+        certificate = certify_files(args.bounds, args.gains, args.task, CertificateOptions())
+    result = simulate(robot, gains, task, options, certificate)
+    out = args.out if args.out is not None else Path("reports") / robot.name / f"sim_{case}"
+    print(format_summary(result))
+    for path in result.save(out):
+        print(f"wrote {path}")
+    return 0 if not result.diverged else 1
+
+
+def _run_emulate(args: argparse.Namespace) -> int:
+    import time
+
+    from .emulator import Cabinet, CabinetSettings, UdpCabinetServer
+    from .robot import load_robot
+    from .simulation import RigidBodyPlant
+    from .task import load_task
+
+    robot = load_robot(args.robot)
+    if robot.n_joints != 7:
+        raise InputError("--robot", args.robot, "a 7-axis arm (the PA10 cabinet has 7 axes)")
+    q0 = load_task(args.task).start_configuration_rad if args.task else np.zeros(7)
+    settings = CabinetSettings(
+        watchdog_s=args.watchdog_s if args.watchdog_s is not None else CabinetSettings().watchdog_s,
+        joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
+    )  # fmt: skip
+    cabinet = Cabinet(RigidBodyPlant(robot, q0), settings)
+    try:
+        server = UdpCabinetServer(cabinet, host=args.host, port=args.port)
+    except OSError as exc:
+        raise InputError("--port", args.port, f"a free UDP port on {args.host} ({exc})") from exc
+    with server:
+        host, port = server.address
+        print(f"serving the emulated PA10 cabinet ({robot.name}) on udp://{host}:{port}", flush=True)
+        try:
+            if args.duration_s is not None:
+                time.sleep(args.duration_s)
+            else:
+                while True:
+                    time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+    stats = server.stats_snapshot()
+    print(
+        f"stopped: {stats.frames_received} frames, {stats.replies_sent} replies, {stats.rejected_total} rejected,"
+        f" {stats.watchdog_trips} watchdog trips"
+    )
+    return 0
+
+
+def _run_control(args: argparse.Namespace) -> int:
+    import time
+
+    from .emulator import UdpLink
+    from .gains import load_gains
+    from .robot import load_robot
+    from .runtime import TwoLoopController, run_session
+    from .simulation import SimulationResult, format_summary, summarise
+    from .task import load_task
+
+    gains, task = load_gains(args.gains), load_task(args.task)
+    robot = load_robot(args.robot or task.robot or "pa10_7ce")
+    case = _default_case(gains, args.case)
+    controller = TwoLoopController(robot, gains, task, case)  # type: ignore[arg-type]
+    duration = args.duration_s if args.duration_s is not None else task.duration_s
+    period = gains.controller_period_s
+    start = time.perf_counter()
+
+    def between(k: int) -> bool:
+        delay = start + (k + 1) * period - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        return delay > 0
+
+    with UdpLink((args.host, args.port), timeout_s=max(0.05, 2 * period)) as link:
+        session = run_session(controller, link, duration, between)
+    log = session.arrays(robot.n_joints, robot.task_dim)
+    extra = {"transport": f"udp://{args.host}:{args.port}", "periods": session.periods, "overruns": session.overruns,
+             "controller_period_s": period, "wall_time_s": time.perf_counter() - start}  # fmt: skip
+    result = SimulationResult(log, summarise(log, robot, task, case, session.ended, None, extra))
+    print(format_summary(result))
+    print(f"  {session.periods} periods at {period:g} s over UDP, {session.overruns} overruns")
+    if args.out is not None:
+        for path in result.save(args.out):
+            print(f"wrote {path}")
+    return 0 if not result.diverged else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 success, 1 negative verdict, 2 bad input)."""
     parser = _build_parser()
@@ -177,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         return int(args.handler(args))
-    except ToolkitError as exc:
+    except (ToolkitError, EmulatorError) as exc:
         print(f"pa10-tune {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,108 @@
+"""The runtime controller against the cabinet: the frame sequence, the watchdog, and UDP in real time."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from pa10_tuning.emulator import (
+    Cabinet,
+    CabinetSettings,
+    CabinetState,
+    ClearAlarm,
+    LockstepLink,
+    SimpleReply,
+    UdpCabinetServer,
+    UdpLink,
+    command_packet,
+    decode_reply,
+)
+from pa10_tuning.gains import load_gains
+from pa10_tuning.runtime import TwoLoopController, run_session
+from pa10_tuning.simulation import RigidBodyPlant
+from pa10_tuning.task import load_task
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task("paper_line")
+
+
+def _cabinet(pa10, task, watchdog_s=None):
+    settings = CabinetSettings(watchdog_s=watchdog_s) if watchdog_s else CabinetSettings()
+    return Cabinet(RigidBodyPlant(pa10, task.start_configuration_rad), settings)
+
+
+def test_s_c_e_sequence_is_acknowledged(pa10, task):
+    cabinet = _cabinet(pa10, task)
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+    start = link.exchange(controller.start_packet())
+    assert isinstance(decode_reply(start.data), SimpleReply) and decode_reply(start.data).kind == "S"
+    assert cabinet.state is CabinetState.CONTROL
+    command = controller.hold_command()
+    for _ in range(20):
+        reply = controller.exchange(link, command)
+        assert reply.seq == command.seq
+        q, qdot = controller.state_from_reply(reply)
+        np.testing.assert_allclose(q, task.start_configuration_rad, atol=1e-2)  # sags a little under gravity
+        command, _ = controller.compute(0.0, q, qdot)
+        link.advance(0.01)
+    end = decode_reply(link.exchange(controller.end_packet()).data)
+    assert end.kind == "E" and cabinet.state is CabinetState.STOP
+
+
+def test_missing_c_frames_trip_the_watchdog_brakes_and_a_clears_it(pa10, task):
+    cabinet = _cabinet(pa10, task)
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+
+    def between(k: int) -> bool:
+        link.advance(0.01 if k != 50 else 0.2)  # the controller stalls for 200 ms after period 50
+        return True
+
+    session = run_session(controller, link, 2.0, between)
+    assert "cabinet alarm" in session.ended and session.periods == 51
+    assert cabinet.stats_snapshot().watchdog_trips == 1
+    assert cabinet.state is not CabinetState.CONTROL
+    assert np.all(cabinet.drives.brakes_engaged)
+    for axis in range(1, 8):
+        link.exchange(command_packet(ClearAlarm(axis, axis)))
+    assert cabinet.state is CabinetState.STOP
+    link.exchange(controller.start_packet())
+    assert cabinet.state is CabinetState.CONTROL
+
+
+def test_udp_session_of_hundreds_of_frames_and_a_silent_client(pa10, task):
+    gains = dataclasses.replace(load_gains("paper_case_b"), controller_period_s=0.002)
+    cabinet = _cabinet(pa10, task, watchdog_s=0.05)
+    with UdpCabinetServer(cabinet, port=0) as server:
+        controller = TwoLoopController(pa10, gains, task, "B")
+        start = time.perf_counter()
+
+        def between(k: int) -> bool:
+            delay = start + (k + 1) * gains.controller_period_s - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            return delay > 0
+
+        with UdpLink(server.address, timeout_s=0.05) as link:
+            session = run_session(controller, link, 0.6, between)
+        assert session.ended == "completed" and session.periods == 301
+        stats = server.stats_snapshot()
+        assert stats.commands["C"] >= 301 and stats.commands["S"] == 1 and stats.commands["E"] == 1
+        assert stats.watchdog_trips == 0
+
+        silent = TwoLoopController(pa10, gains, task, "B")
+        with UdpLink(server.address, timeout_s=0.05) as link:
+            link.exchange(silent.start_packet())
+            for _ in range(5):
+                silent.exchange(link, silent.hold_command())
+                time.sleep(0.002)
+            time.sleep(0.15)  # goes silent for 3 x the watchdog limit
+            reply = silent.exchange(link, silent.hold_command())
+        assert server.stats_snapshot().watchdog_trips == 1
+        assert any(axis.status & 0x4000 for axis in reply.axes)
