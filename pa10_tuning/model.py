@@ -227,6 +227,14 @@ class ArmModel:
         partials = analytic_jacobian_partials(geometric, self.geometric_jacobian_partials(q), pose[3:], analytic)
         return pose, analytic, partials
 
+    def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Task pose h(q) (m,) and task Jacobian (m, n) with one kinematics pass (the controller's hot path)."""
+        geometric = pin.computeFrameJacobian(self.model, self.data, q, self.tip, pin.LOCAL_WORLD_ALIGNED)
+        pin.updateFramePlacement(self.model, self.data, self.tip)
+        placement = self.data.oMf[self.tip]
+        pose = np.concatenate([placement.translation, euler_zyx(placement.rotation)])
+        return pose[self.rows], analytic_jacobian(geometric, pose[3:])[self.rows]
+
     def analytic_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Task Jacobian J(q) = dh/dq, the task rows of J_A, (m, n), theory.md E14."""
         geometric = self.geometric_jacobian(q)

@@ -42,7 +42,7 @@ from .emulator import (
 from .emulator.protocol import alarm_code
 from .errors import InputError, ToolkitError
 from .gains import GainSet
-from .model import ArmModel
+from .model import ArmModel, pseudo_inverse
 from .robot import Robot
 from .task import Task
 
@@ -130,9 +130,9 @@ class TwoLoopController:
     def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
         """The command for the next period from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55))."""
         x_d, xdot_d, _ = self.task.desired(time_s, self.start_pose, self.robot.task_coordinates)
-        x_error = wrap_angles(x_d - self.arm.pose(q), self.angle_rows)
-        jacobian = self.arm.analytic_jacobian(q)
-        pinv = np.linalg.pinv(jacobian)
+        pose, jacobian = self.arm.pose_and_jacobian(q)
+        x_error = wrap_angles(x_d - pose, self.angle_rows)
+        pinv = pseudo_inverse(jacobian)  # Eq. (3)
         v_desired = pinv @ (xdot_d + self.gains.K @ x_error)
         if self.task.secondary is not None and self.gains.null_space_gain > 0:
             q0dot = self.task.secondary.null_space_velocity(q, self.gains.null_space_gain)
