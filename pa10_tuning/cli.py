@@ -126,6 +126,19 @@ def _build_parser() -> argparse.ArgumentParser:
     control.add_argument("--robot", default=None, help="robot (default: the task's)")
     control.add_argument("--out", type=Path, default=None, help="write log.npz and summary.json here")
     control.set_defaults(handler=_run_control)
+
+    run = commands.add_parser("run", help="the whole pipeline: bounds, certify, tune, simulate, gain files, report")
+    _add_robot_arguments(run)
+    run.add_argument("--task", default="paper_line", help="task file or shipped task name (default paper_line)")
+    run.add_argument("--out", type=Path, default=None, help="output folder (default reports/<robot>/)")
+    run.add_argument("--samples", type=int, default=100_000, help="bounds samples (default 100000)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
+    run.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
+    run.set_defaults(handler=_run_pipeline)
+
+    report = commands.add_parser("report", help="re-render the report of a run folder from its saved results")
+    report.add_argument("--from", dest="source", type=Path, required=True, help="folder written by 'run'")
+    report.set_defaults(handler=_run_report)
     return parser
 
 
@@ -321,6 +334,34 @@ def _run_control(args: argparse.Namespace) -> int:
         for path in result.save(args.out):
             print(f"wrote {path}")
     return 0 if not result.diverged else 1
+
+
+def _run_pipeline(args: argparse.Namespace) -> int:
+    from .pipeline import PipelineOptions, run_pipeline
+
+    if args.tip_frame is not None:
+        raise InputError(
+            "--tip-frame", args.tip_frame, "no tip-frame override for 'run' (put tip_frame in the robot's sidecar)"
+        )
+    options = PipelineOptions(
+        robot=args.robot,
+        task=args.task,
+        out_dir=args.out,
+        samples=args.samples,
+        seed=args.seed,
+        duration_s=args.duration_s,
+    )
+    out = run_pipeline(options)
+    print(f"report: {out / 'report.html'} and {out / 'report.pdf'}")
+    return 0
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from .report import render_report
+
+    for path in render_report(args.source):
+        print(f"wrote {path}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 from .bounds import ModelBounds
-from .fileio import package_versions
+from .fileio import make_readable, package_versions
 from .gains import GainSet
 from .synthesis import SynthesisResult, SynthesizedSet
 from .task import Task
@@ -209,6 +209,7 @@ def _write_all(folder: Path, files: Mapping[str, str]) -> list[Path]:
                 stream.write(text)
                 stream.flush()
                 os.fsync(stream.fileno())
+            make_readable(path)
             temporary.append((Path(path), folder / name))
         for source, target in temporary:
             os.replace(source, target)

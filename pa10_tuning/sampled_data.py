@@ -101,6 +101,7 @@ class LoopCheck:
     gain_margin: float
     phase_margin_deg: float
     ok: bool
+    poles: tuple[complex, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         def finite(v: float) -> float | None:
@@ -113,6 +114,7 @@ class LoopCheck:
             "gain_margin": finite(self.gain_margin),
             "phase_margin_deg": finite(self.phase_margin_deg),
             "ok": self.ok,
+            "poles": [[float(p.real), float(p.imag)] for p in self.poles],
         }
 
 
@@ -155,7 +157,8 @@ def margins(loop: control.TransferFunction, points: int = 4000) -> tuple[float, 
     for i in np.flatnonzero(above[:-1] != above[1:]):
         w = (1.0 - magnitude[i]) / (magnitude[i + 1] - magnitude[i])
         crossing = phase[i] + w * (phase[i + 1] - phase[i])
-        phase_margin = min(phase_margin, 180.0 + (crossing + 180.0) % 360.0 - 180.0)
+        margin = (crossing + 180.0) % 360.0  # distance above -180 deg, in (-180, 180]
+        phase_margin = min(phase_margin, margin - 360.0 if margin > 180.0 else margin)
     gain_margin = math.inf
     wrapped = (phase + 180.0) % 360.0 - 180.0  # -180 deg maps to the wrap point
     for i in np.flatnonzero(np.abs(np.diff(wrapped)) > 180.0):
@@ -167,12 +170,13 @@ def margins(loop: control.TransferFunction, points: int = 4000) -> tuple[float, 
 
 def check_loop(loop: control.TransferFunction, requirement: MarginRequirement) -> LoopCheck:
     """Closed-loop poles (python-control), gain-margin robustness both ways, and the phase margin."""
-    radius = _spectral_radius(loop)
+    poles = control.feedback(loop, 1).poles()
+    radius = float(np.max(np.abs(poles))) if poles.size else 0.0
     stable = radius < 1.0
     robust = stable and _gain_robust(loop, requirement)
     gm_value, pm_value = margins(loop)
     ok = bool(robust and pm_value >= requirement.phase_margin_deg)
-    return LoopCheck(bool(stable), radius, bool(robust), gm_value, pm_value, ok)
+    return LoopCheck(bool(stable), radius, bool(robust), gm_value, pm_value, ok, tuple(complex(p) for p in poles))
 
 
 def _pi_polynomials(gain: float, zero: float, delay_steps: int) -> tuple[np.ndarray, np.ndarray]:

@@ -288,13 +288,16 @@ def build_problem(
     m: int,
     relax_39: bool = False,
     fixed: Mapping[str, np.ndarray] | None = None,
+    ratio_floor: float | None = None,
 ) -> SynthesisProblem:
     """Formulate one of the three problems (see the module docstring) as a casadi ``Opti``.
 
     With ``relax_39`` (the ``implementable`` problem when no set within the limits satisfies (39)),
     the program maximises the (39) ratio ``λmin(K) p_min / (k_J^2/4)`` instead, with the effort checked
-    at |z| = r0 (there is no σ without (39)). ``fixed`` pins some of ``K``, ``p``, ``alpha`` (arrays)
-    to given values, which turns the program into one whose optimum is known in closed form.
+    at |z| = r0 (there is no σ without (39)); with ``ratio_floor`` as well, it keeps that (39) ratio and
+    maximises the integral action Σ log α_j instead (the second, lexicographic stage). ``fixed`` pins
+    some of ``K``, ``p``, ``alpha`` (arrays) to given values, which turns the program into one whose
+    optimum is known in closed form.
     """
     opti = ca.Opti()
     lk, lp, la = opti.variable(m), opti.variable(n), opti.variable(n)
@@ -363,7 +366,7 @@ def build_problem(
     if implementable:
         kp = p + g
         require("effort: |K_p ṽ + K_i ξ| <= τ_max at σ",
-                ca.log(kp) + 0.5 * ca.log(1 + a**2) + lsigma <= np.log(limits.effort_Nm))  # fmt: skip
+                ca.log(kp) + 0.5 * ca.log(1 + a**2) + lsigma <= np.log(limits.effort_Nm) - math.log(1.01))  # fmt: skip
         inset = math.log(1.02)  # stay 2 % inside the tabulated interval: its edges are where a margin is exactly met
         low_table = ca.interpolant(
             "ratio_low", "linear", [limits.log_alpha.tolist()], (limits.log_ratio_low + inset).tolist()
@@ -386,7 +389,11 @@ def build_problem(
         for j in range(n):
             require(f"RMRC slower than inner loop {j + 1}", lkK <= math.log(limits.cascade_ratio) + slowest_inner[j])
 
-    if kind == "implementable" and relax_39:
+    if kind == "implementable" and relax_39 and ratio_floor is not None:
+        require("(39) ratio >= floor", lkmin + lpmin >= math.log(ratio_floor * c.k_J**2 / 4))
+        objective = "-Σ log α_j (integral action), keeping the (39) ratio"
+        opti.minimize(-ca.sum1(la))
+    elif kind == "implementable" and relax_39:
         objective = "-log((39) ratio) = -log(λmin(K) p_min / (k_J^2/4))"
         opti.minimize(-(lkmin + lpmin))
     elif kind == "implementable":
@@ -700,11 +707,15 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
             )  # fmt: skip
         return out
 
-    def best_of(kind: Kind, gamma0: float, relax_39: bool = False) -> SynthesizedSet | None:
+    def best_of(
+        kind: Kind, gamma0: float, relax_39: bool = False, ratio_floor: float | None = None
+    ) -> SynthesizedSet | None:
         candidates = []
         problem_limits = limits
         for _ in range(3):  # tighten the RMRC limit when the cascade with the chosen inner loops fails
-            problem = build_problem(kind, constants, task_c, settings, problem_limits, options, n, m, relax_39)
+            problem = build_problem(
+                kind, constants, task_c, settings, problem_limits, options, n, m, relax_39, ratio_floor=ratio_floor
+            )
             round_candidates = []
             for start in starts(gamma0):
                 start = replace(start, K=np.minimum(start.K, 0.9 * problem_limits.rmrc_gain_max))
@@ -726,6 +737,9 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
             c = s.certificate
             if kind == "implementable":
                 ratio_39 = c.conditions["eq39"].rhs / c.conditions["eq39"].lhs if "eq39" in c.conditions else 0.0
+                if ratio_floor is not None:  # second stage: the most integral action above the ratio floor
+                    integral = float(np.sum(np.log(s.gains.Ki / s.gains.Kp)))
+                    return (0 if s.implementable and ratio_39 >= 0.99 * ratio_floor else 1, -integral)
                 return (0 if s.implementable else 1, c.gap if c.gap is not None else math.inf, -ratio_39)
             score = (
                 c.ultimate_bound
@@ -748,6 +762,13 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
     implementable_set = best_of("implementable", 1.0) if decay["lambda3_max"] > 0 else None
     if implementable_set is None or not implementable_set.implementable:
         implementable_set = best_of("implementable", 1.0, relax_39=True)
+        if implementable_set is not None and implementable_set.implementable:
+            # (39) is out of reach: keep 95 % of the best (39) ratio and take as much integral action as the
+            # limits then allow (the first stage alone drives α to its lower limit, which no arm can use).
+            eq39 = implementable_set.certificate.conditions["eq39"]
+            second = best_of("implementable", 1.0, relax_39=True, ratio_floor=0.95 * eq39.rhs / eq39.lhs)
+            if second is not None and second.implementable:
+                implementable_set = second
     if implementable_set is not None and not implementable_set.implementable:
         implementable_set = None
     if implementable_set is None:

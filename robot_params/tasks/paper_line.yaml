@@ -25,7 +25,7 @@ assumptions:
     The chapter's Table 1 (trajectory values) was lost in extraction. The start configuration, the
     displacements (0.30 m on y, 30 deg on alpha) and the start pose h(q0) = (0.636, -0.277, 0.371) m,
     (-70.2, -5.2, -51.1) deg are this toolkit's choice: along the kinematic RMRC path with the Case A
-    gains, sigma_min(J) stays >= 0.26 (the default s_min is 0.1), |cos beta| >= 0.99 (c_min 0.2) and
+    gains, sigma_min(J) stays >= 0.26 (the default s_min is 0.1), |cos beta| >= 0.99 (default c_min 0.5) and
     every joint below 70 percent of its limit.
   - >-
     r0 = 0.01 allows for the residual error of the joint-space move to the start pose; at rest on the

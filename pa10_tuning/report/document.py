@@ -1,0 +1,392 @@
+"""The report's content as a renderer-independent model: sections of paragraphs, tables and figures.
+
+Both renderers (HTML, PDF) walk the same :class:`Report`, so the two files have the same content.
+Numbers keep the JSON path they come from (``Num.key``), so a test can check every printed number
+against ``results.json``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import figures
+
+
+@dataclass(frozen=True)
+class Num:
+    """A number from results.json, with the dotted path it comes from."""
+
+    value: float | int | bool | None
+    key: str
+    unit: str = ""
+
+    @property
+    def text(self) -> str:
+        return format_number(self.value) + (f" {self.unit}" if self.unit and self.value is not None else "")
+
+
+Cell = str | Num
+
+
+@dataclass(frozen=True)
+class Paragraph:
+    text: str
+    emphasis: bool = False
+
+
+@dataclass(frozen=True)
+class Items:
+    items: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Table:
+    header: tuple[str, ...]
+    rows: tuple[tuple[Cell, ...], ...]
+    caption: str = ""
+
+
+@dataclass(frozen=True)
+class Figure:
+    png: bytes
+    caption: str
+    name: str
+
+
+Block = Paragraph | Items | Table | Figure
+
+
+@dataclass(frozen=True)
+class Section:
+    id: str
+    title: str
+    blocks: tuple[Block, ...]
+
+
+@dataclass(frozen=True)
+class Report:
+    title: str
+    subtitle: str
+    sections: tuple[Section, ...] = field(default=())
+
+
+def format_number(value: Any) -> str:
+    """How every number is printed: 4 significant digits, yes/no for booleans, a dash for none."""
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return "–"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def lookup(results: Mapping[str, Any], key: str) -> Any:
+    """The value at a dotted path of results.json (list indices as integers)."""
+    node: Any = results
+    for part in key.split("."):
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    return node
+
+
+def _num(results: Mapping[str, Any], key: str, unit: str = "") -> Num:
+    return Num(lookup(results, key), key, unit)
+
+
+SET_TITLES = {
+    "paper_case_a": "chapter Case A",
+    "paper_case_b": "chapter Case B",
+    "recommended": "synthesized, recommended",
+    "certified": "synthesized, certified (not implementable)",
+}
+
+
+def _summary(results: Mapping[str, Any]) -> Section:
+    synthesis = results["synthesis"]
+    rows = []
+    for name in results["certificates"]:
+        sampled = results["sampled_data"].get(name, {})
+        rows.append((
+            SET_TITLES.get(name, name),
+            _num(results, f"certificates.{name}.rigorous.certified"),
+            _num(results, f"certificates.{name}.paper.certified"),
+            _num(results, f"certificates.{name}.rigorous.gamma_gap"),
+            Num(sampled.get("ok"), f"sampled_data.{name}.ok") if sampled else "not assessed",
+        ))  # fmt: skip
+    recommended = synthesis.get("recommended")
+    blocks: list[Block] = [
+        Paragraph(synthesis["statement"], emphasis=True),
+        Table(
+            (
+                "gain set",
+                "certified (rigorous)",
+                "certified (paper)",
+                "required / available γ",
+                "sampled-data check passes",
+            ),
+            tuple(rows),
+            "Verdicts. 'Not certified' means Proposition 1's sufficient conditions are not met; it is not a finding of instability.",
+        ),
+    ]
+    if recommended:
+        gains = recommended["gains"]
+        blocks.append(Table(
+            ("recommended gains", "values"),
+            (
+                ("K [1/s]", ", ".join(format_number(v) for v in gains["outer_loop"]["K_per_s"])),
+                ("K_p [N m s/rad]", ", ".join(format_number(v) for v in _as_list(gains["inner_loop"]["Kp_Nm_s_per_rad"]))),
+                ("K_i [N m/rad]", ", ".join(format_number(v) for v in _as_list(gains["inner_loop"]["Ki_Nm_per_rad"]))),
+                ("controller / PI period [s]", f"{gains['controller']['period_s']:g} / {gains['inner_loop']['period_s']:g}"),
+                ("written to", ", ".join(results.get("gain_files", []))),
+            ),
+            "The recommended set, as written to gains.yaml (and gains.json, gains.ros2_control.yaml).",
+        ))  # fmt: skip
+    blocks.append(Items((
+        "Every certificate is conditional: q(t) must stay in the domain D_q of the bounds, and the analysis is in continuous time without friction or saturation.",
+        "The model constants are sampled bounds (estimates with safety factors), not proofs.",
+        "The sampled-data check is decoupled per axis on a rigid, frictionless model.",
+    )))  # fmt: skip
+    return Section("summary", "Summary", tuple(blocks))
+
+
+def _as_list(value: Any) -> list[Any]:
+    return value if isinstance(value, list) else [value]
+
+
+def _model(results: Mapping[str, Any]) -> Section:
+    robot = results["inputs"]["robot"]
+    rows = (
+        ("robot", robot["name"]),
+        ("URDF", robot["urdf"]),
+        ("sidecar", robot.get("sidecar") or "none"),
+        ("model hash", robot["model_hash"]),
+        ("joints", ", ".join(robot["joint_names"])),
+        ("tip frame, task coordinates", f"{robot['tip_frame']}; {', '.join(robot['task_coordinates'])}"),
+        ("task", f"{results['inputs']['task']['name']} ({results['inputs']['task']['source']})"),
+        ("versions", ", ".join(f"{k} {v}" for k, v in results["versions"].items())),
+    )
+    assumptions = tuple(f"{label}: {text}" for label, text in robot.get("assumptions", {}).items())
+    task_assumptions = tuple(results["inputs"]["task"].get("assumptions", []))
+    blocks: list[Block] = [Table(("item", "value"), rows), Paragraph("Sources: " + robot.get("sources", "not stated"))]
+    if assumptions:
+        blocks += [Paragraph("Assumptions of the model:"), Items(assumptions)]
+    if task_assumptions:
+        blocks += [Paragraph("Assumptions of the task:"), Items(task_assumptions)]
+    return Section("model", "Model and provenance", tuple(blocks))
+
+
+def _bounds(results: Mapping[str, Any]) -> Section:
+    bounds = results["bounds"]
+    rows = []
+    for name, record in bounds["constants"].items():
+        base = f"bounds.constants.{name}"
+        rows.append((
+            f"{name} ({record['symbol']})",
+            _num(results, f"{base}.sampled"),
+            _num(results, f"{base}.refined"),
+            _num(results, f"{base}.safety_factor"),
+            _num(results, f"{base}.value"),
+            record["unit"],
+            record["over"],
+            ", ".join(f"{math.degrees(v):.0f}" for v in record["at_q"]),
+        ))  # fmt: skip
+    domain = bounds["domain"]
+    blocks: tuple[Block, ...] = (
+        Paragraph(bounds["statement"]),
+        Paragraph(
+            f"Domain: {domain['box_source']} box; Jacobian constants over D_q where σmin(J_A) ≥ {domain['s_min']:g} and "
+            f"|cos β| ≥ {domain['c_min']:g}; {bounds['sampling']['samples']} samples (seed {bounds['sampling']['seed']}), "
+            f"{bounds['sampling']['admissible_samples']} in D_q. {domain['statement']}"
+        ),
+        Table(
+            ("constant", "sampled", "refined", "safety factor", "value used", "unit", "over", "at q [deg]"), tuple(rows)
+        ),
+        Figure(figures.histograms(results), "Histograms of the sampled λmin{M}, λmax{M} and σmin(J).", "histograms"),
+    )
+    return Section("bounds", "Model-constant bounds", blocks)
+
+
+def _conditions(results: Mapping[str, Any]) -> Section:
+    header = (
+        "gain set",
+        "mode",
+        "(33)",
+        "(39)",
+        "(48)",
+        "(49)",
+        "λ1",
+        "λ3",
+        "ς2",
+        "required γ (min θ)",
+        "available γ",
+        "ultimate bound",
+    )
+    rows = []
+    for name, modes in results["certificates"].items():
+        for mode, certificate in modes.items():
+            base = f"certificates.{name}.{mode}"
+            cells: list[Cell] = [SET_TITLES.get(name, name), mode]
+            for condition in ("eq33", "eq39", "eq48", "eq49"):
+                record = certificate["conditions"].get(condition)
+                if record is None:
+                    cells.append("not assessed")
+                else:
+                    held = "holds" if record["holds"] else "fails"
+                    required = "" if record["required"] else " (not required)"
+                    cells.append(f"{held}{required}, margin {format_number(record['margin'])}")
+            cells += [
+                _num(results, f"{base}.lambda1"), _num(results, f"{base}.lambda3"),
+                Num(certificate["varsigma"][2], f"{base}.varsigma.2") if certificate.get("varsigma") else "–",
+                _num(results, f"{base}.gamma_required_min"), _num(results, f"{base}.gamma_available"),
+                _num(results, f"{base}.ultimate_bound"),
+            ]  # fmt: skip
+            rows.append(tuple(cells))
+    first = next(iter(results["certificates"].values()), {}).get("rigorous", {})
+    blocks: tuple[Block, ...] = (
+        Paragraph(
+            "Conditions of Proposition 1: (33) is the printed P1 > 0 (required in paper mode only; the rigorous mode uses the "
+            "improved P1*), (39) is Q > 0, (48)/(D6) compares the required excess gain γ with the available one, (49) is the "
+            "admissible range of ε. Margins are 1 − lhs/rhs: positive when the condition holds."
+        ),
+        Table(header, tuple(rows), "Paper mode: printed P1, (48) as printed, ς variant A. Rigorous mode: P1*, factor 4 (D6), ς variant B, E1."),
+        Figure(figures.gamma_gap(results), "The γ gap: required (min over θ) against available, log scale.", "gamma_gap"),
+        Paragraph("Assumptions listed by the certificates:"),
+        Items(tuple(first.get("assumptions", []))),
+    )  # fmt: skip
+    return Section("conditions", "The certificate: conditions and margins", blocks)
+
+
+def _synthesis(results: Mapping[str, Any]) -> Section:
+    synthesis = results["synthesis"]
+    rows = []
+    for name, report in results["sampled_data"].items():
+        for record in report.get("inner") or []:
+            rows.append((
+                SET_TITLES.get(name, name), str(record["joint"]),
+                Num(record["at_M_min"]["spectral_radius"], f"sampled_data.{name}.inner.{record['joint'] - 1}.at_M_min.spectral_radius"),
+                Num(record["at_M_max"]["phase_margin_deg"], f"sampled_data.{name}.inner.{record['joint'] - 1}.at_M_max.phase_margin_deg"),
+                Num(record["at_M_min"]["phase_margin_deg"], f"sampled_data.{name}.inner.{record['joint'] - 1}.at_M_min.phase_margin_deg"),
+                Num(record["ok"], f"sampled_data.{name}.inner.{record['joint'] - 1}.ok"),
+            ))  # fmt: skip
+    options = synthesis["options"]
+    blocks: tuple[Block, ...] = (
+        Paragraph(
+            f"Synthesis in {options['mode']} mode, objective {options['objective']}; PI at {options['inner_period_s']:g} s, RMRC at "
+            f"{options['controller_period_s']:g} s, {options['delay_steps']} sample of delay; required gain margin "
+            f"{options['gain_margin']:g}, phase margin {options['phase_margin_deg']:g}°. casadi/Ipopt solves the nonconvex "
+            "programs, cvxpy/Clarabel the LMI bounds; every candidate is re-certified and re-checked."
+        ),
+        Table(
+            (
+                "gain set",
+                "joint",
+                "max |pole| (smallest M_jj)",
+                "PM at largest M_jj [deg]",
+                "PM at smallest M_jj [deg]",
+                "passes",
+            ),
+            tuple(rows),
+            "Sampled-data check of each joint's PI loop (python-control), decoupled, rigid and frictionless.",
+        ),
+        Figure(figures.poles(results), "Closed-loop poles of the PI loops as implemented.", "poles"),
+        Figure(figures.effort(results), "Effort use of the synthesized sets at the certificate's σ.", "effort"),
+    )
+    return Section("synthesis", "Synthesized gains and their sampled-data margins", blocks)
+
+
+def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
+    rows = []
+    for name, summary in results["simulations"].items():
+        base = f"simulations.{name}"
+        rows.append((
+            figures.CASE_LABELS.get(name, name), summary["ended"],
+            _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
+            _num(results, f"{base}.max_z_norm"),
+        ))  # fmt: skip
+    frame_rows = []
+    for name, summary in results["simulations"].items():
+        frames = summary.get("frames")
+        if frames:
+            base = f"simulations.{name}.frames"
+            frame_rows.append((
+                figures.CASE_LABELS.get(name, name), _num(results, f"{base}.frames_received"), _num(results, f"{base}.replies_sent"),
+                _num(results, f"{base}.rejected_total"), _num(results, f"{base}.watchdog_trips"),
+            ))  # fmt: skip
+    blocks: list[Block] = [
+        Table(
+            ("run", "ended", "RMS(p̃)", "RMS(φ̃)", "max ‖z‖"),
+            tuple(rows),
+            "RMS over the task duration, as in the chapter's Table 3: Case A 4.379 / 0.021, Case B 1.816 / 0.015, Case C 6.065 / 0.014 "
+            "(units not printed; Table 1's trajectory was lost, so only orders of magnitude compare).",
+        ),
+        Figure(figures.tracking(results, folder), "‖p̃(t)‖ and ‖φ̃(t)‖, like the chapter's Figs. 9 and 10.", "tracking"),
+        Figure(
+            figures.z_norm(results, folder), "‖z(t)‖ against σ and the ultimate bound of the certified run.", "z_norm"
+        ),
+        Figure(
+            figures.torques(results, folder),
+            "Joint torques over the robot file's effort limits. The emulated drives saturate at their own rated torque (4096 counts, 4.64/2.0/0.29 N m motor-side times the gear ratio 50), which can exceed the robot file's limits.",
+            "torques",
+        ),
+    ]
+    certified = results["simulations"].get("certified_ideal", {}).get("certificate")
+    if certified and certified.get("sigma") is not None:
+        blocks.insert(1, Paragraph(
+            f"Continuous-time run of the certified set: max ‖z‖ ≤ σ = {format_number(certified['sigma'])}: "
+            f"{format_number(certified['max_z_within_sigma'])}; the ultimate bound is {format_number(certified['ultimate_bound'])}."
+        ))  # fmt: skip
+    blocks.append(
+        Table(
+            ("run", "frames received", "replies", "rejected", "watchdog trips"),
+            tuple(frame_rows),
+            "Emulator statistics.",
+        )
+    )
+    return Section("simulation", "Simulation against the emulated servo cabinet", tuple(blocks))
+
+
+LIMITATIONS = (
+    "The certificate is about a model: a rigid arm with the sampled model constants, driven in continuous time by an exact PI and RMRC. The real controller samples at 10 ms and the drives at 400 µs; that is not covered.",
+    "Friction, torque saturation and integrator wind-up are not in the proof. The chapter attributes Case A's error peaks to static friction.",
+    "The drives' own velocity PI and current loop (velocity mode, Cases B and C) are unknown, so their Proposition 1 cannot be evaluated.",
+    "Harmonic-drive compliance, measurement noise and velocity estimation are not modelled.",
+    "Nothing in the proof keeps the arm away from kinematic or representation singularities: the certificate holds only while q(t) stays in the domain D_q of the bounds.",
+    "The result is semi-global: it holds for initial errors up to r0 only, and its numbers depend on mixing metres, radians and radians per second in one norm.",
+    "A failed certificate is not a finding of instability: the bounds are conservative by many orders of magnitude (theory.md §8.3).",
+)
+
+
+def build_report(results: Mapping[str, Any], folder: Path) -> Report:
+    """The whole report from a run folder's results.json content."""
+    robot = results["inputs"]["robot"]["name"]
+    return Report(
+        title=f"Stability report: {robot}, task {results['inputs']['task']['name']}",
+        subtitle="RMRC + joint-velocity PI, Proposition 1 of Campa et al. (2010), checked against a sampled-data model and simulation",
+        sections=(
+            _summary(results),
+            _model(results),
+            _bounds(results),
+            _conditions(results),
+            _synthesis(results),
+            _simulation(results, folder),
+            Section("limitations", "Limitations of the certificate", (Items(LIMITATIONS),)),
+        ),
+    )
+
+
+def all_numbers(report: Report) -> Sequence[Num]:
+    """Every :class:`Num` in the report (for tests)."""
+    out = []
+    for section in report.sections:
+        for block in section.blocks:
+            if isinstance(block, Table):
+                out += [cell for row in block.rows for cell in row if isinstance(cell, Num)]
+    return out

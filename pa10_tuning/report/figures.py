@@ -1,0 +1,208 @@
+"""Figures of the stability report (matplotlib, Agg), drawn from saved results only.
+
+Every function takes the ``results.json`` mapping (and the run folder for simulation logs) and
+returns PNG bytes; nothing here recomputes a stage.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+DPI = 80
+CASE_LABELS = {
+    "case_a": "Case A (chapter gains, no friction)",
+    "case_a_viscous": "Case A (chapter gains, placeholder viscous friction)",
+    "case_b": "Case B (chapter gains, drives' PI)",
+    "recommended": "recommended synthesized set (torque mode)",
+    "certified_ideal": "certified synthesized set (continuous time)",
+}
+
+
+def _png(figure: plt.Figure) -> bytes:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None})
+    plt.close(figure)
+    return buffer.getvalue()
+
+
+def histograms(results: Mapping[str, Any]) -> bytes:
+    """Sampled λmin{M(q)}, λmax{M(q)} and σmin(J(q)) over the box, with s_min and the bounds marked."""
+    bounds = results["bounds"]
+    figure, axes = plt.subplots(1, 3, figsize=(11, 3.0))
+    specs = (
+        ("lambda_min_M", "λmin(M(q)) [kg m²]", bounds["constants"]["lambda_min_M"]["value"]),
+        ("lambda_max_M", "λmax(M(q)) [kg m²]", bounds["constants"]["lambda_max_M"]["value"]),
+        ("sigma_min_J", "σmin(J_A(q))", bounds["domain"]["s_min"]),
+    )
+    for axis, (key, label, marker) in zip(axes, specs, strict=True):
+        histogram = bounds["histograms"][key]
+        edges, counts = np.array(histogram["edges"]), np.array(histogram["counts"][1:-1])
+        used = np.flatnonzero(counts)
+        if used.size:
+            lo, hi = max(used[0] - 2, 0), min(used[-1] + 3, counts.size)
+            axis.stairs(counts[lo:hi], edges[lo : hi + 1], fill=True, color="#4c72b0", alpha=0.8)
+            axis.set_xscale("log")
+            axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        axis.axvline(marker, color="#c44e52", lw=1.5, label="s_min" if key == "sigma_min_J" else "bound used")
+        axis.set_xlabel(label)
+        axis.set_ylabel("samples")
+        axis.legend(fontsize=8)
+    figure.suptitle(
+        f"Sampled over {bounds['sampling']['samples']} configurations (seed {bounds['sampling']['seed']})", fontsize=10
+    )
+    return _png(figure)
+
+
+def gamma_gap(results: Mapping[str, Any]) -> bytes:
+    """log10 of the required (min over θ) and the available γ for every assessed set and mode."""
+    labels, required, available = [], [], []
+    for name, modes in results["certificates"].items():
+        for mode, certificate in modes.items():
+            if certificate.get("gamma_required_min") is None or certificate.get("gamma_available") is None:
+                continue
+            labels.append(f"{name}\n{mode}")
+            required.append(math.log10(certificate["gamma_required_min"]))
+            available.append(math.log10(max(certificate["gamma_available"], 1e-300)))
+    figure, axis = plt.subplots(figsize=(max(6, 1.2 * len(labels)), 3.4))
+    x = np.arange(len(labels))
+    axis.bar(x - 0.2, required, 0.4, label="required γ (min over θ)", color="#c44e52")
+    axis.bar(x + 0.2, available, 0.4, label="available γ_min", color="#55a868")
+    axis.set_xticks(x, labels, fontsize=8)
+    axis.set_ylabel("log10 γ [N m s/rad]")
+    axis.axhline(0, color="black", lw=0.5)
+    axis.legend(fontsize=8)
+    axis.set_title("Required versus available excess gain γ (Eq. (48)/(D6)); certified when green ≥ red", fontsize=10)
+    return _png(figure)
+
+
+def poles(results: Mapping[str, Any]) -> bytes:
+    """Closed-loop poles of every joint's sampled PI loop (python-control), per assessed gain set."""
+    sets = [(name, report) for name, report in results["sampled_data"].items() if report.get("inner")]
+    figure, axes = plt.subplots(1, max(len(sets), 1), figsize=(3.6 * max(len(sets), 1), 3.6), squeeze=False)
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 200))
+    for axis, (name, report) in zip(axes[0], sets, strict=False):
+        axis.plot(circle.real, circle.imag, color="black", lw=0.8)
+        colours = plt.cm.viridis(np.linspace(0, 0.9, len(report["inner"])))
+        radius = 1.0
+        for record, colour in zip(report["inner"], colours, strict=True):
+            for key, marker in (("at_M_min", "x"), ("at_M_max", "o")):
+                points = np.array(record[key]["poles"]) if record[key]["poles"] else np.zeros((0, 2))
+                if points.size:
+                    axis.scatter(points[:, 0], points[:, 1], marker=marker, s=18, color=colour,
+                                 facecolors="none" if marker == "o" else colour, label=f"joint {record['joint']}" if key == "at_M_min" else None)  # fmt: skip
+                    radius = max(radius, float(np.max(np.hypot(points[:, 0], points[:, 1]))))
+        limit = min(max(1.2, 1.1 * radius), 6.0)
+        axis.set_xlim(-limit, limit)
+        axis.set_ylim(-limit, limit)
+        axis.set_aspect("equal")
+        axis.set_title(f"{name}: PI at {report['inner_period_s']:g} s", fontsize=9)
+        axis.legend(fontsize=6, loc="lower left")
+    figure.suptitle(
+        "Closed-loop poles of the inner PI loops (x: smallest M_jj, o: largest); stable inside the circle", fontsize=10
+    )
+    return _png(figure)
+
+
+def effort(results: Mapping[str, Any]) -> bytes:
+    """Effort use sqrt(K_p² + K_i²) σ / τ_max per joint for the synthesized sets (log scale)."""
+    synthesis = results["synthesis"]
+    figure, axis = plt.subplots(figsize=(7, 3.0))
+    entries = [
+        ("recommended", synthesis.get("recommended")),
+        ("certified, not implementable", synthesis.get("certified_not_implementable")),
+    ]
+    width = 0.4
+    for offset, (label, item) in zip((-0.2, 0.2), entries, strict=True):
+        if not item:
+            continue
+        use = np.array([u if u is not None else np.nan for u in item["effort_use"]], dtype=float)
+        x = np.arange(1, use.size + 1)
+        axis.bar(x + offset, use, width, label=label)
+    axis.axhline(1.0, color="#c44e52", lw=1.2, label="effort limit")
+    axis.set_yscale("log")
+    axis.set_xlabel("joint")
+    axis.set_ylabel("PI torque bound / limit")
+    axis.legend(fontsize=8)
+    return _png(figure)
+
+
+def _logs(results: Mapping[str, Any], folder: Path) -> dict[str, dict[str, np.ndarray]]:
+    logs = {}
+    for name, summary in results["simulations"].items():
+        path = folder / summary["log"]
+        if path.is_file():
+            with np.load(path) as data:
+                logs[name] = {k: data[k] for k in data.files}
+    return logs
+
+
+def tracking(results: Mapping[str, Any], folder: Path) -> bytes:
+    """‖p̃(t)‖ and ‖φ̃(t)‖ for every simulated case, like the chapter's Figs. 9 and 10."""
+    coordinates = results["inputs"]["robot"]["task_coordinates"]
+    position = [i for i, c in enumerate(coordinates) if c in ("x", "y", "z")]
+    angles = [i for i, c in enumerate(coordinates) if c in ("alpha", "beta", "gamma")]
+    figure, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+    for name, log in _logs(results, folder).items():
+        if log["t"].size == 0:
+            continue
+        label = CASE_LABELS.get(name, name)
+        axes[0].semilogy(
+            log["t"], np.maximum(np.linalg.norm(log["x_error"][:, position], axis=1) * 1e3, 1e-6), label=label, lw=1
+        )
+        if angles:
+            axes[1].semilogy(
+                log["t"], np.maximum(np.linalg.norm(log["x_error"][:, angles], axis=1), 1e-9), label=label, lw=1
+            )
+    axes[0].set_ylabel("‖p̃‖ [mm]")
+    axes[1].set_ylabel("‖φ̃‖ [rad]")
+    for axis in axes:
+        axis.set_xlabel("t [s]")
+        axis.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    return _png(figure)
+
+
+def z_norm(results: Mapping[str, Any], folder: Path) -> bytes:
+    """‖z(t)‖ of every run, with σ and the ultimate bound of the certified run when there is one."""
+    figure, axis = plt.subplots(figsize=(8, 3.2))
+    for name, log in _logs(results, folder).items():
+        if log["t"].size:
+            axis.semilogy(log["t"], np.maximum(log["z_norm"], 1e-9), label=CASE_LABELS.get(name, name), lw=1)
+    certified = results["simulations"].get("certified_ideal", {}).get("certificate") or {}
+    if certified.get("sigma") is not None:
+        axis.axhline(certified["sigma"], color="#c44e52", ls="--", label="σ (uniform bound, certified)")
+        axis.axhline(certified["ultimate_bound"], color="#8172b2", ls=":", label="κη̄ (ultimate bound, certified)")
+    axis.set_xlabel("t [s]")
+    axis.set_ylabel("‖z‖ (SI)")
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=7)
+    return _png(figure)
+
+
+def torques(results: Mapping[str, Any], folder: Path) -> bytes:
+    """Joint torques over their effort limits against time, for the sampled runs."""
+    limits = np.array(results["inputs"]["robot"]["effort_limit_Nm"], dtype=float)
+    logs = {k: v for k, v in _logs(results, folder).items() if k != "certified_ideal" and v["t"].size}
+    figure, axes = plt.subplots(
+        1, max(len(logs), 1), figsize=(3.8 * max(len(logs), 1), 3.0), squeeze=False, sharey=True
+    )
+    for axis, (name, log) in zip(axes[0], logs.items(), strict=False):
+        ratio = np.abs(log["tau"]) / limits
+        for j in range(ratio.shape[1]):
+            axis.plot(log["t"], ratio[:, j], lw=0.8, label=f"joint {j + 1}")
+        axis.axhline(1.0, color="#c44e52", lw=1.2)
+        axis.set_title(CASE_LABELS.get(name, name), fontsize=8)
+        axis.set_xlabel("t [s]")
+    axes[0][0].set_ylabel("|τ_j| / τ_max,j (robot file)")
+    axes[0][0].legend(fontsize=6)
+    return _png(figure)

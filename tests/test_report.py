@@ -1,0 +1,128 @@
+"""The one-command pipeline and its report (HTML parsed, PDF read back, headless Chromium)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from bs4 import BeautifulSoup
+from pypdf import PdfReader
+
+from pa10_tuning.cli import main
+from pa10_tuning.pipeline import PipelineOptions, run_pipeline
+from pa10_tuning.report.document import format_number, lookup
+
+SECTIONS = ("summary", "model", "bounds", "conditions", "synthesis", "simulation", "limitations")
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "pa10"
+    options = PipelineOptions(out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False)
+    return run_pipeline(options)
+
+
+@pytest.fixture(scope="module")
+def results(run_folder) -> dict:
+    return json.loads((run_folder / "results.json").read_text())
+
+
+def test_pipeline_writes_every_stage(run_folder, results):
+    names = ("bounds.json", "results.json", "report.html", "report.pdf", "gains/gains.yaml", "gains/gains.json",
+             "gains/gains.ros2_control.yaml", "certificates/paper_case_a_rigorous.json")  # fmt: skip
+    for name in names:
+        assert (run_folder / name).is_file(), name
+    assert set(results["certificates"]) >= {"paper_case_a", "paper_case_b", "recommended"}
+    assert set(results["simulations"]) >= {"case_a", "case_b", "recommended"}
+    for summary in results["simulations"].values():
+        assert (run_folder / summary["log"]).is_file()
+    assert results["simulations"]["case_b"]["ended"] == "completed"
+
+
+def test_html_has_every_section_and_the_json_numbers(run_folder, results):
+    soup = BeautifulSoup((run_folder / "report.html").read_text(encoding="utf-8"), "html.parser")
+    for section in SECTIONS:
+        assert soup.find("section", id=section) is not None, section
+    cells = soup.find_all(attrs={"data-key": True})
+    assert len(cells) > 100
+    for cell in cells:
+        expected = lookup(results, cell["data-key"])
+        value = json.loads(cell["data-value"])
+        if isinstance(expected, float) and isinstance(value, float):
+            assert math.isclose(value, expected, rel_tol=0, abs_tol=0), cell["data-key"]
+        else:
+            assert value == expected, cell["data-key"]
+        assert cell.get_text().split(" ")[0] == format_number(expected).split(" ")[0], cell["data-key"]
+    statement = soup.find("p", class_="emphasis").get_text()
+    assert statement == results["synthesis"]["statement"]
+    images = soup.find_all("img")
+    assert len(images) >= 7 and all(img["src"].startswith("data:image/png;base64,") for img in images)
+    assert not soup.find_all("link") and not soup.find_all("script")  # self-contained
+
+
+def test_pdf_has_the_same_content(run_folder, results):
+    reader = PdfReader(run_folder / "report.pdf")
+    assert len(reader.pages) >= 6
+    text = "\n".join(page.extract_text() for page in reader.pages)
+    for title in ("Summary", "Model and provenance", "Model-constant bounds", "The certificate: conditions and margins",
+                  "Synthesized gains and their sampled-data margins", "Simulation against the emulated servo cabinet",
+                  "Limitations of the certificate"):  # fmt: skip
+        assert title in text
+    for key in (
+        "bounds.constants.k_C.value",
+        "bounds.constants.lambda_min_M.value",
+        "simulations.case_b.rms_position_error_mm",
+    ):
+        assert format_number(lookup(results, key)) in text, key
+    assert results["inputs"]["robot"]["model_hash"][:20] in text
+
+
+def test_report_from_saved_results_rerenders_identically(run_folder, capsys):
+    before = (run_folder / "report.html").read_bytes()
+    assert main(["report", "--from", str(run_folder)]) == 0
+    assert "report.pdf" in capsys.readouterr().out
+    assert (run_folder / "report.html").read_bytes() == before
+
+
+def test_report_from_a_folder_without_results_exits_2(tmp_path, capsys):
+    assert main(["report", "--from", str(tmp_path)]) == 2
+    assert "expected a folder written by 'pa10-tune run'" in capsys.readouterr().err
+
+
+def test_same_inputs_give_the_same_numbers(tmp_path, results):
+    again = run_pipeline(
+        PipelineOptions(out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False)
+    )
+    second = json.loads((again / "results.json").read_text())
+
+    def numbers(document: dict) -> dict:
+        document = json.loads(json.dumps(document))
+        document.pop("wall_time_s")
+        document["bounds"].pop("wall_time_s")
+        for summary in document["simulations"].values():
+            summary.pop("log", None)
+        return document
+
+    assert numbers(second) == numbers(results)
+
+
+@pytest.mark.browser
+def test_report_renders_in_headless_chromium(run_folder, tmp_path):
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert chromium, "Debian's chromium package is required for the browser test (.ci/run installs it)"
+    screenshot = tmp_path / "report.png"
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,2000"]  # fmt: skip
+    url = (run_folder / "report.html").resolve().as_uri()
+    dom = subprocess.run([chromium, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=120, check=True)
+    soup = BeautifulSoup(dom.stdout, "html.parser")
+    assert all(soup.find("section", id=s) for s in SECTIONS)
+    shot = subprocess.run(
+        [chromium, *flags, f"--screenshot={screenshot}", url], capture_output=True, text=True, timeout=120
+    )
+    assert shot.returncode == 0 and screenshot.stat().st_size > 50_000
