@@ -48,6 +48,25 @@ def write_atomic(path: str | Path, content: str | bytes) -> Path:
     return target
 
 
+def jsonable(value: Any) -> Any:
+    """A JSON/YAML-safe copy: numpy arrays and scalars to Python, tuples to lists, non-finite floats to None."""
+    import math
+
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def write_json_atomic(path: str | Path, document: Any) -> Path:
     """Serialise ``document`` as indented, strictly valid JSON (no NaN) and write it atomically."""
     return write_atomic(path, json.dumps(document, indent=2, allow_nan=False) + "\n")

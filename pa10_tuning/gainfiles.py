@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -32,7 +31,7 @@ import numpy as np
 import yaml
 
 from .bounds import ModelBounds
-from .fileio import make_readable, package_versions
+from .fileio import jsonable, make_readable, package_versions
 from .gains import GainSet
 from .synthesis import SynthesisResult, SynthesizedSet
 from .task import Task
@@ -43,21 +42,6 @@ CERTIFIED_ONLY_FILE = "gains.certified_not_implementable.yaml"
 def file_hash(path: str | Path) -> str:
     """``sha256:<hex>`` of a file's bytes."""
     return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def _clean(value: Any) -> Any:
-    """JSON/YAML-safe: numpy to Python, non-finite floats to None, tuples to lists."""
-    if isinstance(value, Mapping):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    if isinstance(value, np.generic):
-        return _clean(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def gain_document(
@@ -95,7 +79,7 @@ def gain_document(
     }
     document = item.gains.to_dict()
     document["provenance"] = provenance
-    return _clean(document)
+    return jsonable(document)
 
 
 def ros2_control_document(gains: GainSet, joint_names: Sequence[str], effort_Nm: np.ndarray) -> dict[str, Any]:
@@ -147,7 +131,7 @@ def ros2_control_document(gains: GainSet, joint_names: Sequence[str], effort_Nm:
 
 
 def _yaml(document: Mapping[str, Any], header: str) -> str:
-    body = yaml.safe_dump(_clean(document), sort_keys=False, allow_unicode=True, width=100)
+    body = yaml.safe_dump(jsonable(document), sort_keys=False, allow_unicode=True, width=100)
     return "".join(f"# {line}\n" for line in header.splitlines()) + body
 
 

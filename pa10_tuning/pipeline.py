@@ -13,7 +13,6 @@ loop for the certified synthesized set.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,7 +21,7 @@ from typing import Any
 
 from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_model_bounds
 from .certificate import CertificateOptions, certify
-from .fileio import package_versions, write_json_atomic
+from .fileio import jsonable, package_versions, write_json_atomic
 from .gainfiles import write_gain_files
 from .gains import GainSet, load_gains
 from .robot import Robot, load_robot
@@ -191,7 +190,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
 
     results["simulations"] = stages.run("simulate", run_simulations)
     results["wall_time_s"] = {"compute": time.perf_counter() - started}
-    write_json_atomic(out / "results.json", _clean(results))
+    write_json_atomic(out / "results.json", jsonable(results))
     stages.run("report (HTML and PDF)", lambda: render_report(out))
     return out
 
@@ -203,19 +202,3 @@ def _synthesized(synthesis: Any) -> dict[str, SynthesizedSet]:
     if synthesis.certified is not None and synthesis.certified is not synthesis.recommended:
         sets["certified"] = synthesis.certified
     return sets
-
-
-def _clean(value: Any) -> Any:
-    import numpy as np
-
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    if isinstance(value, np.generic):
-        return _clean(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

@@ -32,7 +32,7 @@ from scipy.integrate import solve_ivp
 from .certificate import Certificate
 from .emulator import Cabinet, CabinetSettings, CabinetState, DriveSettings, LockstepLink
 from .errors import InputError
-from .fileio import write_atomic, write_json_atomic
+from .fileio import jsonable, write_atomic, write_json_atomic
 from .gains import GainSet
 from .model import ArmModel
 from .robot import Robot
@@ -171,22 +171,8 @@ class SimulationResult:
         np.savez_compressed(buffer, **{k: np.asarray(v) for k, v in self.log.items()})
         return [
             write_atomic(folder / "log.npz", buffer.getvalue()),
-            write_json_atomic(folder / "summary.json", _jsonable(self.summary)),
+            write_json_atomic(folder / "summary.json", jsonable(self.summary)),
         ]
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return _jsonable(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _rms(values: np.ndarray, times: np.ndarray, window_s: float) -> float:

@@ -50,6 +50,7 @@ from .certificate import (
     ModelConstants,
     TaskConstants,
     certify,
+    disturbance_coefficients,
     task_constants,
 )
 from .errors import InputError
@@ -341,7 +342,8 @@ def build_problem(
         require("λ3 <= λmin(Q block)", ca.exp(l3) * _block_max(kmin, 0.5 * c.k_J, pmin) <= q_det)
         require("λ3 <= α_j^2 p_j", l3 <= 2 * la + lp)
         # ς of (D14) at k_K and α_max.
-        s0, s1, s2 = _varsigma(constants, task, settings, kK, alpha)
+        terms = disturbance_coefficients(constants, task, kK, alpha, settings)  # (D14), on casadi expressions
+        s0, s1, s2 = terms["varsigma0"], terms["varsigma1"], terms["varsigma2"]
         u, v = s1 / s2, s0 / s2
         eta = (theta * u + ca.sqrt(theta**2 * u**2 + 4 * theta * (1 - theta) * v)) / (2 * (1 - theta))
         require("σ >= κ η̄", lsigma >= log_kappa + ca.log(eta))
@@ -413,28 +415,6 @@ def build_problem(
     }  # fmt: skip
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 3000, "tol": 1e-9})
     return SynthesisProblem(kind, objective, opti, variables, tuple(names), n, m)
-
-
-def _varsigma(
-    c: ModelConstants, task: TaskConstants, settings: AnalysisSettings, kK: Any, alpha: Any
-) -> tuple[Any, Any, Any]:
-    """ς0, ς1, ς2 of theory.md (D14) as casadi expressions (the same formulas as the certificate's)."""
-    a = c.k_Jp * task.B_v
-    b = c.k_Jp * kK
-    use_e1 = settings.null_space and task.has_null_space
-    c0 = task.c0 if use_e1 else 0.0
-    c1 = c0 * (c.k_dJp_rate * c.k_J + c.k_Jp * c.k_H) + task.h0 if use_e1 else 0.0
-    a_n = a + c0
-    if settings.variant == "A":
-        d0, d1, d2 = c.k_dJp * task.B_v, c.k_dJp * kK, 0.0
-    else:
-        d0 = c.k_dJp_rate * a_n * task.B_v
-        d1 = c.k_dJp_rate * (a_n * kK + (b + 1) * task.B_v)
-        d2 = c.k_dJp_rate * (b + 1) * kK
-    s0 = c.k_M * (d0 + c.k_Jp * task.B_a + c1 * a_n) + c.k_C * a_n**2 + c.k_g
-    s1 = c.k_M * (d1 + c.k_Jp * kK * (kK + c.k_J) + c1 * (b + 1) + alpha) + c.k_C * a_n * (2 * b + 1 + alpha)
-    s2 = c.k_M * d2 + c.k_C * (b + 1) * (b + alpha)
-    return s0, s1, s2
 
 
 @dataclass(frozen=True)
