@@ -646,19 +646,20 @@ def refine_extreme(
         return float(evaluate(arm, q[None, :], domain).values[name][0])
 
     start_value = value_at(start)
-    best = [start_value, start.copy()]
+    best_value, best_q = start_value, start.copy()
 
     def objective(q: np.ndarray) -> float:
+        nonlocal best_value, best_q
         value = value_at(q)
         if not math.isfinite(value):  # left D_q: worse than the start, growing with the distance
             return sign * start_value + 1.0 + float(np.linalg.norm(q - start))
-        if sign * value < sign * best[0]:
-            best[0], best[1] = value, q.copy()
+        if sign * value < sign * best_value:
+            best_value, best_q = value, q.copy()
         return sign * value
 
     bounds = list(zip(domain.lower_rad, domain.upper_rad, strict=True))
     optimize.minimize(objective, start, method="Powell", bounds=bounds, options={"maxfev": evaluations, "xtol": 1e-6})
-    return float(best[0]), tuple(float(v) for v in best[1])
+    return float(best_value), tuple(float(v) for v in best_q)
 
 
 def _batches(samples: int, batch_size: int) -> Iterator[tuple[int, int]]:

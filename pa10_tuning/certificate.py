@@ -364,12 +364,13 @@ def nominal_decay(
 
 
 def disturbance_coefficients(
-    constants: ModelConstants, task: TaskConstants, k_K: float, alpha_max: float, settings: AnalysisSettings
-) -> dict[str, float]:
+    constants: ModelConstants, task: TaskConstants, k_K: Any, alpha_max: Any, settings: AnalysisSettings
+) -> dict[str, Any]:
     """ς0, ς1, ς2 of Eq. (26) by theory.md (D14); variant A reduces to (D10), B to (D11) without E1.
 
     ``a = k_Jp B_v``, ``b = k_Jp k_K``; with E1, ``a_N = a + c0`` and
     ``c1 = c0 (k'_dJp k_J + k_Jp k_H) + h0``. α is α_max for per-joint gains (theory.md §8.1).
+    Plain arithmetic only, so k_K and α_max may be floats or casadi expressions (the synthesis NLP).
     """
     c = constants
     a = c.k_Jp * task.B_v
@@ -1119,7 +1120,7 @@ def format_certificate(certificate: Certificate) -> str:
                 f"  min over θ of γ_req = {c.optimum.gamma_required:.6g} at θ = {c.optimum.theta:.6g};"
                 f" gap = {c.gap:.4g}"
             )
-        if c.certified and c.reaching is not None:
+        if c.certified and c.reaching is not None and c.point is not None:
             lines.append(
                 f"  uniform bound |z(t)| <= σ = {c.point.sigma:.6g}; ultimate bound κη̄ = {c.ultimate_bound:.6g}"
                 f" after T <= {c.reaching['reaching_time_s']:.4g} s (to {c.reaching['factor']:g} η̄)"

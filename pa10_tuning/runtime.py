@@ -99,7 +99,10 @@ class TwoLoopController:
         self.angle_rows = np.array(
             [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")], dtype=int
         )
-        self.Kp, self.Ki = gains.joint_gains(n) if gains.inner_gains_known else (np.zeros(n), np.zeros(n))
+        gains_pair: tuple[np.ndarray, np.ndarray] = (
+            gains.joint_gains(n) if gains.inner_gains_known else (np.zeros(n), np.zeros(n))
+        )
+        self.Kp, self.Ki = gains_pair
         self.xi = np.zeros(n)
         self.sequence = 0
 

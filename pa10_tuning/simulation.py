@@ -168,7 +168,8 @@ class SimulationResult:
 
         folder = Path(out_dir)
         buffer = io.BytesIO()
-        np.savez_compressed(buffer, **{k: np.asarray(v) for k, v in self.log.items()})
+        arrays: dict[str, Any] = {k: np.asarray(v) for k, v in self.log.items()}
+        np.savez_compressed(buffer, **arrays)
         return [
             write_atomic(folder / "log.npz", buffer.getvalue()),
             write_json_atomic(folder / "summary.json", jsonable(self.summary)),
@@ -228,7 +229,7 @@ def summarise(
                     "reaching_time_s": after,
                     "tail_max_z": float(np.max(tail)) if tail.size else None,
                     "tail_within_ultimate_bound": (
-                        bool(np.max(tail) <= reaching.get("factor", 1.0) * certificate.ultimate_bound)
+                        bool(np.max(tail) <= reaching.get("factor", 1.0) * (certificate.ultimate_bound or math.inf))
                         if tail.size
                         else None
                     ),
@@ -240,7 +241,7 @@ def summarise(
     return summary
 
 
-def _empty_log(n: int, m: int) -> dict[str, list[np.ndarray]]:
+def _empty_log(n: int, m: int) -> dict[str, list[Any]]:
     return {k: [] for k in ("t", "x_error", "xi", "v_error", "z_norm", "tau", "q", "qdot")}
 
 

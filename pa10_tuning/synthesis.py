@@ -718,7 +718,8 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
             if kind == "implementable":
                 ratio_39 = c.conditions["eq39"].rhs / c.conditions["eq39"].lhs if "eq39" in c.conditions else 0.0
                 if ratio_floor is not None:  # second stage: the most integral action above the ratio floor
-                    integral = float(np.sum(np.log(s.gains.Ki / s.gains.Kp)))
+                    Kp, Ki = s.gains.joint_gains(n)
+                    integral = float(np.sum(np.log(Ki / Kp)))
                     return (0 if s.implementable and ratio_39 >= 0.99 * ratio_floor else 1, -integral)
                 return (0 if s.implementable else 1, c.gap if c.gap is not None else math.inf, -ratio_39)
             score = (
@@ -823,7 +824,7 @@ def _deg(value: float | None) -> str:
 
 def candidate_sets(result: SynthesisResult) -> Sequence[SynthesizedSet]:
     """The distinct sets of a result, recommended first."""
-    out = []
+    out: list[SynthesizedSet] = []
     for item in (result.recommended, result.certified, result.implementable):
         if item is not None and all(item is not other for other in out):
             out.append(item)

@@ -238,7 +238,7 @@ class DriveBank:
 
 
 def _positive_number(value: object) -> bool:
-    return isinstance(value, int | float | np.floating | np.integer) and math.isfinite(value) and value > 0
+    return bool(isinstance(value, int | float | np.floating | np.integer) and math.isfinite(value) and value > 0)
 
 
 def _gain_tuple(name: str, value: object) -> tuple[float, ...]:

@@ -362,6 +362,6 @@ class UdpLink:
                 return
             self._stale += 1
 
-    def _timed_out(self) -> None:
+    def _timed_out(self) -> Packet | None:
         self._timeouts += 1
         return None

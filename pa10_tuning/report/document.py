@@ -249,7 +249,8 @@ def _conditions(results: Mapping[str, Any]) -> Section:
                 _num(results, f"{base}.ultimate_bound"),
             ]  # fmt: skip
             rows.append(tuple(cells))
-    first = next(iter(results["certificates"].values()), {}).get("rigorous", {})
+    certificates: list[Mapping[str, Any]] = list(results["certificates"].values())
+    first: Mapping[str, Any] = certificates[0].get("rigorous", {}) if certificates else {}
     blocks: tuple[Block, ...] = (
         Paragraph(
             "Conditions of Proposition 1: (33) is the printed P1 > 0 (required in paper mode only; the rigorous mode uses the "
