@@ -291,7 +291,9 @@ def _block_eigenvalues(p: np.ndarray, r: np.ndarray, t: np.ndarray) -> tuple[np.
 
 
 def lyapunov_bounds(lambda_m: float, lambda_M: float, split: Split) -> dict[str, Any]:
-    """λ1 and λ2 of Eqs. (30)-(31), printed and improved, with the matrices (theory.md §3, §8.1).
+    """λ1 and λ2 of Eq. (30) and Eq. (31), printed and improved, with the matrices (theory.md §3, §8.1).
+
+    Lyapunov function Eq. (29) regrouped as (D1); λ1 <= V/|z|^2 <= λ2.
 
     The printed P1 is the chapter's, generalised to per-joint α as in theory.md §8.1:
     ``[[1/2, 0, 0], [0, min_j α_j p_j + α_min^2 λm / 2, -α_max λM / 2], [0, ., λm / 2]]``.
@@ -349,7 +351,7 @@ def condition_33(lambda_m: float, lambda_M: float, split: Split, required: bool)
 def nominal_decay(
     lambda_min_K: float, k_J: float, split: Split
 ) -> tuple[float, tuple[tuple[float, ...], ...], Condition]:
-    """λ3 = λmin(Q) of Eqs. (36)-(38) in closed form (D3), and condition (39).
+    """λ3 = λmin(Q) of Eq. (36)-(38) in closed form (D3), and condition Eq. (39).
 
     ``Q = [[λmin(K), 0, -k_J/2], [0, α k_i, 0], [-k_J/2, 0, k_p]]`` with ``k_p -> min_j p_j`` and
     ``α k_i -> min_j α_j^2 p_j`` (theory.md §8.1). (39), ``λmin(K) k_p > k_J^2 / 4``, is necessary and
@@ -367,6 +369,8 @@ def disturbance_coefficients(
     constants: ModelConstants, task: TaskConstants, k_K: Any, alpha_max: Any, settings: AnalysisSettings
 ) -> dict[str, Any]:
     """ς0, ς1, ς2 of Eq. (26) by theory.md (D14); variant A reduces to (D10), B to (D11) without E1.
+
+    They bound the disturbance d of Eq. (25): |d| <= ς2 |z|^2 + ς1 |z| + ς0.
 
     ``a = k_Jp B_v``, ``b = k_Jp k_K``; with E1, ``a_N = a + c0`` and
     ``c1 = c0 (k'_dJp k_J + k_Jp k_H) + h0``. α is α_max for per-joint gains (theory.md §8.1).
@@ -480,7 +484,7 @@ class Analysis:
         return s2 * r * r + s1 * r + s0
 
     def eta_bar(self, theta: float) -> float:
-        """η̄(θ) of (D8), equal to (51) with ε = θ λ3 / ς2."""
+        """η̄(θ) of (D8), equal to Eq. (51) with ε = θ λ3 / ς2."""
         s0, s1, s2 = self.varsigma
         u, v = s1 / s2, s0 / s2
         root = math.sqrt(theta**2 * u**2 + 4 * theta * (1 - theta) * v)
@@ -496,7 +500,11 @@ class Analysis:
         return (d_numerator * denominator + 2 * numerator) / denominator**2
 
     def at(self, theta: float) -> ThetaPoint:
-        """Eqs. (48)-(53) at θ in (0, 1)."""
+        """Proposition 1's numbers at θ in (0, 1).
+
+        ε from Eq. (49), η̄ from Eq. (51), σ from Eq. (50) (the uniform bound of Eq. (52)), the required γ
+        of Eq. (48) (c = 1) or (D6) (c = 4), and the ultimate bound κη̄ of Eq. (53).
+        """
         if not 0 < theta < 1:
             raise InputError("theta", theta, "a number in (0, 1) (θ = ε ς2/λ3, Eq. (49))")
         eta = self.eta_bar(theta)

@@ -8,8 +8,8 @@ Per period k, with the state q_k, q̇_k decoded from the cabinet's reply:
 
 * x̃_k = x_d(t_k) - h(q_k) (angle errors wrapped to (-π, π]);
 * v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q), q̇0 of Eq. (55) with gain λ (Eq. (13));
-* torque mode (Case A): ṽ = v_d - q̇, τ_k = K_p ṽ_k + K_i ξ_k, then ξ_{k+1} = ξ_k + T ṽ_k (Eqs. (14)-(15),
-  forward Euler), sent as torque counts with the torque-mode bit;
+* torque mode (Case A): ṽ = v_d - q̇, τ_k = K_p ṽ_k + K_i ξ_k (Eq. (14)), then ξ_{k+1} = ξ_k + T ṽ_k
+  (Eq. (15), forward Euler), sent as torque counts with the torque-mode bit;
 * velocity mode (Case B): v_d is sent as speed counts; the drives' own PI closes the inner loop.
 
 The command computed from the reply of period k is sent at period k + 1: one period of computation

@@ -335,6 +335,8 @@ def simulate_ideal(
 ) -> SimulationResult:
     """Integrate the continuous-time closed loop of Eq. (27) with scipy's Radau (stiff) method.
 
+    The disturbance of Eq. (25) is not modelled separately: the full dynamics (8) are integrated.
+
     RMRC (13) with the null-space term, PI (14)-(15) with the gain file's K_p, K_i (the emulator's
     drive PI when the file has none), no friction, no sampling: the system of Proposition 1.
     """
