@@ -130,8 +130,11 @@ class TwoLoopController:
         n = self.robot.n_joints
         return np.asarray(angles, float)[:n], np.asarray(speeds, float)[:n]
 
-    def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
-        """The command for the next period from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55))."""
+    def rmrc(self, time_s: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Task error x̃ (m,) and the RMRC joint-velocity reference v_d (n,) of Eq. (13) at time t [s].
+
+        ``v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q)`` with the cycloid of Eq. (54) and q̇0 of Eq. (55).
+        """
         x_d, xdot_d, _ = self.task.desired(time_s, self.start_pose, self.robot.task_coordinates)
         pose, jacobian = self.arm.pose_and_jacobian(q)
         x_error = wrap_angles(x_d - pose, self.angle_rows)
@@ -140,6 +143,11 @@ class TwoLoopController:
         if self.task.secondary is not None and self.gains.null_space_gain > 0:
             q0dot = self.task.secondary.null_space_velocity(q, self.gains.null_space_gain)
             v_desired = v_desired + (np.eye(q.size) - pinv @ jacobian) @ q0dot
+        return x_error, v_desired
+
+    def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
+        """The command for the next period from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55))."""
+        x_error, v_desired = self.rmrc(time_s, q)
         v_error = v_desired - qdot
         n = q.size
         if self.case == "A":

@@ -34,9 +34,8 @@ from .emulator import Cabinet, CabinetSettings, CabinetState, DriveSettings, Loc
 from .errors import InputError
 from .fileio import jsonable, write_atomic, write_json_atomic
 from .gains import GainSet
-from .model import ArmModel
 from .robot import Robot
-from .runtime import TwoLoopController, run_session, wrap_angles
+from .runtime import ControlStep, SessionLog, TwoLoopController, run_session
 from .task import Task
 
 SimulationCase = Literal["A", "B", "C", "ideal"]
@@ -241,18 +240,6 @@ def summarise(
     return summary
 
 
-def _empty_log(n: int, m: int) -> dict[str, list[Any]]:
-    return {k: [] for k in ("t", "x_error", "xi", "v_error", "z_norm", "tau", "q", "qdot")}
-
-
-def _stack(records: Mapping[str, list[Any]], n: int, m: int) -> dict[str, np.ndarray]:
-    shapes = {"t": (0,), "z_norm": (0,), "x_error": (0, m)}
-    out = {}
-    for key, values in records.items():
-        out[key] = np.array(values) if values else np.zeros(shapes.get(key, (0, n)))
-    return out
-
-
 def simulate(
     robot: Robot,
     gains: GainSet,
@@ -341,7 +328,6 @@ def simulate_ideal(
     drive PI when the file has none), no friction, no sampling: the system of Proposition 1.
     """
     options = options or SimulationOptions(case="ideal")
-    arm = ArmModel(robot)
     n, m = robot.n_joints, robot.task_dim
     duration = options.duration_s or task.duration_s
     if gains.inner_gains_known:
@@ -350,27 +336,17 @@ def simulate_ideal(
         drive = DriveSettings()
         Kp = np.array(drive.velocity_kp_Nm_s_per_rad)[:n]
         Ki = np.array(drive.velocity_ki_Nm_per_rad)[:n]
-    start_pose = arm.pose(task.start_configuration_rad)
-    angle_rows = np.array(
-        [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")], dtype=int
-    )
-    secondary = task.secondary if gains.null_space_gain > 0 else None
+    law = TwoLoopController(robot, gains, task, "B")  # its RMRC law only; the PI is integrated here
     data = robot.model.createData()
 
-    def errors(t: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def errors(t: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         q, qdot, xi = state[:n], state[n : 2 * n], state[2 * n :]
-        x_d, xdot_d, _ = task.desired(t, start_pose, robot.task_coordinates)
-        x_error = wrap_angles(x_d - arm.pose(q), angle_rows)
-        jacobian = arm.analytic_jacobian(q)
-        pinv = np.linalg.pinv(jacobian)
-        v_d = pinv @ (xdot_d + gains.K @ x_error)
-        if secondary is not None:
-            v_d = v_d + (np.eye(n) - pinv @ jacobian) @ secondary.null_space_velocity(q, gains.null_space_gain)
-        return x_error, v_d - qdot, xi, Kp * (v_d - qdot) + Ki * xi
+        x_error, v_d = law.rmrc(t, q)
+        return x_error, v_d, v_d - qdot, xi, Kp * (v_d - qdot) + Ki * xi  # Eqs. (13)-(15)
 
     def dynamics(t: float, state: np.ndarray) -> np.ndarray:
         q, qdot = state[:n], state[n : 2 * n]
-        _, v_error, _, tau = errors(t, state)
+        _, _, v_error, _, tau = errors(t, state)
         return np.concatenate([qdot, pin.aba(robot.model, data, q, qdot, tau), v_error])
 
     q0 = task.start_configuration_rad + (np.array(options.initial_offset_rad) if options.initial_offset_rad else 0.0)
@@ -388,25 +364,20 @@ def simulate_ideal(
             dynamics, (0.0, duration), state0, method="Radau", t_eval=times, rtol=1e-7, atol=1e-9, events=left_limits
         )
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        return SimulationResult(
-            _stack(_empty_log(n, m), n, m),
-            summarise(_stack(_empty_log(n, m), n, m), robot, task, "ideal", f"diverged: {exc}", certificate),
-        )
+        empty = SessionLog().arrays(n, m)
+        return SimulationResult(empty, summarise(empty, robot, task, "ideal", f"diverged: {exc}", certificate))
     if solution.status == 1:
         ended = f"diverged at t = {solution.t_events[0][0]:.3f} s: a joint reached its limit"
     elif solution.status != 0:
         ended = f"integrator stopped: {solution.message}"
-    records = _empty_log(n, m)
+    session = SessionLog()
     for k, t in enumerate(solution.t):
-        if k % options.log_every:
-            continue
-        state = solution.y[:, k]
-        x_error, v_error, xi, tau = errors(float(t), state)
-        z_norm = math.sqrt(float(x_error @ x_error + xi @ xi + v_error @ v_error))
-        for key, value in (("t", float(t)), ("x_error", x_error), ("xi", xi), ("v_error", v_error), ("z_norm", z_norm),
-                           ("tau", tau), ("q", state[:n]), ("qdot", state[n : 2 * n])):  # fmt: skip
-            records[key].append(value)
-    log = _stack(records, n, m)
+        if k % options.log_every == 0:
+            state = solution.y[:, k]
+            x_error, v_d, v_error, xi, tau = errors(float(t), state)
+            step = ControlStep(float(t), state[:n], state[n : 2 * n], x_error, v_d, v_error, xi, tau)
+            session.add(step, xi, tau)
+    log = session.arrays(n, m)
     extra = {"integrator": "scipy Radau (rtol 1e-7, atol 1e-9)", "function_evaluations": int(solution.nfev),
              "friction": False, "sampling": "none (continuous time, Eq. (27))"}  # fmt: skip
     return SimulationResult(log, summarise(log, robot, task, "ideal", ended, certificate, extra))
