@@ -146,7 +146,7 @@ class Limits:
     log_ratio_low: np.ndarray
     log_ratio_high: np.ndarray
     rmrc_gain_max: float
-    cascade_ratio: float = 0.2
+    cascade_ratio: float = 0.5
 
     @classmethod
     def compute(cls, bounds: ModelBounds, options: SynthesisOptions) -> Limits:
