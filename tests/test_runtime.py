@@ -106,3 +106,32 @@ def test_udp_session_of_hundreds_of_frames_and_a_silent_client(pa10, task):
             reply = silent.exchange(link, silent.hold_command())
         assert server.stats_snapshot().watchdog_trips == 1
         assert any(axis.status & 0x4000 for axis in reply.axes)
+
+
+def test_cli_control_runs_against_a_udp_cabinet(pa10, task, tmp_path, capsys):
+    from pa10_tuning.cli import main
+
+    with UdpCabinetServer(_cabinet(pa10, task), port=0) as server:
+        _, port = server.address
+        out = tmp_path / "control"
+        code = main(["control", "--gains", "paper_case_b", "--task", "paper_line", "--port", str(port),
+                     "--duration-s", "0.3", "--out", str(out)])  # fmt: skip
+        assert code == 0
+        assert server.stats_snapshot().commands["C"] == 31
+    printed = capsys.readouterr().out
+    assert "31 periods at 0.01 s over UDP" in printed and (out / "summary.json").is_file()
+
+
+def test_cli_emulate_refuses_a_port_in_use(capsys):
+    from pa10_tuning.cli import main
+
+    with UdpCabinetServer(Cabinet(_inertia()), port=0) as server:
+        _, port = server.address
+        assert main(["emulate", "--port", str(port), "--duration-s", "0.1"]) == 2
+    assert f"address = ('127.0.0.1', {port}): expected a free local UDP address" in capsys.readouterr().err
+
+
+def _inertia():
+    from pa10_tuning.emulator import InertiaPlant
+
+    return InertiaPlant([7.0, 7.0, 1.0, 1.0, 0.1, 0.05, 0.006])
