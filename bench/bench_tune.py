@@ -28,7 +28,7 @@ from pa10_tuning.certificate import Certificate, CertificateOptions, certify
 from pa10_tuning.gains import GainSet
 from pa10_tuning.robot import load_robot
 from pa10_tuning.sampled_data import assess_loops
-from pa10_tuning.synthesis import Limits, SynthesisOptions, effort_use, synthesize
+from pa10_tuning.synthesis import Limits, SynthesisOptions, effort_radius, effort_use, synthesize
 from pa10_tuning.task import load_task
 
 
@@ -73,10 +73,7 @@ def main() -> None:
         if not report.ok:
             continue
         certificate = certify(bounds, task, gains, CertificateOptions())
-        sigma = certificate.point.sigma if certificate.point is not None else None
-        if sigma is None and certificate.analysis is not None and certificate.analysis.lambda1 > 0:
-            sigma = certificate.analysis.kappa * task.initial_error_bound
-        if np.all(effort_use(gains, sigma, limits.effort_Nm) <= 1.0):
+        if np.all(effort_use(gains, effort_radius(certificate), limits.effort_Nm) <= 1.0):
             best = max(best, quality(certificate))
     baseline_s = time.perf_counter() - started
 

@@ -367,8 +367,16 @@ class ModelBounds:
             for name in CONSTANT_ORDER:
                 record = document["constants"][name]
                 value = float(record["value"])
-                if not (math.isfinite(value) and value > 0):
-                    raise SchemaError(f"{source}: constants.{name}.value", record["value"], "a positive finite number")
+                positive = name in (
+                    "lambda_min_M",
+                    "lambda_max_M",
+                    "k_M",
+                    "k_J",
+                    "k_Jp",
+                )  # others may be 0 (k_g of a SCARA)
+                if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+                    expected = "a positive finite number" if positive else "a finite number >= 0"
+                    raise SchemaError(f"{source}: constants.{name}.value", record["value"], expected)
                 constants[name] = ConstantBound(
                     spec=specs[name],
                     sampled=float(record["sampled"]),

@@ -30,6 +30,8 @@ from scipy import optimize
 from .bounds import ModelBounds
 from .errors import InputError, RobotModelError
 from .gains import GainSet
+from .model import ArmModel, pseudo_inverse
+from .robot import Robot
 from .task import Task
 
 Mode = Literal["paper", "rigorous"]
@@ -96,6 +98,7 @@ class TaskConstants:
         B_v, B_a: sup |ẋ_d| [SI/s], sup |ẍ_d| [SI/s^2] (theory.md §6.5).
         r0: Bound on |z(t0)| (SI).
         c0, h0: E1 constants (theory.md §6.5), zero without a null-space term.
+        nominal_initial_error: The part of r0 that is |z(t0)| at rest on h(q0) (0 when not computed).
     """
 
     B_v: float
@@ -103,9 +106,10 @@ class TaskConstants:
     r0: float
     c0: float = 0.0
     h0: float = 0.0
+    nominal_initial_error: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("B_v", "B_a", "r0", "c0", "h0"):
+        for name in ("B_v", "B_a", "r0", "c0", "h0", "nominal_initial_error"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InputError(f"task.{name}", value, "a finite number >= 0")
@@ -483,17 +487,28 @@ class Analysis:
         s0, s1, s2 = self.varsigma
         return s2 * r * r + s1 * r + s0
 
-    def eta_bar(self, theta: float) -> float:
-        """η̄(θ) of (D8), equal to Eq. (51) with ε = θ λ3 / ς2."""
+    def _ratios(self) -> tuple[float, float]:
         s0, s1, s2 = self.varsigma
-        u, v = s1 / s2, s0 / s2
-        root = math.sqrt(theta**2 * u**2 + 4 * theta * (1 - theta) * v)
+        if not s2 > 0:
+            raise InputError(
+                "varsigma2",
+                s2,
+                "a positive ς2 (it is 0 only with k_C = 0 and no k'_dJp term; the θ parametrisation needs ς2 > 0)",
+            )
+        return s1 / s2, s0 / s2
+
+    def eta_bar(self, theta: float) -> float:
+        """η̄(θ) of (D8), equal to Eq. (51) with ε = θ λ3 / ς2.
+
+        The square root is taken as sqrt(θ) sqrt(θ u^2 + 4 (1 - θ) v), which does not underflow for tiny θ.
+        """
+        u, v = self._ratios()
+        root = math.sqrt(theta) * math.sqrt(theta * u**2 + 4 * (1 - theta) * v)
         return (theta * u + root) / (2 * (1 - theta))
 
     def _eta_bar_derivative(self, theta: float) -> float:
-        s0, s1, s2 = self.varsigma
-        u, v = s1 / s2, s0 / s2
-        root = math.sqrt(theta**2 * u**2 + 4 * theta * (1 - theta) * v)
+        u, v = self._ratios()
+        root = math.sqrt(theta) * math.sqrt(theta * u**2 + 4 * (1 - theta) * v)
         numerator = theta * u + root
         d_numerator = u + (theta * u**2 + 2 * v * (1 - 2 * theta)) / root
         denominator = 2 * (1 - theta)
@@ -765,12 +780,36 @@ def _same_kind_score(level: float, outcome: Any, strategy: str, kind: int) -> fl
     return rank[1] if rank[0] == kind and math.isfinite(rank[1]) else 1e300  # finite: Brent's steps stay defined
 
 
-def task_constants(task: Task, gains: GainSet) -> TaskConstants:
-    """B_v, B_a, r0 of the task; c0, h0 of E1 when the task has a secondary task and λ > 0."""
+def nominal_initial_error(robot: Robot, task: Task, gains: GainSet) -> float:
+    """|z(t0)| at rest on the start pose h(q0) (theory.md §5.5).
+
+    x̃(t0) = 0 and ξ(t0) = 0, but ṽ(t0) = v_d(t0) = J†(q0) ẋ_d(0) + (I - J†J) q̇0(q0): the cycloid starts at
+    rest, the null-space term of Eq. (55) does not, so z(t0) is not zero when λ > 0.
+    """
+    arm = ArmModel(robot)
+    q0 = task.start_configuration_rad
+    jacobian = arm.analytic_jacobian(q0)
+    pinv = pseudo_inverse(jacobian)
+    _, xdot_d, _ = task.desired(0.0, arm.pose(q0), robot.task_coordinates)
+    v_d = pinv @ xdot_d
+    if task.secondary is not None and gains.null_space_gain > 0:
+        v_d = v_d + (np.eye(q0.size) - pinv @ jacobian) @ task.secondary.null_space_velocity(q0, gains.null_space_gain)
+    return float(np.linalg.norm(v_d))
+
+
+def task_constants(task: Task, gains: GainSet, robot: Robot | None = None) -> TaskConstants:
+    """B_v, B_a, r0 of the task; c0, h0 of E1 when the task has a secondary task and λ > 0.
+
+    With the robot, r0 becomes the task's r0 plus :func:`nominal_initial_error` (the triangle
+    inequality: the task's r0 bounds the deviation from the nominal start state).
+    """
     c0 = h0 = 0.0
     if task.secondary is not None and gains.null_space_gain > 0:
         c0, h0 = task.secondary.e1_constants(gains.null_space_gain)
-    return TaskConstants(task.velocity_bound, task.acceleration_bound, task.initial_error_bound, c0, h0)
+    nominal = 0.0 if robot is None else nominal_initial_error(robot, task, gains)
+    return TaskConstants(
+        task.velocity_bound, task.acceleration_bound, task.initial_error_bound + nominal, c0, h0, nominal
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -915,7 +954,14 @@ def _assumptions(
             f"The model constants are sampled bounds ({sampled['samples']} configurations, seed {sampled['seed']}, "
             "refined locally, with safety factors): estimates, not proofs (theory.md W4)."
         )
-    lines.append(f"Initial error |z(t0)| <= r0 = {task.r0:g} (semi-global result, theory.md §5.5).")
+    if task.nominal_initial_error > 0:
+        lines.append(
+            f"Initial error |z(t0)| <= r0 = {task.r0:.4g} (semi-global result, theory.md §5.5): the task's bound on"
+            f" the deviation from the start state plus |z(t0)| = {task.nominal_initial_error:.4g} at rest on h(q0),"
+            " where the null-space term already asks for a joint velocity."
+        )
+    else:
+        lines.append(f"Initial error |z(t0)| <= r0 = {task.r0:g} (semi-global result, theory.md §5.5).")
     if gains.null_space_gain > 0:
         if settings.null_space and task.has_null_space:
             lines.append(
@@ -998,6 +1044,7 @@ def certify(
     task: Task,
     gains: GainSet,
     options: CertificateOptions | None = None,
+    robot: Robot | None = None,
 ) -> Certificate:
     """Assess a gain set with Proposition 1 (theory.md §10).
 
@@ -1006,6 +1053,8 @@ def certify(
         task: The task (trajectory bounds, r0, secondary task).
         gains: The gain set.
         options: Mode, θ and split choices.
+        robot: The arm, to add |z(t0)| at rest on h(q0) to r0 (see :func:`task_constants`); without it,
+            loaded from the bounds file's robot files when they exist, else r0 is the task's alone.
 
     Returns:
         The certificate with every intermediate, its verdict and its assumptions.
@@ -1016,7 +1065,9 @@ def certify(
     domain = None if isinstance(bounds, ModelConstants) else bounds.domain.describe()
     sampled = None if isinstance(bounds, ModelConstants) else {"samples": bounds.samples, "seed": bounds.seed}
     n = int(task.start_configuration_rad.size)
-    task_c = task_constants(task, gains)
+    if robot is None and isinstance(bounds, ModelBounds):
+        robot = robot_of_bounds(bounds)
+    task_c = task_constants(task, gains, robot)
     provenance: dict[str, Any] = {"task": task.describe(), "gains_source": gains.source}
     if not isinstance(bounds, ModelConstants):
         provenance["bounds_model_hash"] = bounds.model_hash
@@ -1150,6 +1201,20 @@ def _settings_text(settings: AnalysisSettings) -> str:
     lyap = "printed P1, (33) required" if settings.lyapunov == "printed" else "P1*"
     e1 = ", E1" if settings.null_space else ""
     return f"{lyap}, c = {settings.gamma_factor:g}, ς variant {settings.variant}{e1}"
+
+
+def robot_of_bounds(bounds: ModelBounds) -> Robot | None:
+    """The robot a bounds file was computed for, from its recorded files (None if they are gone or changed)."""
+    from .robot import load_robot
+
+    spec = bounds.robot.get("sidecar") or bounds.robot.get("urdf")
+    if not spec:
+        return None
+    try:
+        robot = load_robot(str(spec), tip_frame=str(bounds.robot.get("tip_frame") or "") or None)
+    except (InputError, OSError):
+        return None
+    return robot if robot.model_hash == bounds.model_hash else None
 
 
 def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, relative_to: str = "") -> None:

@@ -313,7 +313,7 @@ def _run_control(args: argparse.Namespace) -> int:
     case = _default_case(gains, args.case)
     controller = TwoLoopController(robot, gains, task, case)  # type: ignore[arg-type]
     duration = args.duration_s if args.duration_s is not None else task.duration_s
-    period = gains.controller_period_s
+    period = controller.period_s
     start = time.perf_counter()
 
     def between(k: int) -> bool:

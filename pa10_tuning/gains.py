@@ -12,7 +12,7 @@ Schema ``pa10_tuning.gains`` version 1 (YAML; JSON with the same keys is accepte
       location: controller                 # controller (drives in torque mode) | drives (velocity mode)
       Kp_Nm_s_per_rad: [80, 120, ...]      # one number (scalar gain) or one per joint; null if unknown
       Ki_Nm_per_rad: [36, 50, ...]         # same shape rules as Kp
-      period_s: 0.01                       # sampling period of the PI where it runs
+      period_s: 0.01                       # PI period where it runs (controller: a divisor of controller.period_s)
     controller:
       period_s: 0.01                       # RMRC period [s]
     null_space:
@@ -223,6 +223,13 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         raise SchemaError(f"{where}inner_loop.Kp_Nm_s_per_rad", None, "known gains when the PI runs in the controller")
     controller_period = _positive(controller.get("period_s"), f"{where}controller.period_s", "s")
     inner_period = _positive(inner.get("period_s", controller_period), f"{where}inner_loop.period_s", "s")
+    ratio = controller_period / inner_period
+    if location == "controller" and (ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6):
+        raise SchemaError(
+            f"{where}inner_loop.period_s", inner_period,
+            f"a divisor of controller.period_s = {controller_period:g} s (the controller runs the PI every frame"
+            " and the RMRC every controller period)",
+        )  # fmt: skip
     gain = _as_number(null_space.get("gain", 0.0))
     if isinstance(gain, bool) or not isinstance(gain, int | float) or not math.isfinite(gain) or gain < 0:
         raise SchemaError(f"{where}null_space.gain", gain, "a number >= 0 (λ of Eq. (55))")

@@ -93,7 +93,20 @@ class TwoLoopController:
         self.robot, self.gains, self.task, self.case = robot, gains, task, case
         self.arm = ArmModel(robot)
         self.scaling = scaling or Scaling()
-        self.period_s = gains.controller_period_s
+        self.rmrc_period_s = gains.controller_period_s
+        if case == "A":  # the PI runs here at its own period, a divisor of the RMRC period: one frame per PI step
+            ratio = gains.controller_period_s / gains.inner_period_s
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+                raise InputError(
+                    "inner_loop.period_s", gains.inner_period_s,
+                    f"a divisor of controller.period_s = {gains.controller_period_s:g} s"
+                    " when the PI runs in the controller",
+                )  # fmt: skip
+            self.period_s, self.frames_per_rmrc = gains.inner_period_s, max(1, round(ratio))
+        else:
+            self.period_s, self.frames_per_rmrc = gains.controller_period_s, 1
+        self._frame = 0
+        self._held: tuple[np.ndarray, np.ndarray] | None = None
         n = robot.n_joints
         self.start_pose = self.arm.pose(task.start_configuration_rad)
         self.angle_rows = np.array(
@@ -146,8 +159,15 @@ class TwoLoopController:
         return x_error, v_desired
 
     def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
-        """The command for the next period from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55))."""
-        x_error, v_desired = self.rmrc(time_s, q)
+        """The command for the next frame from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55)).
+
+        The RMRC reference is recomputed every ``frames_per_rmrc`` frames (every RMRC period) and held
+        in between; the PI (torque mode) runs at every frame.
+        """
+        if self._held is None or self._frame % self.frames_per_rmrc == 0:
+            self._held = self.rmrc(time_s, q)
+        self._frame += 1
+        x_error, v_desired = self._held
         v_error = v_desired - qdot
         n = q.size
         if self.case == "A":
@@ -235,12 +255,13 @@ def run_session(
         check: Extra stop condition on (reply, q, q̇); :func:`reply_alarm` is always checked.
         integral: The PI integral state ξ for the log (default: the controller's own).
         applied: The applied joint torque for the log (default: the controller's command).
-        log_every: Log every k-th period.
+        log_every: Log every k-th RMRC period.
         reply_length: Expected 'C' reply length (74, 82 or 84).
     """
     log = SessionLog()
     n = controller.robot.n_joints
     period = controller.period_s
+    log_every = log_every * controller.frames_per_rmrc  # log at RMRC periods, where x̃ is fresh
     try:
         if link.exchange(controller.start_packet()) is None:
             log.ended = "the cabinet did not answer 'S'"

@@ -13,7 +13,8 @@ drives. This module checks every loop at its period, per axis and decoupled:
 
 * the RMRC loop of task coordinate i with an ideal inner loop, ``L_i(z) = k_i T / ((z - 1) z^d)``,
   and, when the PI runs at the controller period, in cascade with the slowest joint's inner
-  closed loop.
+  closed loop ``k_i T / (z - 1) · T_j(z)`` (the delay is counted once: v_d and τ are computed from
+  the same sample, and T_j already contains it).
 
 A loop passes when it is stable, stays stable with its gain multiplied or divided by the required
 gain margin, and has the required phase margin. Decoupling the joints (ignoring the off-diagonal
@@ -272,22 +273,6 @@ def slowest_inner_loop(
     return slowest
 
 
-def rmrc_cascade_limit(
-    inner: control.TransferFunction, period_s: float, delay_steps: int, requirement: MarginRequirement
-) -> float:
-    """Largest RMRC gain [1/s] passing :func:`check_loop` in cascade with the inner closed loop ``inner``."""
-    inside, outside = 1e-6 / period_s, 10.0 / period_s
-    if not check_loop(rmrc_loop(inside, period_s, delay_steps, inner), requirement).ok:
-        return 0.0
-    for _ in range(50):
-        middle = math.sqrt(inside * outside)
-        if check_loop(rmrc_loop(middle, period_s, delay_steps, inner), requirement).ok:
-            inside = middle
-        else:
-            outside = middle
-    return float(inside)
-
-
 @dataclass(frozen=True)
 class SampledDataReport:
     """Every loop of a gain set as implemented.
@@ -383,7 +368,8 @@ def assess_loops(
         record: dict[str, Any] = {"coordinate": i + 1, "K_per_s": float(gain), "ideal_inner": ideal.to_json()}
         ok = ideal.ok
         if cascade:
-            with_inner = check_loop(rmrc_loop(float(gain), controller_period_s, delay_steps, slowest), requirement)
+            # One delay in all: v_d and τ come from the same sample; the inner closed loop already holds it.
+            with_inner = check_loop(rmrc_loop(float(gain), controller_period_s, 0, slowest), requirement)
             record["with_slowest_inner"] = with_inner.to_json()
             ok = ok and with_inner.ok
         record["ok"] = ok

@@ -215,7 +215,12 @@ def summarise(
     }  # fmt: skip
     if certificate is not None:
         point = certificate.point
-        summary["certificate"] = {"certified": certificate.certified, "verdict": certificate.verdict}
+        summary["certificate"] = {
+            "certified": certificate.certified,
+            "verdict": certificate.verdict,
+            "r0": certificate.task.r0,
+            "initial_z_within_r0": bool(z_norm[0] <= certificate.task.r0 * (1 + 1e-9)) if z_norm.size else None,
+        }
         if certificate.certified and point is not None:
             reaching = certificate.reaching or {}
             after = float(reaching.get("reaching_time_s", math.inf))
@@ -269,7 +274,7 @@ def simulate(
     link = LockstepLink(cabinet)
     controller = TwoLoopController(robot, gains, task, options.case)  # type: ignore[arg-type]
     n, m = robot.n_joints, robot.task_dim
-    period = gains.controller_period_s
+    period = controller.period_s  # the frame period: the PI's in torque mode, the RMRC's in velocity mode
     drive_ki = np.array(drive_settings.velocity_ki_Nm_per_rad)[:n]
 
     def between(_: int) -> bool:
@@ -308,7 +313,8 @@ def simulate(
         "commands": dict(stats.commands),
     }
     log = session.arrays(n, m)
-    extra = {"frames": frames, "controller_period_s": period, "drive_tick_s": drive_settings.velocity_period_s,
+    extra = {"frames": frames, "controller_period_s": gains.controller_period_s, "frame_period_s": period,
+             "drive_tick_s": drive_settings.velocity_period_s,
              "integrator": "semi-implicit Euler at the drive tick", "friction": options.friction}  # fmt: skip
     return SimulationResult(log, summarise(log, robot, task, options.case, session.ended, certificate, extra))
 

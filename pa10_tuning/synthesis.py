@@ -51,10 +51,12 @@ from .certificate import (
     TaskConstants,
     certify,
     disturbance_coefficients,
+    robot_of_bounds,
     task_constants,
 )
 from .errors import InputError
 from .gains import GainSet
+from .robot import Robot
 from .sampled_data import (
     MarginRequirement,
     SampledDataReport,
@@ -318,9 +320,21 @@ def build_problem(
     require("k_K >= k_i, λmin(K) <= k_i", opti.bounded(lkmin, lk, lkK))
     require("p_min <= p_j", lpmin <= lp)
     require("α_max >= α_j", la <= lamax)
-    # λ1 <= λmin(B_j^-) = det / λmax with det = λm α_j p_j / 2 (theory.md (D2), §8.1); λ1 <= 1/2.
-    minus_max = _block_max(a * p + 0.5 * lm * a**2, 0.5 * lm * a, 0.5 * lm)
-    require("λ1 <= λmin(B_j^-)", l1 <= ca.log(0.5 * lm * a * p) - ca.log(minus_max))
+    if settings.lyapunov == "printed" and not relax_39:
+        # Paper mode: λ1 = λmin of the printed P1, generalised per joint (theory.md §8.1), which needs (33).
+        # (With (39) out of reach the relaxed problem keeps P1* only to size the effort radius κ r0.)
+        lamin, lap = opti.variable(), opti.variable()
+        require("α_min <= α_j", lamin <= la)
+        require("min_j α_j p_j", lap <= la + lp)
+        block_p = ca.exp(lap) + 0.5 * lm * ca.exp(2 * lamin)
+        block_r = 0.5 * lM * ca.exp(lamax)
+        printed_det = block_p * 0.5 * lm - block_r**2
+        require("(33) with margin", block_p * 0.5 * lm >= (1 + mu) * block_r**2)
+        require("λ1 <= λmin(P1)", ca.exp(l1) * _block_max(block_p, block_r, 0.5 * lm) <= printed_det)
+    else:
+        # λ1 <= λmin(B_j^-) = det / λmax with det = λm α_j p_j / 2 (theory.md (D2), §8.1).
+        minus_max = _block_max(a * p + 0.5 * lm * a**2, 0.5 * lm * a, 0.5 * lm)
+        require("λ1 <= λmin(B_j^-)", l1 <= ca.log(0.5 * lm * a * p) - ca.log(minus_max))
     require("λ1 <= 1/2", l1 <= math.log(0.5))
     plus_max = _block_max(a * p + 0.5 * lM * a**2, 0.5 * lM * a, 0.5 * lM)
     require("λ2 >= λmax(B_j^+)", l2 >= ca.log(plus_max))
@@ -565,6 +579,17 @@ class SynthesisResult:
         }
 
 
+def effort_radius(certificate: Certificate) -> float | None:
+    """The |z| radius at which the effort is checked: the certificate's σ at its reported θ; when (39)
+    fails there is none, and the r0 ball mapped by κ of the improved bound P1* (valid in either mode)."""
+    if certificate.point is not None:
+        return certificate.point.sigma
+    analysis = certificate.analysis
+    if analysis is not None and analysis.lambda1_improved > 0:
+        return math.sqrt(analysis.lambda2 / analysis.lambda1_improved) * certificate.task.r0
+    return None
+
+
 def effort_use(gains: GainSet, sigma: float | None, effort_Nm: np.ndarray) -> np.ndarray:
     """``sqrt(K_p,jj^2 + K_i,jj^2) σ / τ_max,j``: the PI torque bound at |z| <= σ over the limit.
 
@@ -605,12 +630,14 @@ def _recheck(
     task: Task,
     options: SynthesisOptions,
     limits: Limits,
+    robot: Robot | None = None,
 ) -> SynthesizedSet:
     """Re-certify (the NLP's split and a split search; the better counts) and re-check the limits."""
     at_split = certify(
-        bounds, task, gains, CertificateOptions(mode=options.mode, split_parameter=values["gamma"], strategies=("S2",))
-    )
-    searched = certify(bounds, task, gains, CertificateOptions(mode=options.mode))
+        bounds, task, gains,
+        CertificateOptions(mode=options.mode, split_parameter=values["gamma"], strategies=("S2",)), robot,
+    )  # fmt: skip
+    searched = certify(bounds, task, gains, CertificateOptions(mode=options.mode), robot)
 
     def rank(c: Certificate) -> tuple[int, float]:
         if c.certified and c.ultimate_bound is not None:
@@ -618,12 +645,7 @@ def _recheck(
         return (1, c.gap if c.gap is not None else math.inf)
 
     certificate = min((at_split, searched), key=rank)
-    if certificate.point is not None:
-        sigma = certificate.point.sigma
-    elif certificate.analysis is not None and certificate.analysis.lambda1 > 0:
-        sigma = certificate.analysis.kappa * task.initial_error_bound  # no σ without (39): the r0 ball, mapped by κ
-    else:
-        sigma = None
+    sigma = effort_radius(certificate)
     Kp, Ki = gains.joint_gains(limits.effort_Nm.size)
     report = assess_loops(
         gains.K, Kp, Ki, limits.inertia_min, limits.inertia_max, options.controller_period_s, options.pi_period_s,
@@ -657,7 +679,8 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
     placeholder = GainSet(
         "probe", np.eye(m), None, None, "drives", options.pi_period_s, options.controller_period_s, null_space_gain
     )
-    task_c = task_constants(task, placeholder)
+    robot = robot_of_bounds(bounds)
+    task_c = task_constants(task, placeholder, robot)
     limits = Limits.compute(bounds, options)
     robot_name = _robot_spec(bounds)
 
@@ -703,7 +726,7 @@ def synthesize(bounds: ModelBounds, task: Task, options: SynthesisOptions | None
                 if not all(np.all(np.isfinite(np.atleast_1d(values[k]))) for k in ("K", "p", "alpha", "gamma")):
                     continue
                 gains = _gain_set(values, options, null_space_gain, robot_name, kind)
-                round_candidates.append(_recheck(kind, gains, values, bounds, task, options, limits))
+                round_candidates.append(_recheck(kind, gains, values, bounds, task, options, limits, robot))
             candidates += round_candidates
             failing_outer = [c for c in round_candidates if not all(r["ok"] for r in c.sampled_data.outer)]
             if kind == "certified" or not round_candidates or len(failing_outer) < len(round_candidates):

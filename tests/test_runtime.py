@@ -135,3 +135,29 @@ def _inertia():
     from pa10_tuning.emulator import InertiaPlant
 
     return InertiaPlant([7.0, 7.0, 1.0, 1.0, 0.1, 0.05, 0.006])
+
+
+def test_pi_at_a_faster_period_than_the_rmrc_exchanges_a_frame_per_pi_step(pa10, task):
+    # Torque mode with the PI at 2 ms and the RMRC at 10 ms: one 'C' frame per PI step, v_d held for 5.
+    gains = dataclasses.replace(load_gains("paper_case_a"), inner_period_s=0.002)
+    cabinet = _cabinet(pa10, task)
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, gains, task, "A")
+    assert controller.period_s == 0.002 and controller.frames_per_rmrc == 5
+
+    def between(_: int) -> bool:
+        link.advance(controller.period_s)
+        return True
+
+    session = run_session(controller, link, 0.1, between)
+    assert session.periods == 51 and cabinet.stats_snapshot().commands["C"] == 51
+    assert len(session.records["t"]) == 11  # logged at the RMRC periods
+    np.testing.assert_allclose(session.records["t"], np.arange(11) * 0.01, atol=1e-12)
+
+
+def test_pi_period_must_divide_the_rmrc_period(pa10, task):
+    from pa10_tuning.errors import InputError
+
+    gains = dataclasses.replace(load_gains("paper_case_a"), inner_period_s=0.003)
+    with pytest.raises(InputError, match=r"inner_loop.period_s = 0.003: expected a divisor of controller.period_s"):
+        TwoLoopController(pa10, gains, task, "A")

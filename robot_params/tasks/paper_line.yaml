@@ -28,5 +28,7 @@ assumptions:
     gains, sigma_min(J) stays >= 0.26 (the default s_min is 0.1), |cos beta| >= 0.99 (default c_min 0.5) and
     every joint below 70 percent of its limit.
   - >-
-    r0 = 0.01 allows for the residual error of the joint-space move to the start pose; at rest on the
-    start pose z(t0) = 0 exactly, because the cycloid starts with zero velocity.
+    r0 = 0.01 bounds the residual error of the joint-space move to the start pose. At rest on h(q0),
+    z(t0) is not zero when the secondary task is on: x̃ = 0 and ξ = 0, but the null-space term already
+    asks for a joint velocity, so ṽ(t0) = (I - J†J) q̇0(q0). The certificate adds that |z(t0)| (0.124 with
+    λ = 2.5) to r0.
