@@ -344,10 +344,8 @@ def build_problem(
     kK, alpha = ca.exp(lkK), ca.exp(lamax)
     log_kappa = 0.5 * (l2 - l1)
     if relax_39:
-        if task.r0 > 0:
-            require("σ >= κ r0 (effort radius)", lsigma >= log_kappa + math.log(task.r0))
-        else:
-            require("σ = 0", lsigma <= math.log(1e-12))
+        # No certified σ without (39): the effort is checked for errors of the size r0 of the initial error.
+        require("σ = r0 (effort radius)", lsigma == math.log(max(task.r0, 1e-12)))
         log_gamma_required = lg
         log_ultimate = log_kappa
     else:
@@ -580,14 +578,12 @@ class SynthesisResult:
 
 
 def effort_radius(certificate: Certificate) -> float | None:
-    """The |z| radius at which the effort is checked: the certificate's σ at its reported θ; when (39)
-    fails there is none, and the r0 ball mapped by κ of the improved bound P1* (valid in either mode)."""
+    """The |z| radius at which the effort is checked: the certificate's σ at its reported θ (a certified
+    bound when the set is certified); when (39) fails there is no σ, and the initial-error bound r0 is used
+    (the PI torque for errors of the size the run starts with must fit), which certifies nothing."""
     if certificate.point is not None:
         return certificate.point.sigma
-    analysis = certificate.analysis
-    if analysis is not None and analysis.lambda1_improved > 0:
-        return math.sqrt(analysis.lambda2 / analysis.lambda1_improved) * certificate.task.r0
-    return None
+    return certificate.task.r0
 
 
 def effort_use(gains: GainSet, sigma: float | None, effort_Nm: np.ndarray) -> np.ndarray:

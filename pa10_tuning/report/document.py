@@ -298,7 +298,11 @@ def _synthesis(results: Mapping[str, Any]) -> Section:
             "Sampled-data check of each joint's PI loop (python-control), decoupled, rigid and frictionless.",
         ),
         Figure(figures.poles(results), "Closed-loop poles of the PI loops as implemented.", "poles"),
-        Figure(figures.effort(results), "Effort use of the synthesized sets at the certificate's σ.", "effort"),
+        Figure(
+            figures.effort(results),
+            "Effort use of the synthesized sets: the PI torque bound at the certificate's σ (certified sets) or at the initial-error bound r0 (sets without (39), where no σ exists).",
+            "effort",
+        ),
     )
     return Section("synthesis", "Synthesized gains and their sampled-data margins", blocks)
 
