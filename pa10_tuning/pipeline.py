@@ -168,12 +168,11 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             )
             runs["case_b"] = (chapter_sets["paper_case_b"], SimulationOptions(case="B", duration_s=duration), None)
         synthesized = _synthesized(synthesis)
-        if "recommended" in synthesized and robot.n_joints == 7:
-            runs["recommended"] = (
-                synthesized["recommended"].gains,
-                SimulationOptions(case="A", duration_s=duration),
-                None,
-            )
+        if "recommended" in synthesized:
+            # The emulated cabinet is the PA10's: other arms run the recommended set in continuous time only.
+            case = "A" if _is_pa10(robot) else "ideal"
+            name = "recommended" if case == "A" else "recommended_ideal"
+            runs[name] = (synthesized["recommended"].gains, SimulationOptions(case=case, duration_s=duration), None)
         if "certified" in synthesized:
             item = synthesized["certified"]
             runs["certified_ideal"] = (

@@ -24,6 +24,7 @@ CASE_LABELS = {
     "case_a_viscous": "Case A (chapter gains, placeholder viscous friction)",
     "case_b": "Case B (chapter gains, drives' PI)",
     "recommended": "recommended synthesized set (torque mode)",
+    "recommended_ideal": "recommended synthesized set (continuous time)",
     "certified_ideal": "certified synthesized set (continuous time)",
 }
 
@@ -192,7 +193,7 @@ def z_norm(results: Mapping[str, Any], folder: Path) -> bytes:
 def torques(results: Mapping[str, Any], folder: Path) -> bytes:
     """Joint torques over their effort limits against time, for the sampled runs."""
     limits = np.array(results["inputs"]["robot"]["effort_limit_Nm"], dtype=float)
-    logs = {k: v for k, v in _logs(results, folder).items() if k != "certified_ideal" and v["t"].size}
+    logs = {k: v for k, v in _logs(results, folder).items() if not k.endswith("_ideal") and v["t"].size}
     figure, axes = plt.subplots(
         1, max(len(logs), 1), figsize=(3.8 * max(len(logs), 1), 3.0), squeeze=False, sharey=True
     )
