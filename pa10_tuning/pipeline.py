@@ -26,7 +26,7 @@ from .gainfiles import write_gain_files
 from .gains import GainSet, load_gains
 from .robot import Robot, load_robot
 from .sampled_data import assess_loops
-from .simulation import SimulationOptions, simulate
+from .simulation import SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
 from .task import load_task
 
@@ -170,7 +170,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         synthesized = _synthesized(synthesis)
         if "recommended" in synthesized:
             # The emulated cabinet is the PA10's: other arms run the recommended set in continuous time only.
-            case = "A" if _is_pa10(robot) else "ideal"
+            case: SimulationCase = "A" if _is_pa10(robot) else "ideal"
             name = "recommended" if case == "A" else "recommended_ideal"
             runs[name] = (synthesized["recommended"].gains, SimulationOptions(case=case, duration_s=duration), None)
         if "certified" in synthesized:
