@@ -1217,14 +1217,18 @@ def robot_of_bounds(bounds: ModelBounds) -> Robot | None:
     return robot if robot.model_hash == bounds.model_hash else None
 
 
-def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, relative_to: str = "") -> None:
-    """Raise :class:`InputError` if ``robot_spec`` (a name or path) is not the robot of ``bounds``."""
+def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, relative_to: str = "") -> Robot | None:
+    """Raise :class:`InputError` if ``robot_spec`` (a name or path) is not the robot of ``bounds``.
+
+    Returns:
+        The robot loaded from ``robot_spec`` (None when no robot is named).
+    """
     from pathlib import Path
 
     from .robot import load_robot
 
     if not robot_spec:
-        return
+        return None
     spec = robot_spec
     if relative_to and not Path(spec).is_absolute() and (Path(relative_to).parent / spec).exists():
         spec = str(Path(relative_to).parent / spec)
@@ -1239,6 +1243,7 @@ def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, rela
             f"the hash of robot '{robot_spec}' named by {field_name} ({robot.model_hash[:19]}...): "
             "the bounds file belongs to another robot model",
         )
+    return robot
 
 
 def certify_files(
@@ -1251,11 +1256,11 @@ def certify_files(
     bounds = ModelBounds.load(bounds_path)
     gains = load_gains(gains_path)
     task = load_task(task_path)
-    check_same_robot(bounds, task.robot, "the task", task.source)
-    check_same_robot(bounds, gains.robot, "the gains", gains.source)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source)
+    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source) or robot
     n, m = int(bounds.robot["n_joints"]), len(bounds.robot["task_coordinates"])
     gains.check_dimensions(n, m)
     if task.start_configuration_rad.size != n:
         raise InputError(f"{task.source}: start_configuration_deg", task.start_configuration_rad.size, f"{n} angles")
     task.displacement_vector(tuple(bounds.robot["task_coordinates"]))
-    return certify(bounds, task, gains, options)
+    return certify(bounds, task, gains, options, robot)

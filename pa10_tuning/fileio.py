@@ -48,6 +48,16 @@ def write_atomic(path: str | Path, content: str | bytes) -> Path:
     return target
 
 
+def yaml_number(value: Any) -> Any:
+    """YAML 1.1 reads ``1.0e9`` (no exponent sign) as a string: numeric strings become floats, all else passes."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def jsonable(value: Any) -> Any:
     """A JSON/YAML-safe copy: numpy arrays and scalars to Python, tuples to lists, non-finite floats to None."""
     import math

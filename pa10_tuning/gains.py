@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 
 from .errors import SchemaError
+from .fileio import yaml_number
 
 GAINS_SCHEMA = "pa10_tuning.gains"
 GAINS_SCHEMA_VERSION = 1
@@ -135,18 +136,8 @@ class GainSet:
         return yaml.safe_dump(self.to_dict(), sort_keys=False, allow_unicode=True, width=100)
 
 
-def _as_number(value: Any) -> Any:
-    """YAML 1.1 reads ``1.0e9`` (no exponent sign) as a string: accept numeric strings as numbers."""
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    return value
-
-
 def _positive(value: Any, where: str, unit: str) -> float:
-    value = _as_number(value)
+    value = yaml_number(value)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
         raise SchemaError(where, value, f"a positive finite number [{unit}]")
     return float(value)
@@ -230,7 +221,7 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
             f"a divisor of controller.period_s = {controller_period:g} s (the controller runs the PI every frame"
             " and the RMRC every controller period)",
         )  # fmt: skip
-    gain = _as_number(null_space.get("gain", 0.0))
+    gain = yaml_number(null_space.get("gain", 0.0))
     if isinstance(gain, bool) or not isinstance(gain, int | float) or not math.isfinite(gain) or gain < 0:
         raise SchemaError(f"{where}null_space.gain", gain, "a number >= 0 (λ of Eq. (55))")
     notes = data.get("notes") or []

@@ -116,7 +116,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         table: dict[str, Any] = {}
         for name, gains in chapter_sets.items():
             table[name] = {
-                mode: certify(bounds, task, gains, CertificateOptions(mode=mode)).to_json()
+                mode: certify(bounds, task, gains, CertificateOptions(mode=mode), robot).to_json()
                 for mode in ("rigorous", "paper")
             }
         return table
@@ -148,7 +148,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     def certify_synthesized() -> dict[str, Any]:
         return {
             label: {
-                mode: certify(bounds, task, item.gains, CertificateOptions(mode=mode)).to_json()
+                mode: certify(bounds, task, item.gains, CertificateOptions(mode=mode), robot).to_json()
                 for mode in ("rigorous", "paper")
             }
             for label, item in _synthesized(synthesis).items()

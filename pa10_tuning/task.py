@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from .errors import SchemaError
+from .fileio import yaml_number
 from .robot import TASK_COORDINATES
 
 TASK_SCHEMA = "pa10_tuning.task"
@@ -146,12 +147,7 @@ def _number(
 ) -> float:
     if key not in data:
         raise SchemaError(f"{where}.{key}", None, "a number (the key is missing)")
-    value = data[key]
-    if isinstance(value, str):  # YAML 1.1 reads 1.0e9 (no exponent sign) as a string
-        try:
-            value = float(value)
-        except ValueError:
-            pass
+    value = yaml_number(data[key])
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise SchemaError(f"{where}.{key}", value, "a finite number")
     if positive and value <= 0:
