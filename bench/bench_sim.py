@@ -1,12 +1,18 @@
-"""Benchmark of the simulator: Case B on the default task, against a bare loop of the same dynamics.
+"""Benchmark of the simulator: Case B on the default task, both engines against a bare loop of the same dynamics.
 
-    python bench/bench_sim.py [--duration-s 20]
+    python bench/bench_sim.py [--duration-s 20] [--repeat 3]
 
-Prints, from one run, simulated seconds per wall second of :func:`pa10_tuning.simulation.simulate`
-(Case B: RMRC at 10 ms exchanging encoded ARCNET frames with the emulated cabinet, drives' velocity PI
-and Pinocchio forward dynamics at the 400 µs tick) and of a bare loop that integrates the same
-Pinocchio dynamics with the same velocity PI and the same RMRC law, without frames, cabinet, drives'
-modes or logging; and their ratio.
+Prints, from one run (each figure the best of ``--repeat`` runs, all interleaved so that a change of machine
+speed hits them alike), simulated seconds per wall second of:
+
+* :func:`pa10_tuning.simulation.simulate` with ``engine="fast"``: RMRC at 10 ms exchanging encoded ARCNET
+  frames with the emulated cabinet, the drives' velocity PI and the rigid-body plant at the 400 µs tick in one
+  compiled call per frame;
+* the same with ``engine="reference"``: drives and Pinocchio's ABA in Python at every tick (the oracle);
+* a bare loop that integrates the same Pinocchio dynamics with the same velocity PI and the same RMRC law,
+  without frames, cabinet, drives' modes or logging;
+
+and the ratios fast / bare and fast / reference. One core: the simulation is single-threaded.
 """
 
 from __future__ import annotations
@@ -59,21 +65,37 @@ def bare_loop(duration_s: float) -> float:
     return duration_s / (time.perf_counter() - started)
 
 
+def toolkit(duration_s: float, engine: str) -> tuple[float, str]:
+    """Simulated seconds per wall second of :func:`simulate` with ``engine``, and how the run ended."""
+    robot, task, gains = load_robot("pa10_7ce"), load_task("paper_line"), load_gains("paper_case_b")
+    options = SimulationOptions(case="B", duration_s=duration_s, engine=engine)
+    started = time.perf_counter()
+    result = simulate(robot, gains, task, options)
+    rate = duration_s / (time.perf_counter() - started)
+    return rate, f"{result.summary['ended']}, engine {result.summary['engine']}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration-s", type=float, default=20.0)
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each; the best is reported (default 3)")
     args = parser.parse_args()
 
-    robot, task, gains = load_robot("pa10_7ce"), load_task("paper_line"), load_gains("paper_case_b")
-    baseline = bare_loop(args.duration_s)
-    started = time.perf_counter()
-    result = simulate(robot, gains, task, SimulationOptions(case="B", duration_s=args.duration_s))
-    toolkit = args.duration_s / (time.perf_counter() - started)
-    print(f"Case B, {args.duration_s:g} s of the default task, drive tick 400 us, frames every 10 ms")
-    ended = result.summary["ended"]
-    print(f"toolkit simulate (frames + cabinet + drives): {toolkit:8.1f} simulated s per wall s ({ended})")
-    print(f"bare loop of the same dynamics and laws     : {baseline:8.1f} simulated s per wall s")
-    print(f"ratio toolkit / bare                        : {toolkit / baseline:8.2f}")
+    toolkit(0.1, "fast")  # compile (or load) the tick library before timing
+    fast, reference, bare = 0.0, 0.0, 0.0
+    for _ in range(args.repeat):
+        rate, fast_ended = toolkit(args.duration_s, "fast")
+        fast = max(fast, rate)
+        rate, reference_ended = toolkit(args.duration_s, "reference")
+        reference = max(reference, rate)
+        bare = max(bare, bare_loop(args.duration_s))
+    print(f"Case B, {args.duration_s:g} s of the default task, drive tick 400 us, frames every 10 ms,")
+    print(f"best of {args.repeat} interleaved runs each, one core")
+    print(f"toolkit simulate, fast engine (compiled ticks) : {fast:8.1f} simulated s per wall s ({fast_ended})")
+    print(f"toolkit simulate, reference engine (Python)   : {reference:8.1f} simulated s per wall s ({reference_ended})")
+    print(f"bare loop of the same dynamics and laws        : {bare:8.1f} simulated s per wall s")
+    print(f"ratio fast / bare                              : {fast / bare:8.2f}")
+    print(f"ratio fast / reference                         : {fast / reference:8.2f}")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@ configuration.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -171,6 +173,7 @@ class ArmModel:
         self.data = robot.model.createData()
         self.tip = robot.tip_frame_id
         self.rows = np.array(robot.task_rows)
+        self._all_rows = tuple(robot.task_rows) == tuple(range(6))
         self.n = robot.n_joints
         self._unit = np.eye(self.n)
 
@@ -228,12 +231,27 @@ class ArmModel:
         return pose, analytic, partials
 
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Task pose h(q) (m,) and task Jacobian (m, n) with one kinematics pass (the controller's hot path)."""
+        """Task pose h(q) (m,) and task Jacobian (m, n) with one kinematics pass (the controller's hot path).
+
+        The same formulas as :func:`euler_zyx` and :func:`analytic_jacobian` (theory.md E14), written for
+        one configuration with scalar arithmetic: the batched helpers' stacking costs more than the math.
+        """
         geometric = pin.computeFrameJacobian(self.model, self.data, q, self.tip, pin.LOCAL_WORLD_ALIGNED)
-        pin.updateFramePlacement(self.model, self.data, self.tip)
-        placement = self.data.oMf[self.tip]
-        pose = np.concatenate([placement.translation, euler_zyx(placement.rotation)])
-        return pose[self.rows], analytic_jacobian(geometric, pose[3:])[self.rows]
+        placement = pin.updateFramePlacement(self.model, self.data, self.tip)
+        (r11, _, _), (r21, _, _), (r31, r32, r33) = placement.rotation.tolist()
+        alpha = math.atan2(r21, r11)
+        beta = math.atan2(-r31, math.hypot(r11, r21))
+        gamma = math.atan2(r32, r33)
+        x, y, z = placement.translation.tolist()
+        pose = np.array([x, y, z, alpha, beta, gamma])
+        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+        t_inverse = np.array([[ca * sb / cb, sa * sb / cb, 1.0], [-sa, ca, 0.0], [ca / cb, sa / cb, 0.0]])
+        analytic = np.empty_like(geometric)
+        analytic[:3] = geometric[:3]
+        analytic[3:] = t_inverse @ geometric[3:]
+        if self._all_rows:
+            return pose, analytic
+        return pose[self.rows], analytic[self.rows]
 
     def analytic_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Task Jacobian J(q) = dh/dq, the task rows of J_A, (m, n), theory.md E14."""

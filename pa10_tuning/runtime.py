@@ -44,7 +44,7 @@ from .errors import InputError, ToolkitError
 from .gains import GainSet
 from .model import ArmModel, pseudo_inverse
 from .robot import Robot
-from .task import Task
+from .task import Task, cycloid
 
 Case = Literal["A", "B"]
 
@@ -118,6 +118,10 @@ class TwoLoopController:
         self.Kp, self.Ki = gains_pair
         self.xi = np.zeros(n)
         self.sequence = 0
+        self._displacement = task.displacement_vector(robot.task_coordinates)
+        self._identity = np.eye(n)
+        self._statuses = np.full(7, SERVO_ON | (TORQUE_MODE if case == "A" else 0), dtype=np.int64)
+        self._padded = np.zeros(7)  # the n joints' values in the 7 axis slots of a frame
 
     def _next_sequence(self) -> int:
         self.sequence = (self.sequence + 1) % 0x80
@@ -138,24 +142,27 @@ class TwoLoopController:
 
     def state_from_reply(self, reply: ControlReply) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles [rad] and speeds [rad/s] decoded from a 'C' reply's counts (arcnet_pa10.md §2.8)."""
-        angles = self.scaling.counts_to_angle(np.array([a.angle_counts for a in reply.axes]))
-        speeds = self.scaling.counts_to_speed(np.array([a.speed_counts for a in reply.axes]))
         n = self.robot.n_joints
-        return np.asarray(angles, float)[:n], np.asarray(speeds, float)[:n]
+        axes = reply.axes[:n]
+        angles = self.scaling.counts_to_angle(np.array([a.angle_counts for a in axes], dtype=float))
+        speeds = self.scaling.counts_to_speed(np.array([a.speed_counts for a in axes], dtype=float))
+        return angles, speeds
 
     def rmrc(self, time_s: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Task error x̃ (m,) and the RMRC joint-velocity reference v_d (n,) of Eq. (13) at time t [s].
 
         ``v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q)`` with the cycloid of Eq. (54) and q̇0 of Eq. (55).
         """
-        x_d, xdot_d, _ = self.task.desired(time_s, self.start_pose, self.robot.task_coordinates)
+        phi, phi_dot, _ = cycloid(float(time_s), self.task.duration_s)  # Eq. (54), as Task.desired
+        x_d = self.start_pose + self._displacement * phi
+        xdot_d = self._displacement * phi_dot
         pose, jacobian = self.arm.pose_and_jacobian(q)
         x_error = wrap_angles(x_d - pose, self.angle_rows)
         pinv = pseudo_inverse(jacobian)  # Eq. (3)
         v_desired = pinv @ (xdot_d + self.gains.K @ x_error)
         if self.task.secondary is not None and self.gains.null_space_gain > 0:
             q0dot = self.task.secondary.null_space_velocity(q, self.gains.null_space_gain)
-            v_desired = v_desired + (np.eye(q.size) - pinv @ jacobian) @ q0dot
+            v_desired = v_desired + (self._identity - pinv @ jacobian) @ q0dot
         return x_error, v_desired
 
     def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
@@ -170,20 +177,21 @@ class TwoLoopController:
         x_error, v_desired = self._held
         v_error = v_desired - qdot
         n = q.size
+        padded = self._padded
         if self.case == "A":
             torque = self.Kp * v_error + self.Ki * self.xi
             xi = self.xi.copy()
             self.xi = self.xi + self.period_s * v_error
-            torque_counts = np.zeros(7, dtype=np.int64)
-            torque_counts[:n] = self.scaling.joint_torque_to_counts(np.pad(torque, (0, 7 - n)))[:n]
-            status = np.full(7, SERVO_ON | TORQUE_MODE, dtype=np.int64)
-            command = ControlCommand.from_arrays(self._next_sequence(), status, torque_counts=torque_counts)
+            padded[:n] = torque
+            torque_counts = self.scaling.joint_torque_to_counts(padded)
+            torque_counts[n:] = 0
+            command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, torque_counts=torque_counts)
         else:
             torque, xi = None, self.xi.copy()
-            speed_counts = np.zeros(7, dtype=np.int64)
-            speed_counts[:n] = self.scaling.speed_to_counts(np.pad(v_desired, (0, 7 - n)))[:n]
-            status = np.full(7, SERVO_ON, dtype=np.int64)
-            command = ControlCommand.from_arrays(self._next_sequence(), status, speed_counts=speed_counts)
+            padded[:n] = v_desired
+            speed_counts = self.scaling.speed_to_counts(padded)
+            speed_counts[n:] = 0
+            command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, speed_counts=speed_counts)
         return command, ControlStep(time_s, q, qdot, x_error, v_desired, v_error, xi, torque)
 
     def exchange(self, link: Link, command: ControlCommand, reply_length: int = 74) -> ControlReply:

@@ -33,6 +33,7 @@ import numpy as np
 from .drives import DriveBank, DriveSettings
 from .errors import ProtocolError, SettingsError, WrongNode
 from .plant import Plant
+from .ticks import PythonTicks, TickEngine
 from .protocol import (
     ALARM_CODE_SHIFT,
     BRAKE,
@@ -187,6 +188,7 @@ class Cabinet:
         settings: Cabinet settings.
         drive_settings: Drive settings; ``velocity_period_s`` is the simulation tick.
         scaling: Unit scaling for commands and replies.
+        engine: What runs the drives and the plant between events (:class:`~.ticks.PythonTicks` by default).
 
     Not thread-safe: one thread at a time (the UDP server serialises its access).
     """
@@ -197,6 +199,7 @@ class Cabinet:
         settings: CabinetSettings | None = None,
         drive_settings: DriveSettings | None = None,
         scaling: Scaling | None = None,
+        engine: TickEngine | None = None,
     ) -> None:
         if getattr(plant, "n_axes", None) != N_AXES:
             raise SettingsError("plant.n_axes", getattr(plant, "n_axes", None), f"{N_AXES} axes")
@@ -204,6 +207,7 @@ class Cabinet:
         self._settings = settings if settings is not None else CabinetSettings()
         self._scaling = scaling if scaling is not None else Scaling()
         self._drives = DriveBank(drive_settings, self._scaling)
+        self._engine: TickEngine = engine if engine is not None else PythonTicks()
         period = self._drives.settings.velocity_period_s
         self._period_s = period
         self._period_ns = round(period * _NS_PER_S)
@@ -248,6 +252,11 @@ class Cabinet:
     def plant(self) -> Plant:
         """The plant the cabinet drives."""
         return self._plant
+
+    @property
+    def engine(self) -> TickEngine:
+        """The tick engine."""
+        return self._engine
 
     @property
     def drives(self) -> DriveBank:
@@ -359,23 +368,33 @@ class Cabinet:
             raise SettingsError("duration_s", duration_s, "a time >= 0 [s]")
         self._requested_ns += round(duration_s * _NS_PER_S)
         due = self._requested_ns // self._period_ns
-        while self._tick < due:
-            self._run_tick()
+        if due > self._tick:
+            self._run_ticks(due - self._tick)
 
     def advance_ticks(self, count: int) -> None:
         """Run ``count`` (>= 0) drive ticks."""
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise SettingsError("count", count, "a number of ticks >= 0")
         self._requested_ns = max(self._requested_ns, self._tick * self._period_ns) + count * self._period_ns
-        for _ in range(count):
-            self._run_tick()
+        if count:
+            self._run_ticks(count)
 
-    def _run_tick(self) -> None:
-        torque = self._drives.step(self._plant.velocities(), self._period_s)
-        self._plant.step(torque, self._period_s, self._drives.braked_axes)
-        self._tick += 1
-        if self._state is CabinetState.CONTROL and self._tick - self._last_command_tick > self._watchdog_ticks:
-            self._trip_watchdog()
+    def _run_ticks(self, count: int) -> None:
+        """``count`` ticks, handed to the engine in spans that end where the watchdog would trip.
+
+        The watchdog is checked after every tick: in CONTROL it trips at the first tick more than
+        ``watchdog_ticks`` after the last 'C'. A span never runs past that tick, so a trip happens at the
+        same tick as with one engine call per tick.
+        """
+        while count > 0:
+            span = count
+            if self._state is CabinetState.CONTROL:
+                span = max(1, min(span, self._last_command_tick + self._watchdog_ticks + 1 - self._tick))
+            self._engine.run(self._drives, self._plant, span, self._period_s)
+            self._tick += span
+            count -= span
+            if self._state is CabinetState.CONTROL and self._tick - self._last_command_tick > self._watchdog_ticks:
+                self._trip_watchdog()
 
     def _trip_watchdog(self) -> None:
         silence_s = (self._tick - self._last_command_tick) * self._period_s
@@ -425,7 +444,7 @@ class Cabinet:
             else:
                 self._ignored[reason] += 1
             return
-        self._drives.set_command(command.statuses, command.torque_counts, command.speed_counts)
+        self._drives.set_command(*command.columns())
         self._last_command_tick = self._tick
         if command.general != self._general:
             self._log(f"general word 0x{self._general:04X} -> 0x{command.general:04X}")
@@ -477,14 +496,14 @@ class Cabinet:
             status |= np.where(positions <= self._lower, NEGATIVE_LIMIT, 0)
         if self._upper is not None:
             status |= np.where(positions >= self._upper, POSITIVE_LIMIT, 0)
-        status |= np.where(self._drives.servo_on, 0, POWER_OFF)
+        status |= np.where(self._drives.servo_axes, 0, POWER_OFF)
         master = self._master_code << ALARM_CODE_SHIFT
         if self._state is CabinetState.ALARM:
             status |= UNCONTROLLABLE
             master |= UNCONTROLLABLE
         axes = tuple(
-            AxisReply(int(s), int(a), int(v), int(t))
-            for s, a, v, t in zip(status, angles, speeds, torques, strict=True)
+            AxisReply(s, a, v, t)
+            for s, a, v, t in zip(status.tolist(), angles.tolist(), speeds.tolist(), torques.tolist(), strict=True)
         )
         return ControlReply(seq, axes, master, self._settings.reply_length)
 

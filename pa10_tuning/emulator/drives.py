@@ -98,15 +98,25 @@ class DriveBank:
 
     def _refresh(self) -> None:
         """Derive the per-command quantities once per latched command or alarm change (the hot path is per tick)."""
-        active = self.active
-        torque_axes = active & self.torque_mode
-        self._brakes = self.brakes_engaged
+        alarm = self._alarm_codes != 0
+        brakes = ((self._status & BRAKE) != 0) | alarm
+        servo = ((self._status & SERVO_ON) != 0) & ~alarm
+        torque_mode = (self._status & TORQUE_MODE) != 0
+        active = servo & ~brakes
+        torque_axes = active & torque_mode
+        servo.setflags(write=False)
+        self._servo = servo
+        self._brakes = brakes
         self._brakes.setflags(write=False)
         self._active_mask = active.astype(float)
-        self._speed_axes = active & ~self.torque_mode
-        counts = np.clip(self._torque_counts, -TORQUE_COUNTS_AT_RATED, TORQUE_COUNTS_AT_RATED)
+        self._speed_axes = active & ~torque_mode
+        counts = np.minimum(np.maximum(self._torque_counts, -TORQUE_COUNTS_AT_RATED), TORQUE_COUNTS_AT_RATED)
         self._torque_reference = np.where(torque_axes, self._scaling.counts_to_joint_torque(counts), 0.0)
         self._speed_target = self._scaling.counts_to_speed(self._speed_counts)
+        self._tick_inputs = np.concatenate(
+            [self._speed_target, self._torque_reference, self._speed_axes, active, self._brakes]
+        ).astype(float)
+        self._tick_inputs.setflags(write=False)
 
     @property
     def settings(self) -> DriveSettings:
@@ -207,9 +217,34 @@ class DriveBank:
         return self.step(velocity, float(dt)).copy()
 
     @property
+    def servo_axes(self) -> np.ndarray:
+        """:attr:`servo_on` as cached for the current command (read-only array, no copy)."""
+        return self._servo
+
+    @property
     def braked_axes(self) -> np.ndarray:
         """:attr:`brakes_engaged` as cached for the current command (read-only array, no copy)."""
         return self._brakes
+
+    @property
+    def tick_inputs(self) -> np.ndarray:
+        """What the latched command means to every tick, for engines that run ticks elsewhere (read-only).
+
+        ``(5 x 7,)`` floats: the speed target [rad/s], the torque-mode reference [N m], then 1/0 flags: axis in
+        velocity mode and active, axis active (servo on, brake off, no alarm), axis braked.
+        """
+        return self._tick_inputs
+
+    def tick_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The drives' state carried from tick to tick: the PI integrators [N m] and the applied torques
+        (current-loop output) [N m], both (7,), the internal arrays (read them, do not modify them).
+        """
+        return self._integrator, self._applied
+
+    def set_tick_state(self, integrator: np.ndarray, applied: np.ndarray) -> None:
+        """Replace the state of :meth:`tick_state` (an engine that ran ticks elsewhere hands it back)."""
+        self._integrator = np.array(integrator, dtype=float)
+        self._applied = np.array(applied, dtype=float)
 
     def step(self, velocity: np.ndarray, dt: float) -> np.ndarray:
         """:meth:`compute_torque` without the argument checks (the cabinet's per-tick hot path).
@@ -252,6 +287,8 @@ def _gain_tuple(name: str, value: object) -> tuple[float, ...]:
 
 
 def _integer_vector(name: str, value: ArrayLike) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.int64 and value.shape == (N_AXES,):
+        return value.copy()
     array = np.asarray(value)
     if array.shape != (N_AXES,) or not np.issubdtype(array.dtype, np.integer):
         raise SettingsError(name, array.tolist(), f"{N_AXES} integers")

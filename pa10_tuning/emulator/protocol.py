@@ -25,6 +25,7 @@ value and what was expected.
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
 import struct
@@ -114,13 +115,11 @@ S16_MIN, S16_MAX = -0x8000, 0x7FFF
 S32_MIN, S32_MAX = -0x80000000, 0x7FFFFFFF
 
 _HEAD = struct.Struct(">BB")
-_AXIS_COMMAND = struct.Struct(">Hhh")
-_AXIS_REPLY = struct.Struct(">Hihh")
+_COMMAND_BODY = struct.Struct(">" + "Hhh" * 7 + "H")  # the 7 axis blocks and the general word (§2.3)
+_REPLY_BODY = struct.Struct(">" + "Hihh" * 7 + "H")  # the 7 axis blocks and the master word (§2.6)
 _U16 = struct.Struct(">H")
 _COMMAND_AXES_OFFSET = 2
-_COMMAND_GENERAL_OFFSET = 44
 _REPLY_AXES_OFFSET = 2
-_REPLY_MASTER_OFFSET = 72
 
 
 def alarm_code(word: int) -> int:
@@ -154,6 +153,10 @@ class Packet:
     data: bytes
 
     def __post_init__(self) -> None:
+        sid, did = self.sid, self.did
+        if type(sid) is int and type(did) is int and 0 <= sid <= U8_MAX and 0 <= did <= U8_MAX:
+            if type(self.data) is bytes:
+                return  # the common case: nothing to convert
         object.__setattr__(self, "sid", _integer("sid", self.sid, 0, U8_MAX))
         object.__setattr__(self, "did", _integer("did", self.did, 0, U8_MAX))
         if not isinstance(self.data, bytes | bytearray | memoryview):
@@ -312,6 +315,16 @@ class AxisCommand:
     speed_counts: int = 0
 
     def __post_init__(self) -> None:
+        status, torque, speed = self.status, self.torque_counts, self.speed_counts
+        if (
+            type(status) is int
+            and type(torque) is int
+            and type(speed) is int
+            and 0 <= status <= U16_MAX
+            and S16_MIN <= torque <= S16_MAX
+            and S16_MIN <= speed <= S16_MAX
+        ):
+            return  # already valid Python ints: nothing to convert
         _set_integer(self, "status", 0, U16_MAX)
         _set_integer(self, "torque_counts", S16_MIN, S16_MAX)
         _set_integer(self, "speed_counts", S16_MIN, S16_MAX)
@@ -355,6 +368,11 @@ class ControlCommand:
         """Status words, (7,) int64."""
         return np.array([axis.status for axis in self.axes], dtype=np.int64)
 
+    def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:attr:`statuses`, :attr:`torque_counts` and :attr:`speed_counts` in one pass, each (7,) int64."""
+        table = np.array([(a.status, a.torque_counts, a.speed_counts) for a in self.axes], dtype=np.int64)
+        return table[:, 0].copy(), table[:, 1].copy(), table[:, 2].copy()
+
     @property
     def torque_counts(self) -> np.ndarray:
         """Torque commands [counts], (7,) int64."""
@@ -383,6 +401,18 @@ class AxisReply:
     torque_counts: int = 0
 
     def __post_init__(self) -> None:
+        status, angle, speed, torque = self.status, self.angle_counts, self.speed_counts, self.torque_counts
+        if (
+            type(status) is int
+            and type(angle) is int
+            and type(speed) is int
+            and type(torque) is int
+            and 0 <= status <= U16_MAX
+            and S32_MIN <= angle <= S32_MAX
+            and S16_MIN <= speed <= S16_MAX
+            and S16_MIN <= torque <= S16_MAX
+        ):
+            return  # already valid Python ints: nothing to convert
         _set_integer(self, "status", 0, U16_MAX)
         _set_integer(self, "angle_counts", S32_MIN, S32_MAX)
         _set_integer(self, "speed_counts", S16_MIN, S16_MAX)
@@ -519,13 +549,11 @@ def encode(message: Message) -> bytes:
 
 def _encode(message: Message) -> bytes:
     if isinstance(message, ControlCommand):
-        blocks = b"".join(_AXIS_COMMAND.pack(a.status, a.torque_counts, a.speed_counts) for a in message.axes)
-        return _HEAD.pack(message.seq, ord(CONTROL)) + blocks + _U16.pack(message.general)
+        fields = [v for a in message.axes for v in (a.status, a.torque_counts, a.speed_counts)]
+        return _HEAD.pack(message.seq, ord(CONTROL)) + _COMMAND_BODY.pack(*fields, message.general)
     if isinstance(message, ControlReply):
-        blocks = b"".join(
-            _AXIS_REPLY.pack(a.status, a.angle_counts, a.speed_counts, a.torque_counts) for a in message.axes
-        )
-        head = _HEAD.pack(message.seq, ord(CONTROL)) + blocks + _U16.pack(message.master_status)
+        fields = [v for a in message.axes for v in (a.status, a.angle_counts, a.speed_counts, a.torque_counts)]
+        head = _HEAD.pack(message.seq, ord(CONTROL)) + _REPLY_BODY.pack(*fields, message.master_status)
         return head + bytes(message.length - REPLY_DATA_LENGTH)
     if isinstance(message, SimpleCommand | SimpleReply):
         return _HEAD.pack(message.seq, ord(message.kind))
@@ -547,12 +575,9 @@ def decode_command(data: bytes) -> Command:
     seq, kind = _head(data)
     if kind == CONTROL:
         _check_length(data, kind, COMMAND_LENGTH, "§2.3")
-        axes = tuple(
-            AxisCommand(*_AXIS_COMMAND.unpack_from(data, _COMMAND_AXES_OFFSET + _AXIS_COMMAND.size * i))
-            for i in range(N_AXES)
-        )
-        (general,) = _U16.unpack_from(data, _COMMAND_GENERAL_OFFSET)
-        return ControlCommand(seq, axes, general)
+        values = _COMMAND_BODY.unpack_from(data, _COMMAND_AXES_OFFSET)
+        axes = tuple(AxisCommand(*values[3 * i : 3 * i + 3]) for i in range(N_AXES))
+        return ControlCommand(seq, axes, values[-1])
     if kind in SIMPLE_COMMAND_KINDS:
         _check_length(data, kind, SIMPLE_LENGTH, "§2.2")
         return SimpleCommand(seq, kind)
@@ -582,11 +607,9 @@ def decode_reply(data: bytes, reply_length: int = DEFAULT_REPLY_LENGTH) -> Reply
     seq, kind = _head(data)
     if kind == CONTROL:
         _check_length(data, kind, reply_length, "§2.6")
-        axes = tuple(
-            AxisReply(*_AXIS_REPLY.unpack_from(data, _REPLY_AXES_OFFSET + _AXIS_REPLY.size * i)) for i in range(N_AXES)
-        )
-        (master,) = _U16.unpack_from(data, _REPLY_MASTER_OFFSET)
-        return ControlReply(seq, axes, master, reply_length)
+        values = _REPLY_BODY.unpack_from(data, _REPLY_AXES_OFFSET)
+        axes = tuple(AxisReply(*values[4 * i : 4 * i + 4]) for i in range(N_AXES))
+        return ControlReply(seq, axes, values[-1], reply_length)
     if kind in SIMPLE_REPLY_KINDS:
         _check_length(data, kind, SIMPLE_LENGTH, "§2.10")
         return SimpleReply(seq, kind)
@@ -605,6 +628,8 @@ def reply_packet(message: Reply, did: int = CONTROLLER_NODE) -> Packet:
 
 def check_reply_length(length: int) -> int:
     """``length`` if it is a valid 'C' reply length (74, 82, 84; §2.6), else :class:`SettingsError`."""
+    if type(length) is int and length in REPLY_LENGTHS:
+        return length
     if isinstance(length, bool) or not isinstance(length, int | np.integer) or int(length) not in REPLY_LENGTHS:
         raise SettingsError("reply_length", length, "74, 82 or 84 data bytes (§2.6)")
     return int(length)
@@ -641,15 +666,19 @@ class Scaling:
         for name in ("rated_motor_torque_Nm", "gear_ratio"):
             object.__setattr__(self, name, _positive_tuple(name, getattr(self, name), N_AXES))
 
-    @property
+    @functools.cached_property
     def effort_limit_Nm(self) -> np.ndarray:
         """Joint torque at 4096 counts [N m], (7,): rated motor torque x gear ratio (read-only)."""
         return _read_only(np.multiply(self.rated_motor_torque_Nm, self.gear_ratio))
 
-    @property
+    @functools.cached_property
     def torque_per_count_Nm(self) -> np.ndarray:
         """Joint torque of one count [N m], (7,): effort limit / 4096 (read-only)."""
         return _read_only(self.effort_limit_Nm / TORQUE_COUNTS_AT_RATED)
+
+    @functools.cached_property
+    def _counts_per_joint_torque(self) -> np.ndarray:
+        return _read_only(TORQUE_COUNTS_AT_RATED / self.effort_limit_Nm)
 
     def angle_to_counts(self, angle_rad: ArrayLike) -> np.ndarray:
         """Joint angle [rad] to counts (int64, saturated to int32), 819200 per revolution, 0 counts = 0 rad."""
@@ -669,9 +698,8 @@ class Scaling:
 
     def joint_torque_to_counts(self, torque_Nm: ArrayLike) -> np.ndarray:
         """Joint torque [N m], (..., 7), to counts (int64) clamped to ±4096 (the effort limit, §2.5)."""
-        scale = TORQUE_COUNTS_AT_RATED / self.effort_limit_Nm
         limit = TORQUE_COUNTS_AT_RATED
-        return _to_counts("torque_Nm", torque_Nm, scale, -limit, limit)
+        return _to_counts("torque_Nm", torque_Nm, self._counts_per_joint_torque, -limit, limit)
 
     def counts_to_joint_torque(self, counts: ArrayLike) -> np.ndarray:
         """Torque counts, (..., 7), to joint torque [N m]: ``counts / 4096 x rated x gear`` (not clamped)."""
@@ -683,6 +711,8 @@ class Scaling:
 
 def _integer(name: str, value: Any, low: int, high: int) -> int:
     """``value`` as a Python int in [low, high], else :class:`InvalidField` naming ``name``."""
+    if type(value) is int and low <= value <= high:  # the common case, without the conversions below
+        return value
     try:
         number = operator.index(value)
     except TypeError:
@@ -698,6 +728,8 @@ def _set_integer(obj: Any, name: str, low: int, high: int) -> None:
 
 def _set_axes(obj: Any, cls: type) -> None:
     axes = obj.axes
+    if type(axes) is tuple and len(axes) == N_AXES and all(type(axis) is cls for axis in axes):
+        return  # the common case: a tuple of exactly this class
     if isinstance(axes, str | bytes) or not isinstance(axes, Sequence):
         raise InvalidField("axes", axes, f"a sequence of {N_AXES} {cls.__name__}")
     axes = tuple(axes)
@@ -710,6 +742,10 @@ def _set_axes(obj: Any, cls: type) -> None:
 
 
 def _integer_column(name: str, value: ArrayLike) -> list[Any]:
+    if type(value) is np.ndarray and value.shape == (N_AXES,):
+        return value.tolist()  # type: ignore[no-any-return]
+    if type(value) is int:
+        return [value] * N_AXES
     array = np.asarray(value)
     if array.ndim > 1 or (array.ndim == 1 and array.shape[0] != N_AXES):
         raise InvalidField(name, array.tolist(), f"a scalar or {N_AXES} integers")
@@ -757,9 +793,9 @@ def _letter(byte: int) -> str | int:
 
 def _to_counts(name: str, value: ArrayLike, scale: Any, low: int, high: int) -> np.ndarray:
     array = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidField(name, array.tolist(), "finite numbers")
-    return np.clip(np.rint(array * scale), low, high).astype(np.int64)
+    return np.minimum(np.maximum(np.rint(array * scale), float(low)), float(high)).astype(np.int64)
 
 
 def _positive_tuple(name: str, value: Any, length: int) -> tuple[float, ...]:

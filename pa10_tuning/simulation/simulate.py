@@ -10,11 +10,10 @@
   friction) integrated by scipy's Radau method, the system Proposition 1 speaks about; with a
   certificate, |z(t)| is checked against σ and, after the reaching time T, against the ultimate bound.
 
-The plant integrates Pinocchio's forward dynamics (ABA) by semi-implicit (symplectic) Euler at the
-drive tick: ``q̇ += dt q̈(q, q̇, τ)``, then ``q += dt q̇``; its energy error stays bounded on an undamped
-swing (a test checks the drift). Friction per joint: viscous ``-b q̇`` and Coulomb ``F_c`` applied at
-velocity level (the joint sticks when the friction impulse over a tick can stop it, using the diagonal
-of M), the usual time-stepping treatment that does not chatter.
+The plant (:mod:`.plant`) integrates Pinocchio's forward dynamics by semi-implicit Euler at the drive tick.
+Between frames, the drives and the plant run in a tick engine (:mod:`.engines`): ``fast`` (compiled, the
+default) or ``reference`` (the Python oracle); frames, the cabinet's state machine and the controller are the
+same code with either.
 """
 
 from __future__ import annotations
@@ -29,79 +28,18 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from .certificate import Certificate
-from .emulator import Cabinet, CabinetSettings, CabinetState, DriveSettings, LockstepLink
-from .errors import InputError
-from .fileio import jsonable, write_atomic, write_json_atomic
-from .gains import GainSet
-from .robot import Robot
-from .runtime import ControlStep, SessionLog, TwoLoopController, run_session
-from .task import Task
+from ..certificate import Certificate
+from ..emulator import Cabinet, CabinetSettings, CabinetState, DriveSettings, LockstepLink
+from ..errors import InputError
+from ..fileio import jsonable, write_atomic, write_json_atomic
+from ..gains import GainSet
+from ..robot import Robot
+from ..runtime import ControlStep, SessionLog, TwoLoopController, run_session
+from ..task import Task
+from .engines import check_engine, engine_label, make_engine
+from .plant import RigidBodyPlant
 
 SimulationCase = Literal["A", "B", "C", "ideal"]
-
-
-class RigidBodyPlant:
-    """The arm's rigid-body mechanics for the cabinet (the emulator's ``Plant`` protocol).
-
-    Args:
-        robot: The arm (Pinocchio model with armature).
-        q0: Initial joint angles [rad], (n,).
-        friction: Use the robot file's viscous and Coulomb friction (default zero in the PA10 file).
-        viscous_Nm_s_per_rad, coulomb_Nm: Override the robot file's friction, (n,).
-    """
-
-    def __init__(
-        self,
-        robot: Robot,
-        q0: np.ndarray,
-        friction: bool = True,
-        viscous_Nm_s_per_rad: np.ndarray | None = None,
-        coulomb_Nm: np.ndarray | None = None,
-    ) -> None:
-        self.model = robot.model
-        self.data = robot.model.createData()
-        self.n_axes = robot.n_joints
-        self.q = np.array(q0, dtype=float)
-        self.qdot = np.zeros(self.n_axes)
-        zero = np.zeros(self.n_axes)
-        self.viscous = np.asarray(
-            viscous_Nm_s_per_rad
-            if viscous_Nm_s_per_rad is not None
-            else (robot.viscous_friction_Nm_s_per_rad if friction else zero),
-            float,
-        )
-        self.coulomb = np.asarray(
-            coulomb_Nm if coulomb_Nm is not None else (robot.coulomb_friction_Nm if friction else zero), float
-        )
-        self._has_coulomb = bool(np.any(self.coulomb > 0))
-        self._has_viscous = bool(np.any(self.viscous > 0))
-
-    def positions(self) -> np.ndarray:
-        return self.q
-
-    def velocities(self) -> np.ndarray:
-        return self.qdot
-
-    def step(self, torque: np.ndarray, dt: float, braked: np.ndarray) -> None:
-        """One semi-implicit Euler step of length dt [s] under the joint torques [N m]."""
-        applied = torque - self.viscous * self.qdot if self._has_viscous else torque
-        qddot = pin.aba(self.model, self.data, self.q, self.qdot, applied)
-        qdot = self.qdot + dt * qddot
-        if self._has_coulomb:
-            inertia = np.diag(pin.crba(self.model, self.data, self.q))
-            impulse = self.coulomb * dt / inertia
-            qdot = np.where(np.abs(qdot) <= impulse, 0.0, qdot - np.sign(qdot) * impulse)
-        if braked.any():
-            qdot = np.where(braked, 0.0, qdot)
-        self.qdot = qdot
-        self.q = self.q + dt * qdot
-
-    def energy(self) -> float:
-        """Kinetic plus potential energy [J] (for the integrator test)."""
-        kinetic = pin.computeKineticEnergy(self.model, self.data, self.q, self.qdot)
-        potential = pin.computePotentialEnergy(self.model, self.data, self.q)
-        return float(kinetic + potential)
 
 
 @dataclass(frozen=True)
@@ -117,6 +55,8 @@ class SimulationOptions:
         watchdog_s: Cabinet watchdog; default the emulator's (lets a 10 ms period run).
         log_every: Log every k-th controller period (sampled cases) or output step (ideal).
         ideal_output_s: Output step of the ideal mode [s].
+        engine: Tick engine between frames: ``fast`` (compiled; falls back to ``reference`` with a notice when
+            it cannot be built) or ``reference`` (the Python oracle).
     """
 
     case: SimulationCase = "B"
@@ -128,8 +68,10 @@ class SimulationOptions:
     watchdog_s: float | None = None
     log_every: int = 1
     ideal_output_s: float = 0.01
+    engine: str = "fast"
 
     def __post_init__(self) -> None:
+        check_engine(self.engine)
         if self.case not in ("A", "B", "C", "ideal"):
             raise InputError("case", self.case, "one of A, B, C, ideal")
         if self.case == "C":
@@ -270,7 +212,8 @@ def simulate(
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
     )  # fmt: skip
     drive_settings = DriveSettings()
-    cabinet = Cabinet(plant, settings, drive_settings)
+    engine = make_engine(options.engine, plant.model)
+    cabinet = Cabinet(plant, settings, drive_settings, engine=engine)
     link = LockstepLink(cabinet)
     controller = TwoLoopController(robot, gains, task, options.case)  # type: ignore[arg-type]
     n, m = robot.n_joints, robot.task_dim
@@ -315,7 +258,8 @@ def simulate(
     log = session.arrays(n, m)
     extra = {"frames": frames, "controller_period_s": gains.controller_period_s, "frame_period_s": period,
              "drive_tick_s": drive_settings.velocity_period_s,
-             "integrator": "semi-implicit Euler at the drive tick", "friction": options.friction}  # fmt: skip
+             "integrator": "semi-implicit Euler at the drive tick", "friction": options.friction,
+             "engine": engine_label(engine)}  # fmt: skip
     return SimulationResult(log, summarise(log, robot, task, options.case, session.ended, certificate, extra))
 
 

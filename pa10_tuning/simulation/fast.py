@@ -1,0 +1,309 @@
+"""The compiled tick engine: drives and rigid-body plant between two frames in one C call.
+
+Why this mechanism (measured on the 2-core development machine, PA10-7CE, one 10 ms frame = 25 ticks):
+
+* the reference engine (Python: the drives' numpy PI, ``pinocchio.aba`` per tick) costs about 1.3 ms per
+  frame, most of it Python and numpy call overhead around a 1 µs C++ ABA;
+* the same tick as a casadi expression (:mod:`.casadi_dynamics`, ~4300 operations with common
+  subexpressions eliminated), generated as C by casadi and compiled with the system's C compiler, costs
+  about 2 µs per tick; a 25-tick loop in one ``ctypes`` call costs about 55 µs per frame, 25 times less;
+* calling casadi ``Function`` objects from Python instead (virtual machine or compiled, through casadi's own
+  argument conversion) costs 0.3-1.5 ms per call, no better than the reference, so the loop over ticks is
+  a small C function beside the generated code and is called through ``ctypes`` with preallocated buffers.
+
+The generated tick reproduces the reference's arithmetic operation for operation (the drives' PI with
+anti-windup, torque hold, current-loop lag, viscous and Coulomb friction, brakes, semi-implicit Euler), and
+the ABA agrees with Pinocchio's to round-off, so trajectories agree with the reference engine to about
+1e-12 relative over a 20 s run (tests check 1e-9). The code is compiled with ``-ffp-contract=off`` so that
+no fused multiply-add changes the rounding.
+
+The link inertias and armature are inputs of the compiled function, not constants: the campaign's perturbed
+models reuse one library. Libraries are cached on disk by a hash of the kinematic structure, the generator's
+source and the compiler (``$PA10_TUNING_CACHE_DIR``, else ``$XDG_CACHE_HOME/pa10_tuning``, else
+``~/.cache/pa10_tuning``). Without a working C compiler (``$CC``, else ``cc``), :func:`load_tick_library`
+returns None with the reason, and the simulator runs the reference engine with a one-line notice.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+import pinocchio as pin
+
+from ..emulator import DriveBank
+from . import casadi_dynamics
+from .casadi_dynamics import INERTIA_PARAMETERS_PER_LINK, UnsupportedModel, chain_structure, inertia_parameters
+from .plant import RigidBodyPlant
+
+#: Compiler flags: optimised, position independent, and no contraction into fused multiply-adds.
+COMPILER_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+_GENERATOR_VERSION = "1"
+
+
+def _tick_function(model: pin.Model, coulomb: bool) -> cs.Function:
+    """One drive tick of the drives and the plant as a casadi function ``x_next = tick(x, u, p)``.
+
+    ``x = [q, q̇, I, τ_applied]`` (4n): joint angles [rad], speeds [rad/s], the drives' PI integrators [N m]
+    and current-loop outputs [N m]. ``u`` (5n) is :attr:`DriveBank.tick_inputs`. ``p`` is
+    :func:`tick_parameters`. The arithmetic follows :meth:`DriveBank.step` and :meth:`RigidBodyPlant.step`.
+    """
+    n = model.nv
+    x = cs.SX.sym("x", 4 * n)
+    u = cs.SX.sym("u", 5 * n)
+    p = cs.SX.sym("p", parameter_count(n))
+    q, qdot, integrator, applied = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
+    speed_target, torque_reference = u[:n], u[n : 2 * n]
+    speed_axes, active, braked = u[2 * n : 3 * n], u[3 * n : 4 * n], u[4 * n :]
+    kp, ki_dt, effort = p[:n], p[n : 2 * n], p[2 * n : 3 * n]
+    lag_factor, has_lag, dt = p[3 * n], p[3 * n + 1], p[3 * n + 2]
+    offset = 3 * n + 3
+    viscous, coulomb_force = p[offset : offset + n], p[offset + n : offset + 2 * n]
+    offset += 2 * n
+    inertias = cs.reshape(p[offset : offset + INERTIA_PARAMETERS_PER_LINK * n], n, INERTIA_PARAMETERS_PER_LINK)
+    armature = p[offset + INERTIA_PARAMETERS_PER_LINK * n :]
+
+    # The drives (DriveBank.step): velocity PI with anti-windup, or the torque-mode reference; current lag.
+    error = speed_target - qdot
+    proportional = kp * error
+    candidate = integrator + ki_dt * error
+    upper = cs.fmax(integrator, effort - proportional)
+    lower = cs.fmin(integrator, -effort - proportional)
+    integrator_next = cs.fmin(cs.fmax(cs.fmin(cs.fmax(candidate, lower), upper), -effort), effort)
+    output = cs.fmin(cs.fmax(proportional + integrator_next, -effort), effort)
+    reference = cs.if_else(speed_axes, output, torque_reference)
+    integrator_next = cs.if_else(speed_axes, integrator_next, 0.0)
+    lagged = cs.if_else(has_lag, applied + lag_factor * (reference - applied), reference)
+    applied_next = lagged * active
+
+    # The plant (RigidBodyPlant.step): viscous friction, ABA, semi-implicit Euler, Coulomb impulse, brakes.
+    torque = applied_next - viscous * qdot
+    qddot = casadi_dynamics.articulated_body_accelerations(model, q, qdot, torque, inertias, armature)
+    qdot_next = qdot + dt * qddot
+    if coulomb:
+        impulse = coulomb_force * dt / casadi_dynamics.joint_inertia_diagonal(model, q, inertias, armature)
+        qdot_next = cs.if_else(cs.fabs(qdot_next) <= impulse, 0.0, qdot_next - cs.sign(qdot_next) * impulse)
+    qdot_next = cs.if_else(braked, 0.0, qdot_next)
+    q_next = q + dt * qdot_next
+    name = "pa10_tick_coulomb" if coulomb else "pa10_tick"
+    return cs.Function(name, [x, u, p], [cs.vertcat(q_next, qdot_next, integrator_next, applied_next)], {"cse": True})
+
+
+def parameter_count(n: int) -> int:
+    """Length of the parameter vector of :func:`tick_parameters` for n joints."""
+    return 3 * n + 3 + 2 * n + INERTIA_PARAMETERS_PER_LINK * n + n
+
+
+def tick_parameters(drives: DriveBank, plant: RigidBodyPlant, dt: float) -> np.ndarray:
+    """The constant inputs of a run: drive gains, effort limits, lag, tick, friction, link inertias, armature."""
+    settings = drives.settings
+    lag = settings.current_lag_s
+    lag_factor = 0.0 if lag is None else 1.0 - math.exp(-dt / lag)  # as DriveBank.step computes it
+    return np.concatenate(
+        [
+            np.asarray(settings.velocity_kp_Nm_s_per_rad, float),
+            np.asarray(settings.velocity_ki_Nm_per_rad, float) * dt,
+            np.asarray(drives.scaling.effort_limit_Nm, float),
+            [lag_factor, 0.0 if lag is None else 1.0, dt],
+            plant.viscous,
+            plant.coulomb,
+            inertia_parameters(plant.model).T.reshape(-1),  # column-major, as casadi's reshape reads it
+            np.asarray(plant.model.armature, float),
+        ]
+    )
+
+
+_WRAPPER = r"""
+/* The loop over ticks: one call per frame from Python (pa10_tuning.simulation.fast). */
+int pa10_run_ticks(int count, int coulomb, casadi_real* x, casadi_real* scratch, const casadi_real* u,
+                   const casadi_real* p, casadi_int* iw, casadi_real* w) {
+  const casadi_real* arg[3];
+  casadi_real* res[1];
+  int k, status;
+  casadi_int i;
+  for (k = 0; k < count; ++k) {
+    arg[0] = x; arg[1] = u; arg[2] = p; res[0] = scratch;
+    status = coulomb ? pa10_tick_coulomb(arg, res, iw, w, 0) : pa10_tick(arg, res, iw, w, 0);
+    if (status) return status;
+    for (i = 0; i < STATE_SIZE; ++i) x[i] = scratch[i];
+  }
+  return 0;
+}
+"""
+
+
+def _generate_source(model: pin.Model) -> str:
+    n = model.nv
+    generator = cs.CodeGenerator("pa10_ticks.c", {"with_header": False})
+    generator.add(_tick_function(model, coulomb=False))
+    generator.add(_tick_function(model, coulomb=True))
+    source: str = generator.dump()
+    return source + f"\n#define STATE_SIZE {4 * n}\n" + _WRAPPER
+
+
+def cache_dir() -> Path:
+    """Where compiled tick libraries are kept."""
+    configured = os.environ.get("PA10_TUNING_CACHE_DIR")
+    if configured:
+        return Path(configured)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "pa10_tuning"
+
+
+def _compiler() -> str:
+    return os.environ.get("CC") or "cc"
+
+
+def structure_key(model: pin.Model) -> str:
+    """Hash of what the compiled code depends on: the kinematic structure, gravity, casadi, this generator."""
+    here = Path(__file__).resolve().parent
+    parts = [
+        repr(chain_structure(model)),
+        repr(tuple(np.asarray(model.gravity.vector).tolist())),
+        cs.__version__,
+        _GENERATOR_VERSION,
+        (here / "fast.py").read_text(),
+        (here / "casadi_dynamics.py").read_text(),
+        _compiler(),
+        " ".join(COMPILER_FLAGS),
+    ]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class TickLibrary:
+    """A loaded compiled tick library.
+
+    Attributes:
+        path: The shared library.
+        n: Number of joints.
+        work_int, work_real: Sizes of casadi's integer and real work arrays.
+    """
+
+    path: Path
+    n: int
+    work_int: int
+    work_real: int
+    function: ctypes._CFuncPtr  # type: ignore[name-defined]
+
+
+def _compile(source: str, target: Path) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as folder:
+        c_file = Path(folder) / "pa10_ticks.c"
+        c_file.write_text(source)
+        built = Path(folder) / target.name
+        command = [_compiler(), *COMPILER_FLAGS, str(c_file), "-o", str(built), "-lm"]
+        subprocess.run(command, check=True, capture_output=True, timeout=600)
+        os.replace(built, target)  # atomic: a concurrent process sees the old file or the complete new one
+
+
+def _work_sizes(library: ctypes.CDLL, name: str) -> tuple[int, int, int, int]:
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(library, f"{name}_work")(*[ctypes.byref(s) for s in sizes])
+    return tuple(int(s.value) for s in sizes)  # type: ignore[return-value]
+
+
+@functools.lru_cache(maxsize=16)
+def _load(key: str, n: int, library_path: str) -> TickLibrary:
+    library = ctypes.CDLL(library_path)
+    sizes = [_work_sizes(library, name) for name in ("pa10_tick", "pa10_tick_coulomb")]
+    function = library.pa10_run_ticks
+    function.argtypes = [ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 6
+    function.restype = ctypes.c_int
+    return TickLibrary(
+        Path(library_path), n, max(1, *(s[2] for s in sizes)), max(1, *(s[3] for s in sizes)), function
+    )
+
+
+def load_tick_library(model: pin.Model) -> tuple[TickLibrary | None, str]:
+    """The compiled tick library for ``model``'s structure (compiled on first use, then cached).
+
+    Returns:
+        ``(library, "")``, or ``(None, reason)`` when it cannot be had: an unsupported joint, no C compiler,
+        or a failed compilation. Never raises for these.
+    """
+    try:
+        key = structure_key(model)
+    except UnsupportedModel as exc:
+        return None, f"the model is not supported by the compiled engine ({exc})"
+    target = cache_dir() / f"pa10_ticks_{key}.so"
+    if not target.exists():
+        compiler = _compiler()
+        if shutil.which(compiler) is None:
+            return None, f"no C compiler ({compiler!r} not found; set $CC)"
+        try:
+            _compile(_generate_source(model), target)
+        except subprocess.CalledProcessError as exc:
+            first = (exc.stderr or b"").decode(errors="replace").strip().splitlines()[:1]
+            return None, f"the C compiler {compiler!r} failed ({first[0] if first else exc})"
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            return None, f"the compiled engine could not be built ({exc})"
+    try:
+        return _load(key, model.nv, str(target)), ""
+    except OSError as exc:
+        return None, f"the compiled library could not be loaded ({exc})"
+
+
+class CompiledTicks:
+    """:class:`~pa10_tuning.emulator.ticks.TickEngine` running the ticks in the compiled library.
+
+    Works with a :class:`RigidBodyPlant` (its model, friction and state) and the cabinet's drives; the state
+    is copied in before and out after each span, so the drives and the plant always hold what the reference
+    engine would have left there.
+    """
+
+    name = "fast"
+
+    def __init__(self, library: TickLibrary) -> None:
+        self.library = library
+        n = library.n
+        self._x = np.zeros(4 * n)
+        self._scratch = np.zeros(4 * n)
+        self._u = np.zeros(5 * n)
+        self._iw = np.zeros(library.work_int, dtype=np.int64)
+        self._w = np.zeros(library.work_real)
+        self._p = np.zeros(parameter_count(n))
+        self._key: tuple[int, int, float] | None = None
+        self._coulomb = 0
+
+    def run(self, drives: DriveBank, plant: RigidBodyPlant, ticks: int, dt: float) -> None:  # type: ignore[override]
+        """Run ``ticks`` ticks of length ``dt`` [s] in one compiled call."""
+        n = self.library.n
+        key = (id(drives), id(plant), dt)
+        if key != self._key:
+            self._p[:] = tick_parameters(drives, plant, dt)
+            self._coulomb = int(plant.has_coulomb)
+            self._key = key
+        x = self._x
+        integrator, applied = drives.tick_state()
+        x[:n] = plant.q
+        x[n : 2 * n] = plant.qdot
+        x[2 * n : 3 * n] = integrator
+        x[3 * n :] = applied
+        self._u[:] = drives.tick_inputs
+        status = self.library.function(
+            ticks,
+            self._coulomb,
+            x.ctypes.data,
+            self._scratch.ctypes.data,
+            self._u.ctypes.data,
+            self._p.ctypes.data,
+            self._iw.ctypes.data,
+            self._w.ctypes.data,
+        )
+        if status:
+            raise RuntimeError(f"compiled tick function returned {status}")
+        plant.q = x[:n].copy()
+        plant.qdot = x[n : 2 * n].copy()
+        drives.set_tick_state(x[2 * n : 3 * n], x[3 * n :])
