@@ -391,8 +391,7 @@ def test_fields_are_validated_on_construction_and_encode(build, message: str) ->
 
 
 def test_encode_rechecks_fields_altered_after_construction() -> None:
-    axis = AxisCommand(0)
-    object.__setattr__(axis, "status", 0x10000)  # bypasses the frozen dataclass's validation
+    axis = tuple.__new__(AxisCommand, (0x10000, 0, 0))  # bypasses the named tuple's validation
     with pytest.raises(errors.InvalidField, match=r"message = ControlCommand\(.*expected fields within their wire"):
         encode(ControlCommand(0, (axis,) * 7))
 
