@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .emulator import (
     SERVO_ON,
@@ -42,11 +43,12 @@ from .emulator import (
 from .emulator.protocol import alarm_code
 from .errors import InputError, ToolkitError
 from .gains import GainSet
-from .model import ArmModel, pseudo_inverse
+from .model import ArmModel
 from .robot import Robot
 from .task import Task, cycloid
 
 Case = Literal["A", "B"]
+_cholesky_solve = lapack.dposv  # (J Jᵀ) y = r by Cholesky: a direct LAPACK call, no numpy.linalg wrapper
 
 
 class LinkError(ToolkitError):
@@ -54,9 +56,10 @@ class LinkError(ToolkitError):
 
 
 def wrap_angles(error: np.ndarray, angle_rows: np.ndarray) -> np.ndarray:
-    """Wrap the Euler-angle rows of a task error to (-π, π]."""
+    """Wrap the Euler-angle rows of a task error to [-π, π) (in place on a copy)."""
     wrapped = error.copy()
-    wrapped[angle_rows] = (wrapped[angle_rows] + math.pi) % (2 * math.pi) - math.pi
+    if angle_rows.size:
+        wrapped[angle_rows] = (wrapped[angle_rows] + math.pi) % (2 * math.pi) - math.pi
     return wrapped
 
 
@@ -120,8 +123,7 @@ class TwoLoopController:
         self.sequence = 0
         self._displacement = task.displacement_vector(robot.task_coordinates)
         self._identity = np.eye(n)
-        self._statuses = np.full(7, SERVO_ON | (TORQUE_MODE if case == "A" else 0), dtype=np.int64)
-        self._padded = np.zeros(7)  # the n joints' values in the 7 axis slots of a frame
+        self._statuses = [SERVO_ON | (TORQUE_MODE if case == "A" else 0)] * 7
 
     def _next_sequence(self) -> int:
         self.sequence = (self.sequence + 1) % 0x80
@@ -151,19 +153,27 @@ class TwoLoopController:
     def rmrc(self, time_s: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Task error x̃ (m,) and the RMRC joint-velocity reference v_d (n,) of Eq. (13) at time t [s].
 
-        ``v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q)`` with the cycloid of Eq. (54) and q̇0 of Eq. (55).
+        ``v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q)`` with J† = Jᵀ(J Jᵀ)⁻¹ (Eq. (3)), the cycloid of Eq. (54)
+        and q̇0 of Eq. (55), evaluated as ``Jᵀ y + q̇0`` with ``(J Jᵀ) y = ẋ_d + K x̃ - J q̇0`` (the same
+        vector; one Cholesky solve instead of forming J†).
+
+        Raises:
+            numpy.linalg.LinAlgError: J Jᵀ is not positive definite (a singular configuration).
         """
         phi, phi_dot, _ = cycloid(float(time_s), self.task.duration_s)  # Eq. (54), as Task.desired
         x_d = self.start_pose + self._displacement * phi
-        xdot_d = self._displacement * phi_dot
         pose, jacobian = self.arm.pose_and_jacobian(q)
         x_error = wrap_angles(x_d - pose, self.angle_rows)
-        pinv = pseudo_inverse(jacobian)  # Eq. (3)
-        v_desired = pinv @ (xdot_d + self.gains.K @ x_error)
+        rhs = self._displacement * phi_dot + self.gains.K @ x_error
+        q0dot = None
         if self.task.secondary is not None and self.gains.null_space_gain > 0:
             q0dot = self.task.secondary.null_space_velocity(q, self.gains.null_space_gain)
-            v_desired = v_desired + (self._identity - pinv @ jacobian) @ q0dot
-        return x_error, v_desired
+            rhs = rhs - jacobian @ q0dot
+        _, y, info = _cholesky_solve(jacobian @ jacobian.T, rhs)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"J Jᵀ is not positive definite at q = {np.round(q, 4).tolist()} (singular)")
+        v_desired = jacobian.T @ y
+        return x_error, v_desired if q0dot is None else v_desired + q0dot
 
     def compute(self, time_s: float, q: np.ndarray, qdot: np.ndarray) -> tuple[ControlCommand, ControlStep]:
         """The command for the next frame from the state measured at ``time_s`` (Eqs. (13)-(15), (54), (55)).
@@ -177,21 +187,17 @@ class TwoLoopController:
         x_error, v_desired = self._held
         v_error = v_desired - qdot
         n = q.size
-        padded = self._padded
+        unused = [0] * (7 - n)  # axis slots beyond the arm's joints
         if self.case == "A":
             torque = self.Kp * v_error + self.Ki * self.xi
             xi = self.xi.copy()
             self.xi = self.xi + self.period_s * v_error
-            padded[:n] = torque
-            torque_counts = self.scaling.joint_torque_to_counts(padded)
-            torque_counts[n:] = 0
-            command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, torque_counts=torque_counts)
+            counts = self.scaling.joint_torque_counts_list(torque.tolist() + [0.0] * (7 - n))[:n] + unused
+            command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, torque_counts=counts)
         else:
             torque, xi = None, self.xi.copy()
-            padded[:n] = v_desired
-            speed_counts = self.scaling.speed_to_counts(padded)
-            speed_counts[n:] = 0
-            command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, speed_counts=speed_counts)
+            counts = self.scaling.speed_counts_list(v_desired.tolist()) + unused
+            command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, speed_counts=counts)
         return command, ControlStep(time_s, q, qdot, x_error, v_desired, v_error, xi, torque)
 
     def exchange(self, link: Link, command: ControlCommand, reply_length: int = 74) -> ControlReply:

@@ -215,8 +215,8 @@ class Cabinet:
             raise SettingsError("velocity_period_s", period, "a period of at least 1 ns")
         # Whole ticks allowed between two 'C'; the tolerance absorbs binary rounding of watchdog_s / period.
         self._watchdog_ticks = math.floor(self._settings.watchdog_s / period + 1e-9)
-        self._lower = None if self._settings.joint_lower_rad is None else np.array(self._settings.joint_lower_rad)
-        self._upper = None if self._settings.joint_upper_rad is None else np.array(self._settings.joint_upper_rad)
+        self._lower_list = self._settings.joint_lower_rad
+        self._upper_list = self._settings.joint_upper_rad
 
         self._tick = 0
         self._requested_ns = 0
@@ -444,7 +444,10 @@ class Cabinet:
             else:
                 self._ignored[reason] += 1
             return
-        self._drives.set_command(*command.columns())
+        axes = command.axes
+        self._drives.set_command(
+            [a.status for a in axes], [a.torque_counts for a in axes], [a.speed_counts for a in axes]
+        )
         self._last_command_tick = self._tick
         if command.general != self._general:
             self._log(f"general word 0x{self._general:04X} -> 0x{command.general:04X}")
@@ -486,26 +489,31 @@ class Cabinet:
             self._enter(CabinetState.STOP, "all alarms cleared")
 
     def _control_reply(self, seq: int) -> ControlReply:
-        scaling = self._scaling
+        """The 'C' reply from the plant's state and the drives' (§2.6, §2.7), per axis in plain Python numbers
+        (seven axes: cheaper than numpy here)."""
         positions = np.asarray(self._plant.positions(), dtype=float)
-        angles = scaling.angle_to_counts(positions)
-        speeds = scaling.speed_to_counts(self._plant.velocities())
-        torques = scaling.joint_torque_to_counts(self._drives.applied_torque_Nm)
-        status = self._drives.alarm_codes << ALARM_CODE_SHIFT
-        if self._lower is not None:
-            status |= np.where(positions <= self._lower, NEGATIVE_LIMIT, 0)
-        if self._upper is not None:
-            status |= np.where(positions >= self._upper, POSITIVE_LIMIT, 0)
-        status |= np.where(self._drives.servo_axes, 0, POWER_OFF)
-        master = self._master_code << ALARM_CODE_SHIFT
-        if self._state is CabinetState.ALARM:
-            status |= UNCONTROLLABLE
-            master |= UNCONTROLLABLE
-        axes = tuple(
-            AxisReply(s, a, v, t)
-            for s, a, v, t in zip(status.tolist(), angles.tolist(), speeds.tolist(), torques.tolist(), strict=True)
-        )
-        return ControlReply(seq, axes, master, self._settings.reply_length)
+        velocities = np.asarray(self._plant.velocities(), dtype=float)
+        _, applied = self._drives.tick_state()
+        angles = self._scaling.angle_counts_list(positions.tolist())
+        speeds = self._scaling.speed_counts_list(velocities.tolist())
+        torques = self._scaling.joint_torque_counts_list(applied.tolist())
+        lower = self._lower_list or (None,) * N_AXES
+        upper = self._upper_list or (None,) * N_AXES
+        uncontrollable = UNCONTROLLABLE if self._state is CabinetState.ALARM else 0
+        axes = []
+        for i, (q, code, servo) in enumerate(
+            zip(positions.tolist(), self._drives.alarm_codes.tolist(), self._drives.servo_axes.tolist(), strict=True)
+        ):
+            status = code << ALARM_CODE_SHIFT
+            if lower[i] is not None and q <= lower[i]:
+                status |= NEGATIVE_LIMIT
+            if upper[i] is not None and q >= upper[i]:
+                status |= POSITIVE_LIMIT
+            if not servo:
+                status |= POWER_OFF
+            axes.append(AxisReply(status | uncontrollable, angles[i], speeds[i], torques[i]))
+        master = (self._master_code << ALARM_CODE_SHIFT) | uncontrollable
+        return ControlReply(seq, tuple(axes), master, self._settings.reply_length)
 
     # --- Bookkeeping ------------------------------------------------------------------------------------------------
 

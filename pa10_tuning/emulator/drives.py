@@ -23,7 +23,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import SettingsError
-from .protocol import BRAKE, N_AXES, SERVO_ON, TORQUE_COUNTS_AT_RATED, TORQUE_MODE, U8_MAX, Scaling
+from .protocol import (
+    BRAKE,
+    N_AXES,
+    SERVO_ON,
+    SPEED_COUNTS_PER_RAD_S,
+    TORQUE_COUNTS_AT_RATED,
+    TORQUE_MODE,
+    U8_MAX,
+    Scaling,
+)
 
 #: Velocity-PI proportional gains, this emulator's choice [N m s/rad].
 DEFAULT_VELOCITY_KP_NM_S_PER_RAD = (240.0, 240.0, 60.0, 60.0, 3.0, 3.0, 2.0)
@@ -97,26 +106,41 @@ class DriveBank:
         self._refresh()
 
     def _refresh(self) -> None:
-        """Derive the per-command quantities once per latched command or alarm change (the hot path is per tick)."""
-        alarm = self._alarm_codes != 0
-        brakes = ((self._status & BRAKE) != 0) | alarm
-        servo = ((self._status & SERVO_ON) != 0) & ~alarm
-        torque_mode = (self._status & TORQUE_MODE) != 0
-        active = servo & ~brakes
-        torque_axes = active & torque_mode
-        servo.setflags(write=False)
-        self._servo = servo
-        self._brakes = brakes
-        self._brakes.setflags(write=False)
-        self._active_mask = active.astype(float)
-        self._speed_axes = active & ~torque_mode
-        counts = np.minimum(np.maximum(self._torque_counts, -TORQUE_COUNTS_AT_RATED), TORQUE_COUNTS_AT_RATED)
-        self._torque_reference = np.where(torque_axes, self._scaling.counts_to_joint_torque(counts), 0.0)
-        self._speed_target = self._scaling.counts_to_speed(self._speed_counts)
-        self._tick_inputs = np.concatenate(
-            [self._speed_target, self._torque_reference, self._speed_axes, active, self._brakes]
-        ).astype(float)
-        self._tick_inputs.setflags(write=False)
+        """Derive the per-command quantities once per latched command or alarm change (the hot path is per tick).
+
+        Seven axes: a plain loop over Python numbers costs less here than a dozen numpy calls on 7 elements.
+        """
+        torque_scale = self._scaling.torque_per_count_Nm.tolist()
+        limit = TORQUE_COUNTS_AT_RATED
+        brakes, servos, speed_axes, actives, references, targets = [], [], [], [], [], []
+        for status, code, torque, speed, scale in zip(
+            self._status.tolist(),
+            self._alarm_codes.tolist(),
+            self._torque_counts.tolist(),
+            self._speed_counts.tolist(),
+            torque_scale,
+            strict=True,
+        ):
+            alarm = code != 0
+            brake = bool(status & BRAKE) or alarm
+            servo = bool(status & SERVO_ON) and not alarm
+            active = servo and not brake
+            torque_mode = bool(status & TORQUE_MODE)
+            brakes.append(brake)
+            servos.append(servo)
+            actives.append(active)
+            speed_axes.append(active and not torque_mode)
+            references.append(min(max(torque, -limit), limit) * scale if active and torque_mode else 0.0)
+            targets.append(speed / SPEED_COUNTS_PER_RAD_S)  # Scaling.counts_to_speed
+        self._servo = _read_only(np.array(servos))
+        self._brakes = _read_only(np.array(brakes))
+        self._speed_axes = np.array(speed_axes)
+        self._active_mask = np.array(actives, dtype=float)
+        self._torque_reference = np.array(references)
+        self._speed_target = np.array(targets)
+        self._tick_inputs = _read_only(
+            np.array(targets + references + [float(v) for v in speed_axes + actives + brakes])
+        )
 
     @property
     def settings(self) -> DriveSettings:
@@ -270,6 +294,11 @@ class DriveBank:
             applied = self._applied + (1.0 - math.exp(-dt / lag)) * (reference - self._applied)
         self._applied = applied * self._active_mask
         return self._applied
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 def _positive_number(value: object) -> bool:

@@ -31,7 +31,7 @@ import operator
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -300,9 +300,16 @@ def check_form(form: str) -> str:
 # --- Messages (§2) ----------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class AxisCommand:
+class _AxisCommandFields(NamedTuple):
+    status: int
+    torque_counts: int = 0
+    speed_counts: int = 0
+
+
+class AxisCommand(_AxisCommandFields):
     """One axis block of a 'C' command (§2.3): big-endian u16 status, s16 torque, s16 speed.
+
+    An immutable named tuple (seven per frame: cheaper to build than a dataclass), validated on construction.
 
     Attributes:
         status: Command status bits (§2.4): :data:`BRAKE`, :data:`SERVO_ON`, :data:`TORQUE_MODE`. 0..0xFFFF.
@@ -310,24 +317,21 @@ class AxisCommand:
         speed_counts: Speed command [counts], 5000 counts per rad/s (§2.5). int16.
     """
 
-    status: int
-    torque_counts: int = 0
-    speed_counts: int = 0
+    __slots__ = ()
 
-    def __post_init__(self) -> None:
-        status, torque, speed = self.status, self.torque_counts, self.speed_counts
-        if (
+    def __new__(cls, status: int, torque_counts: int = 0, speed_counts: int = 0) -> AxisCommand:
+        if not (
             type(status) is int
-            and type(torque) is int
-            and type(speed) is int
+            and type(torque_counts) is int
+            and type(speed_counts) is int
             and 0 <= status <= U16_MAX
-            and S16_MIN <= torque <= S16_MAX
-            and S16_MIN <= speed <= S16_MAX
+            and S16_MIN <= torque_counts <= S16_MAX
+            and S16_MIN <= speed_counts <= S16_MAX
         ):
-            return  # already valid Python ints: nothing to convert
-        _set_integer(self, "status", 0, U16_MAX)
-        _set_integer(self, "torque_counts", S16_MIN, S16_MAX)
-        _set_integer(self, "speed_counts", S16_MIN, S16_MAX)
+            status = _integer("status", status, 0, U16_MAX)
+            torque_counts = _integer("torque_counts", torque_counts, S16_MIN, S16_MAX)
+            speed_counts = _integer("speed_counts", speed_counts, S16_MIN, S16_MAX)
+        return tuple.__new__(cls, (status, torque_counts, speed_counts))
 
 
 @dataclass(frozen=True)
@@ -368,11 +372,6 @@ class ControlCommand:
         """Status words, (7,) int64."""
         return np.array([axis.status for axis in self.axes], dtype=np.int64)
 
-    def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:attr:`statuses`, :attr:`torque_counts` and :attr:`speed_counts` in one pass, each (7,) int64."""
-        table = np.array([(a.status, a.torque_counts, a.speed_counts) for a in self.axes], dtype=np.int64)
-        return table[:, 0].copy(), table[:, 1].copy(), table[:, 2].copy()
-
     @property
     def torque_counts(self) -> np.ndarray:
         """Torque commands [counts], (7,) int64."""
@@ -384,9 +383,17 @@ class ControlCommand:
         return np.array([axis.speed_counts for axis in self.axes], dtype=np.int64)
 
 
-@dataclass(frozen=True)
-class AxisReply:
+class _AxisReplyFields(NamedTuple):
+    status: int
+    angle_counts: int
+    speed_counts: int = 0
+    torque_counts: int = 0
+
+
+class AxisReply(_AxisReplyFields):
     """One axis block of a 'C' reply (§2.6): big-endian u16 status, s32 angle, s16 speed, s16 torque.
+
+    An immutable named tuple, validated on construction.
 
     Attributes:
         status: Reply status (§2.7): limit bits, alarm code in bits 4..11, 0x4000, 0x8000. 0..0xFFFF.
@@ -395,28 +402,24 @@ class AxisReply:
         torque_counts: Torque [counts], 4096 = rated motor torque (§2.8). int16.
     """
 
-    status: int
-    angle_counts: int
-    speed_counts: int = 0
-    torque_counts: int = 0
+    __slots__ = ()
 
-    def __post_init__(self) -> None:
-        status, angle, speed, torque = self.status, self.angle_counts, self.speed_counts, self.torque_counts
-        if (
+    def __new__(cls, status: int, angle_counts: int, speed_counts: int = 0, torque_counts: int = 0) -> AxisReply:
+        if not (
             type(status) is int
-            and type(angle) is int
-            and type(speed) is int
-            and type(torque) is int
+            and type(angle_counts) is int
+            and type(speed_counts) is int
+            and type(torque_counts) is int
             and 0 <= status <= U16_MAX
-            and S32_MIN <= angle <= S32_MAX
-            and S16_MIN <= speed <= S16_MAX
-            and S16_MIN <= torque <= S16_MAX
+            and S32_MIN <= angle_counts <= S32_MAX
+            and S16_MIN <= speed_counts <= S16_MAX
+            and S16_MIN <= torque_counts <= S16_MAX
         ):
-            return  # already valid Python ints: nothing to convert
-        _set_integer(self, "status", 0, U16_MAX)
-        _set_integer(self, "angle_counts", S32_MIN, S32_MAX)
-        _set_integer(self, "speed_counts", S16_MIN, S16_MAX)
-        _set_integer(self, "torque_counts", S16_MIN, S16_MAX)
+            status = _integer("status", status, 0, U16_MAX)
+            angle_counts = _integer("angle_counts", angle_counts, S32_MIN, S32_MAX)
+            speed_counts = _integer("speed_counts", speed_counts, S16_MIN, S16_MAX)
+            torque_counts = _integer("torque_counts", torque_counts, S16_MIN, S16_MAX)
+        return tuple.__new__(cls, (status, angle_counts, speed_counts, torque_counts))
 
 
 @dataclass(frozen=True)
@@ -682,7 +685,7 @@ class Scaling:
 
     def angle_to_counts(self, angle_rad: ArrayLike) -> np.ndarray:
         """Joint angle [rad] to counts (int64, saturated to int32), 819200 per revolution, 0 counts = 0 rad."""
-        return _to_counts("angle_rad", angle_rad, ANGLE_COUNTS_PER_REV / (2.0 * math.pi), S32_MIN, S32_MAX)
+        return _to_counts("angle_rad", angle_rad, _ANGLE_COUNTS_PER_RAD, S32_MIN, S32_MAX)
 
     def counts_to_angle(self, counts: ArrayLike) -> np.ndarray:
         """Angle counts to joint angle [rad]: ``counts x 2π / 819200``."""
@@ -700,6 +703,30 @@ class Scaling:
         """Joint torque [N m], (..., 7), to counts (int64) clamped to ±4096 (the effort limit, §2.5)."""
         limit = TORQUE_COUNTS_AT_RATED
         return _to_counts("torque_Nm", torque_Nm, self._counts_per_joint_torque, -limit, limit)
+
+    # The same conversions on lists of Python floats, for the per-frame hot paths (seven numbers cost less in
+    # plain Python than in numpy); equal to the array versions, ties to even included (a test checks).
+
+    def angle_counts_list(self, angle_rad: Sequence[float]) -> list[int]:
+        """:meth:`angle_to_counts` of a list [rad]; :class:`InvalidField` on a non-finite value."""
+        return _count_list("angle_rad", angle_rad, _ANGLE_COUNTS_PER_RAD, S32_MIN, S32_MAX)
+
+    def speed_counts_list(self, speed_rad_s: Sequence[float]) -> list[int]:
+        """:meth:`speed_to_counts` of a list [rad/s]; :class:`InvalidField` on a non-finite value."""
+        return _count_list("speed_rad_s", speed_rad_s, SPEED_COUNTS_PER_RAD_S, S16_MIN, S16_MAX)
+
+    def joint_torque_counts_list(self, torque_Nm: Sequence[float]) -> list[int]:
+        """:meth:`joint_torque_to_counts` of a list of 7 torques [N m]; :class:`InvalidField` on a non-finite value."""
+        limit = TORQUE_COUNTS_AT_RATED
+        scales = self._counts_per_joint_torque_list
+        try:
+            return [min(max(round(v * k), -limit), limit) for v, k in zip(torque_Nm, scales, strict=True)]
+        except (ValueError, OverflowError):
+            raise InvalidField("torque_Nm", list(torque_Nm), "finite numbers") from None
+
+    @functools.cached_property
+    def _counts_per_joint_torque_list(self) -> list[float]:
+        return self._counts_per_joint_torque.tolist()  # type: ignore[no-any-return]
 
     def counts_to_joint_torque(self, counts: ArrayLike) -> np.ndarray:
         """Torque counts, (..., 7), to joint torque [N m]: ``counts / 4096 x rated x gear`` (not clamped)."""
@@ -746,6 +773,8 @@ def _integer_column(name: str, value: ArrayLike) -> list[Any]:
         return value.tolist()  # type: ignore[no-any-return]
     if type(value) is int:
         return [value] * N_AXES
+    if type(value) is list and len(value) == N_AXES:
+        return value
     array = np.asarray(value)
     if array.ndim > 1 or (array.ndim == 1 and array.shape[0] != N_AXES):
         raise InvalidField(name, array.tolist(), f"a scalar or {N_AXES} integers")
@@ -789,6 +818,17 @@ def _check_length(data: bytes, kind: str, expected: int, section: str) -> None:
 def _letter(byte: int) -> str | int:
     """A type byte for an error message: the character when printable ASCII, else the number."""
     return chr(byte) if 0x20 <= byte < 0x7F else byte
+
+
+_ANGLE_COUNTS_PER_RAD = ANGLE_COUNTS_PER_REV / (2.0 * math.pi)
+
+
+def _count_list(name: str, values: Sequence[float], scale: float, low: int, high: int) -> list[int]:
+    """``clip(rint(v x scale), low, high)`` on Python numbers (``round`` ties to even, as ``numpy.rint``)."""
+    try:
+        return [min(max(round(v * scale), low), high) for v in values]
+    except (ValueError, OverflowError):
+        raise InvalidField(name, list(values), "finite numbers") from None
 
 
 def _to_counts(name: str, value: ArrayLike, scale: Any, low: int, high: int) -> np.ndarray:

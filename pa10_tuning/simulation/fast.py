@@ -259,8 +259,9 @@ class CompiledTicks:
     """:class:`~pa10_tuning.emulator.ticks.TickEngine` running the ticks in the compiled library.
 
     Works with a :class:`RigidBodyPlant` (its model, friction and state) and the cabinet's drives; the state
-    is copied in before and out after each span, so the drives and the plant always hold what the reference
-    engine would have left there.
+    is copied into the engine's buffers before each span and handed back as new arrays after it, so the drives
+    and the plant hold what the reference engine would have left there. The buffers' addresses are taken once
+    (``ndarray.ctypes`` costs microseconds per call).
     """
 
     name = "fast"
@@ -274,6 +275,9 @@ class CompiledTicks:
         self._iw = np.zeros(library.work_int, dtype=np.int64)
         self._w = np.zeros(library.work_real)
         self._p = np.zeros(parameter_count(n))
+        self._addresses = tuple(
+            int(a.ctypes.data) for a in (self._x, self._scratch, self._u, self._p, self._iw, self._w)
+        )
         self._key: tuple[int, int, float] | None = None
         self._coulomb = 0
 
@@ -292,16 +296,7 @@ class CompiledTicks:
         x[2 * n : 3 * n] = integrator
         x[3 * n :] = applied
         self._u[:] = drives.tick_inputs
-        status = self.library.function(
-            ticks,
-            self._coulomb,
-            x.ctypes.data,
-            self._scratch.ctypes.data,
-            self._u.ctypes.data,
-            self._p.ctypes.data,
-            self._iw.ctypes.data,
-            self._w.ctypes.data,
-        )
+        status = self.library.function(ticks, self._coulomb, *self._addresses)
         if status:
             raise RuntimeError(f"compiled tick function returned {status}")
         plant.q = x[:n].copy()
