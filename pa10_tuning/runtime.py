@@ -55,6 +55,10 @@ class LinkError(ToolkitError):
     """The cabinet did not answer, or answered with something other than the expected reply."""
 
 
+class LostReply(LinkError):
+    """No reply came to a 'C' command (lost on the way there or back, or the cabinet dropped it)."""
+
+
 def wrap_angles(error: np.ndarray, angle_rows: np.ndarray) -> np.ndarray:
     """Wrap the Euler-angle rows of a task error to [-π, π) (in place on a copy)."""
     wrapped = error.copy()
@@ -204,7 +208,7 @@ class TwoLoopController:
         """Send one 'C' command and decode the cabinet's reply; raise :class:`LinkError` if there is none."""
         packet = link.exchange(command_packet(command))
         if packet is None:
-            raise LinkError(f"no reply to 'C' (seq {command.seq}) from the cabinet")
+            raise LostReply(f"no reply to 'C' (seq {command.seq}) from the cabinet")
         reply = decode_reply(packet.data, reply_length)
         if not isinstance(reply, ControlReply) or reply.seq != command.seq:
             raise LinkError(
@@ -234,9 +238,10 @@ class SessionLog:
     ended: str = "completed"
     periods: int = 0
     overruns: int = 0
+    lost_replies: int = 0
 
     def add(self, step: ControlStep, xi: np.ndarray, torque: np.ndarray) -> None:
-        z_norm = math.sqrt(float(step.x_error @ step.x_error + xi @ xi + step.v_error @ step.v_error))
+        z_norm = math.sqrt(float(step.x_error @ step.x_error) + float(xi @ xi) + float(step.v_error @ step.v_error))
         for key, value in (("t", step.time_s), ("x_error", step.x_error), ("xi", xi), ("v_error", step.v_error),
                            ("z_norm", z_norm), ("tau", torque), ("q", step.q), ("qdot", step.qdot)):  # fmt: skip
             self.records[key].append(value)
@@ -257,6 +262,8 @@ def run_session(
     applied: Callable[[ControlStep], np.ndarray] | None = None,
     log_every: int = 1,
     reply_length: int = 74,
+    measure: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+    tolerate_lost_replies: bool = False,
 ) -> SessionLog:
     """Run S, one 'C' per period for ``duration_s``, then E; never raises on a failing link or alarm.
 
@@ -271,6 +278,9 @@ def run_session(
         applied: The applied joint torque for the log (default: the controller's command).
         log_every: Log every k-th RMRC period.
         reply_length: Expected 'C' reply length (74, 82 or 84).
+        measure: Turns the decoded (q, q̇) into what the controller sees (sensor models of a campaign).
+        tolerate_lost_replies: When a 'C' gets no reply, count it, keep the last command for the next period
+            and go on (the cabinet's watchdog decides when too many are lost); otherwise stop with a link error.
     """
     log = SessionLog()
     n = controller.robot.n_joints
@@ -289,10 +299,20 @@ def run_session(
         time_s = k * period
         try:
             reply = controller.exchange(link, command, reply_length)
+        except LostReply as exc:
+            if not tolerate_lost_replies:
+                log.ended = f"link error at t = {time_s:.3f} s: {exc}"
+                break
+            log.lost_replies += 1
+            if not between(k):
+                log.overruns += 1
+            continue
         except (LinkError, EmulatorError) as exc:
             log.ended = f"link error at t = {time_s:.3f} s: {exc}"
             break
         q, qdot = controller.state_from_reply(reply)
+        if measure is not None:
+            q, qdot = measure(q, qdot)
         reason = reply_alarm(reply) if k > 0 else None
         if reason is None and check is not None:
             reason = check(reply, q, qdot)

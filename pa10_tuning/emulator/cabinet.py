@@ -33,7 +33,6 @@ import numpy as np
 from .drives import DriveBank, DriveSettings
 from .errors import ProtocolError, SettingsError, WrongNode
 from .plant import Plant
-from .ticks import PythonTicks, TickEngine
 from .protocol import (
     ALARM_CODE_SHIFT,
     BRAKE,
@@ -70,6 +69,7 @@ from .protocol import (
     encode_form,
     reply_packet,
 )
+from .ticks import PythonTicks, TickEngine
 
 #: The watchdog of the orca-robotics driver documentation: three 2 ms command cycles (§2.11).
 PUBLIC_DRIVER_WATCHDOG_S = 0.006

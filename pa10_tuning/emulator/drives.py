@@ -319,6 +319,8 @@ def _integer_vector(name: str, value: ArrayLike) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype == np.int64 and value.shape == (N_AXES,):
         return value.copy()
     array = np.asarray(value)
+    if array.dtype == np.int64 and array.shape == (N_AXES,):
+        return array if array is not value else array.copy()
     if array.shape != (N_AXES,) or not np.issubdtype(array.dtype, np.integer):
         raise SettingsError(name, array.tolist(), f"{N_AXES} integers")
     return array.astype(np.int64)

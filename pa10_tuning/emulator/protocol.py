@@ -579,8 +579,18 @@ def decode_command(data: bytes) -> Command:
     if kind == CONTROL:
         _check_length(data, kind, COMMAND_LENGTH, "§2.3")
         values = _COMMAND_BODY.unpack_from(data, _COMMAND_AXES_OFFSET)
-        axes = tuple(AxisCommand(*values[3 * i : 3 * i + 3]) for i in range(N_AXES))
-        return ControlCommand(seq, axes, values[-1])
+        # The struct's field widths are the wire ranges: decoded values need no range check.
+        make = tuple.__new__
+        axes = (
+            make(AxisCommand, values[0:3]),
+            make(AxisCommand, values[3:6]),
+            make(AxisCommand, values[6:9]),
+            make(AxisCommand, values[9:12]),
+            make(AxisCommand, values[12:15]),
+            make(AxisCommand, values[15:18]),
+            make(AxisCommand, values[18:21]),
+        )
+        return _trusted(ControlCommand, seq=seq, axes=axes, general=values[21])
     if kind in SIMPLE_COMMAND_KINDS:
         _check_length(data, kind, SIMPLE_LENGTH, "§2.2")
         return SimpleCommand(seq, kind)
@@ -611,8 +621,17 @@ def decode_reply(data: bytes, reply_length: int = DEFAULT_REPLY_LENGTH) -> Reply
     if kind == CONTROL:
         _check_length(data, kind, reply_length, "§2.6")
         values = _REPLY_BODY.unpack_from(data, _REPLY_AXES_OFFSET)
-        axes = tuple(AxisReply(*values[4 * i : 4 * i + 4]) for i in range(N_AXES))
-        return ControlReply(seq, axes, values[-1], reply_length)
+        make = tuple.__new__  # decoded values are within the wire ranges by construction
+        axes = (
+            make(AxisReply, values[0:4]),
+            make(AxisReply, values[4:8]),
+            make(AxisReply, values[8:12]),
+            make(AxisReply, values[12:16]),
+            make(AxisReply, values[16:20]),
+            make(AxisReply, values[20:24]),
+            make(AxisReply, values[24:28]),
+        )
+        return _trusted(ControlReply, seq=seq, axes=axes, master_status=values[28], length=reply_length)
     if kind in SIMPLE_REPLY_KINDS:
         _check_length(data, kind, SIMPLE_LENGTH, "§2.10")
         return SimpleReply(seq, kind)
@@ -755,8 +774,12 @@ def _set_integer(obj: Any, name: str, low: int, high: int) -> None:
 
 def _set_axes(obj: Any, cls: type) -> None:
     axes = obj.axes
-    if type(axes) is tuple and len(axes) == N_AXES and all(type(axis) is cls for axis in axes):
-        return  # the common case: a tuple of exactly this class
+    if type(axes) is tuple and len(axes) == N_AXES:
+        for axis in axes:
+            if type(axis) is not cls:
+                break
+        else:
+            return  # the common case: a tuple of exactly this class
     if isinstance(axes, str | bytes) or not isinstance(axes, Sequence):
         raise InvalidField("axes", axes, f"a sequence of {N_AXES} {cls.__name__}")
     axes = tuple(axes)
@@ -779,6 +802,15 @@ def _integer_column(name: str, value: ArrayLike) -> list[Any]:
     if array.ndim > 1 or (array.ndim == 1 and array.shape[0] != N_AXES):
         raise InvalidField(name, array.tolist(), f"a scalar or {N_AXES} integers")
     return np.broadcast_to(array, (N_AXES,)).tolist()
+
+
+def _trusted(cls: type, **fields: Any) -> Any:
+    """An instance of a frozen message dataclass from fields known to be valid (decoded from the wire), without
+    the validation of ``__post_init__``: the decoders' hot path."""
+    message = object.__new__(cls)
+    for name, value in fields.items():
+        object.__setattr__(message, name, value)
+    return message
 
 
 def _check_kind(kind: Any, allowed: tuple[str, ...]) -> None:

@@ -224,7 +224,9 @@ def articulated_body_accelerations(
         momentum = inertia @ velocity
         articulated.append(inertia)
         bias.append(
-            cs.vertcat(cs.cross(angular, momentum[:3]), cs.cross(angular, momentum[3:]) + cs.cross(linear, momentum[:3]))
+            cs.vertcat(
+                cs.cross(angular, momentum[:3]), cs.cross(angular, momentum[3:]) + cs.cross(linear, momentum[:3])
+            )
         )  # p_i = v_i x* (I_i v_i)
     projected, pivots, forces = [None] * n, [None] * n, [None] * n
     for k in range(n - 1, -1, -1):
@@ -239,7 +241,9 @@ def articulated_body_accelerations(
             rotation, translation = kin.rotation[k], kin.translation[k]
             articulated[parent - 1] = articulated[parent - 1] + _inertia_to_parent(reduced, rotation, translation)
             force = rotation @ carried[:3]
-            bias[parent - 1] = bias[parent - 1] + cs.vertcat(force, cs.cross(translation, force) + rotation @ carried[3:])
+            bias[parent - 1] = bias[parent - 1] + cs.vertcat(
+                force, cs.cross(translation, force) + rotation @ carried[3:]
+            )
     gravity = model.gravity
     base_acceleration = -cs.vertcat(cs.DM(gravity.linear), cs.DM(gravity.angular))
     accelerations: list[cs.SX] = [None] * n  # type: ignore[list-item]

@@ -221,9 +221,7 @@ def _load(key: str, n: int, library_path: str) -> TickLibrary:
     function = library.pa10_run_ticks
     function.argtypes = [ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 6
     function.restype = ctypes.c_int
-    return TickLibrary(
-        Path(library_path), n, max(1, *(s[2] for s in sizes)), max(1, *(s[3] for s in sizes)), function
-    )
+    return TickLibrary(Path(library_path), n, max(1, *(s[2] for s in sizes)), max(1, *(s[3] for s in sizes)), function)
 
 
 def load_tick_library(model: pin.Model) -> tuple[TickLibrary | None, str]:

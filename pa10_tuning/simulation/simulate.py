@@ -38,6 +38,8 @@ from ..runtime import ControlStep, SessionLog, TwoLoopController, run_session
 from ..task import Task
 from .engines import check_engine, engine_label, make_engine
 from .plant import RigidBodyPlant
+from .summary import format_summary as _format_summary
+from .summary import summarise
 
 SimulationCase = Literal["A", "B", "C", "ideal"]
 
@@ -57,6 +59,13 @@ class SimulationOptions:
         ideal_output_s: Output step of the ideal mode [s].
         engine: Tick engine between frames: ``fast`` (compiled; falls back to ``reference`` with a notice when
             it cannot be built) or ``reference`` (the Python oracle).
+        angle_quantum_rad: Extra quantisation step of the measured joint angles [rad] (0: the wire's counts only).
+        velocity_noise_rad_s: Standard deviation of white noise on the measured joint speeds [rad/s].
+        period_jitter_s: Standard deviation of the instants the frames are sent at [s] (truncated at 0.45 of a
+            period, so that frames keep their order).
+        lost_frame_probability: Probability that a 'C' frame is lost on its way to the cabinet; the controller
+            keeps its last command, and the cabinet's watchdog trips after too many in a row.
+        noise_seed: Seed of the noise, jitter and losses above (the run is deterministic for a seed).
     """
 
     case: SimulationCase = "B"
@@ -69,9 +78,27 @@ class SimulationOptions:
     log_every: int = 1
     ideal_output_s: float = 0.01
     engine: str = "fast"
+    angle_quantum_rad: float = 0.0
+    velocity_noise_rad_s: float = 0.0
+    period_jitter_s: float = 0.0
+    lost_frame_probability: float = 0.0
+    noise_seed: int = 0
 
     def __post_init__(self) -> None:
         check_engine(self.engine)
+        for name in ("angle_quantum_rad", "velocity_noise_rad_s", "period_jitter_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise InputError(name, value, "a finite number >= 0")
+        probability = self.lost_frame_probability
+        if not (isinstance(probability, int | float) and 0 <= probability < 1):
+            raise InputError("lost_frame_probability", probability, "a probability in [0, 1)")
+        for name in ("viscous_Nm_s_per_rad", "coulomb_Nm"):
+            values = getattr(self, name)
+            if values is not None and not all(math.isfinite(v) and v >= 0 for v in values):
+                raise InputError(name, list(values), "finite friction coefficients >= 0, one per joint")
+        if self.initial_offset_rad is not None and not all(math.isfinite(v) for v in self.initial_offset_rad):
+            raise InputError("initial_offset_rad", list(self.initial_offset_rad), "finite angles [rad]")
         if self.case not in ("A", "B", "C", "ideal"):
             raise InputError("case", self.case, "one of A, B, C, ideal")
         if self.case == "C":
@@ -101,7 +128,13 @@ class SimulationResult:
 
     @property
     def diverged(self) -> bool:
+        """The run did not reach its end (diverged, stopped by the cabinet, link error)."""
         return self.summary["ended"] != "completed"
+
+    @property
+    def failed(self) -> bool:
+        """Not a healthy run: it did not complete, or it completed with a flag (saturation, limit cycle, ...)."""
+        return not self.summary.get("success", False)
 
     def save(self, out_dir: str | Path) -> list[Path]:
         """Write ``log.npz`` and ``summary.json`` atomically into ``out_dir``."""
@@ -117,74 +150,26 @@ class SimulationResult:
         ]
 
 
-def _rms(values: np.ndarray, times: np.ndarray, window_s: float) -> float:
-    inside = times <= window_s + 1e-12
-    if not np.any(inside):
-        return math.nan
-    return float(np.sqrt(np.mean(np.sum(values[inside] ** 2, axis=1))))
+class LossyLink:
+    """A lockstep link that loses each 'C' frame on its way to the cabinet with a given probability.
 
+    Args:
+        link: The lockstep link.
+        probability: Probability that one 'C' frame is lost [0, 1).
+        rng: The random stream of the losses.
+    """
 
-def summarise(
-    log: Mapping[str, np.ndarray],
-    robot: Robot,
-    task: Task,
-    case: str,
-    ended: str,
-    certificate: Certificate | None,
-    extra: Mapping[str, Any] | None = None,
-) -> dict[str, Any]:
-    """The run summary: RMS(p̃), RMS(φ̃) over the task duration (chapter Table 3) and the bound checks."""
-    coordinates = robot.task_coordinates
-    position = [i for i, c in enumerate(coordinates) if c in ("x", "y", "z")]
-    angles = [i for i, c in enumerate(coordinates) if c in ("alpha", "beta", "gamma")]
-    t, x_error, z_norm = log["t"], log["x_error"], log["z_norm"]
-    rms_p = _rms(x_error[:, position], t, task.duration_s) if position else math.nan
-    rms_phi = _rms(x_error[:, angles], t, task.duration_s) if angles else math.nan
-    summary: dict[str, Any] = {
-        "case": case,
-        "ended": ended,
-        "simulated_s": float(t[-1]) if t.size else 0.0,
-        "rms_position_error_m": rms_p,
-        "rms_position_error_mm": rms_p * 1e3,
-        "rms_orientation_error_rad": rms_phi,
-        "rms_orientation_error_deg": math.degrees(rms_phi) if math.isfinite(rms_phi) else math.nan,
-        "rms_window_s": task.duration_s,
-        "max_z_norm": float(np.max(z_norm)) if z_norm.size else math.nan,
-        "max_abs_torque_Nm": np.max(np.abs(log["tau"]), axis=0).tolist() if log["tau"].size else None,
-        "chapter_table_3": {"A": [4.379, 0.021], "B": [1.816, 0.015], "C": [6.065, 0.014], "note": (
-            "RMS(p̃), RMS(φ̃) as printed (units not given; Table 1's trajectory was lost, so only orders of "
-            "magnitude compare)")},
-    }  # fmt: skip
-    if certificate is not None:
-        point = certificate.point
-        summary["certificate"] = {
-            "certified": certificate.certified,
-            "verdict": certificate.verdict,
-            "r0": certificate.task.r0,
-            "initial_z_within_r0": bool(z_norm[0] <= certificate.task.r0 * (1 + 1e-9)) if z_norm.size else None,
-        }
-        if certificate.certified and point is not None:
-            reaching = certificate.reaching or {}
-            after = float(reaching.get("reaching_time_s", math.inf))
-            tail = z_norm[t >= after] if math.isfinite(after) else np.array([])
-            summary["certificate"].update(
-                {
-                    "sigma": point.sigma,
-                    "max_z_within_sigma": bool(np.max(z_norm) <= point.sigma) if z_norm.size else None,
-                    "ultimate_bound": certificate.ultimate_bound,
-                    "reaching_time_s": after,
-                    "tail_max_z": float(np.max(tail)) if tail.size else None,
-                    "tail_within_ultimate_bound": (
-                        bool(np.max(tail) <= reaching.get("factor", 1.0) * (certificate.ultimate_bound or math.inf))
-                        if tail.size
-                        else None
-                    ),
-                    "conditional_on": "q(t) in D_q; continuous time and no friction only for the ideal case",
-                }
-            )  # fmt: skip
-    if extra:
-        summary.update(extra)
-    return summary
+    def __init__(self, link: LockstepLink, probability: float, rng: np.random.Generator) -> None:
+        self.link, self.probability, self.rng, self.lost = link, probability, rng, 0
+
+    def exchange(self, packet: Any) -> Any:
+        if packet.data[1:2] == b"C" and self.rng.random() < self.probability:
+            self.lost += 1
+            return None
+        return self.link.exchange(packet)
+
+    def advance(self, duration_s: float) -> None:
+        self.link.advance(duration_s)
 
 
 def simulate(
@@ -194,7 +179,11 @@ def simulate(
     options: SimulationOptions | None = None,
     certificate: Certificate | None = None,
 ) -> SimulationResult:
-    """Run one case (A, B or ideal) on the task; divergence ends the run with a summary, not an exception."""
+    """Run one case (A, B or ideal) on the task; divergence ends the run with a summary, not an exception.
+
+    The plant is ``robot``'s model (a campaign passes a perturbed copy); the controller uses only its
+    kinematics, which a perturbation of masses, inertias and payload leaves unchanged.
+    """
     options = options or SimulationOptions()
     if options.case == "ideal":
         return simulate_ideal(robot, gains, task, options, certificate)
@@ -214,37 +203,61 @@ def simulate(
     drive_settings = DriveSettings()
     engine = make_engine(options.engine, plant.model)
     cabinet = Cabinet(plant, settings, drive_settings, engine=engine)
-    link = LockstepLink(cabinet)
+    seeds = np.random.SeedSequence(options.noise_seed).spawn(3)
+    noise_rng, jitter_rng, loss_rng = (np.random.default_rng(seed) for seed in seeds)
+    lockstep = LockstepLink(cabinet)
+    lossy = options.lost_frame_probability > 0
+    link: Any = LossyLink(lockstep, options.lost_frame_probability, loss_rng) if lossy else lockstep
     controller = TwoLoopController(robot, gains, task, options.case)  # type: ignore[arg-type]
     n, m = robot.n_joints, robot.task_dim
     period = controller.period_s  # the frame period: the PI's in torque mode, the RMRC's in velocity mode
     drive_ki = np.array(drive_settings.velocity_ki_Nm_per_rad)[:n]
+    ki_divisor = np.where(drive_ki > 0, drive_ki, 1.0)
+    lower, upper = robot.lower_limit_rad.tolist(), robot.upper_limit_rad.tolist()
+    jitter_limit = 0.45 * period
+    offsets = [0.0]
 
     def between(_: int) -> bool:
-        link.advance(period)
+        if options.period_jitter_s > 0:  # the next frame leaves at (k + 1) T + e_{k+1}
+            following = float(np.clip(jitter_rng.normal(0.0, options.period_jitter_s), -jitter_limit, jitter_limit))
+            link.advance(period + following - offsets[0])
+            offsets[0] = following
+        else:
+            link.advance(period)
         return True
 
     def check(reply: Any, q: np.ndarray, qdot: np.ndarray) -> str | None:
         if cabinet.state is not CabinetState.CONTROL:
             return f"the cabinet left control mode (state {cabinet.state.name})"
-        if not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.qdot))):
+        position = plant.q.tolist()
+        if not math.isfinite(sum(position) + float(plant.qdot.sum())):
             return "diverged: the state is not finite"
-        outside = (plant.q < robot.lower_limit_rad) | (plant.q > robot.upper_limit_rad)
-        if np.any(outside):
-            return f"diverged: joint {int(np.argmax(outside)) + 1} beyond its limit"
+        for j, (value, low, high) in enumerate(zip(position, lower, upper, strict=True)):
+            if not low <= value <= high:
+                return f"diverged: joint {j + 1} beyond its limit"
         return None
 
     def integral(step: Any) -> np.ndarray:  # Case B: the drives' PI integral, ξ = I / K_i
-        return (
-            step.xi if options.case == "A" else cabinet.drives.integrator_Nm[:n] / np.where(drive_ki > 0, drive_ki, 1.0)
-        )
+        return step.xi if options.case == "A" else cabinet.drives.tick_state()[0][:n] / ki_divisor
 
     def applied(_: Any) -> np.ndarray:
-        return cabinet.drives.applied_torque_Nm[:n]
+        return cabinet.drives.tick_state()[1][:n].copy()
+
+    measure = None
+    if options.angle_quantum_rad > 0 or options.velocity_noise_rad_s > 0:
+        quantum, noise = options.angle_quantum_rad, options.velocity_noise_rad_s
+
+        def measure(q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            if quantum > 0:
+                q = np.round(q / quantum) * quantum
+            if noise > 0:
+                qdot = qdot + noise_rng.normal(0.0, noise, qdot.shape)
+            return q, qdot
 
     session = run_session(
         controller, link, duration, between, check=check, integral=integral, applied=applied,
-        log_every=options.log_every, reply_length=settings.reply_length,
+        log_every=options.log_every, reply_length=settings.reply_length, measure=measure,
+        tolerate_lost_replies=options.lost_frame_probability > 0,
     )  # fmt: skip
     stats = cabinet.stats_snapshot()
     frames = {
@@ -254,13 +267,31 @@ def simulate(
         "rejected_total": stats.rejected_total,
         "watchdog_trips": stats.watchdog_trips,
         "commands": dict(stats.commands),
+        "lost": getattr(link, "lost", 0),
     }
     log = session.arrays(n, m)
-    extra = {"frames": frames, "controller_period_s": gains.controller_period_s, "frame_period_s": period,
-             "drive_tick_s": drive_settings.velocity_period_s,
-             "integrator": "semi-implicit Euler at the drive tick", "friction": options.friction,
-             "engine": engine_label(engine)}  # fmt: skip
-    return SimulationResult(log, summarise(log, robot, task, options.case, session.ended, certificate, extra))
+    extra = {
+        "frames": frames,
+        "controller_period_s": gains.controller_period_s,
+        "frame_period_s": period,
+        "drive_tick_s": drive_settings.velocity_period_s,
+        "integrator": "semi-implicit Euler at the drive tick",
+        "friction": {"viscous_Nm_s_per_rad": plant.viscous.tolist(), "coulomb_Nm": plant.coulomb.tolist()},
+        "engine": engine_label(engine),
+        "disturbances": {
+            "angle_quantum_rad": options.angle_quantum_rad,
+            "velocity_noise_rad_s": options.velocity_noise_rad_s,
+            "period_jitter_s": options.period_jitter_s,
+            "lost_frame_probability": options.lost_frame_probability,
+            "noise_seed": options.noise_seed,
+            "start_offset_rad": list(options.initial_offset_rad) if options.initial_offset_rad else None,
+        },
+    }
+    effort = cabinet.scaling.effort_limit_Nm[:n]
+    summary = summarise(
+        log, robot, task, options.case, session.ended, certificate, extra, effort_limit_Nm=effort, frame_period_s=period
+    )
+    return SimulationResult(log, summary)
 
 
 def simulate_ideal(
@@ -329,34 +360,10 @@ def simulate_ideal(
             session.add(step, xi, tau)
     log = session.arrays(n, m)
     extra = {"integrator": "scipy Radau (rtol 1e-7, atol 1e-9)", "function_evaluations": int(solution.nfev),
-             "friction": False, "sampling": "none (continuous time, Eq. (27))"}  # fmt: skip
+             "friction": None, "sampling": "none (continuous time, Eq. (27))"}  # fmt: skip
     return SimulationResult(log, summarise(log, robot, task, "ideal", ended, certificate, extra))
 
 
 def format_summary(result: SimulationResult) -> str:
     """Plain-text summary of a run."""
-    s = result.summary
-    lines = [
-        f"Simulation case {s['case']}: {s['ended']} ({s['simulated_s']:.2f} s simulated)",
-        f"  RMS(p̃) = {s['rms_position_error_mm']:.4g} mm, RMS(φ̃) = {s['rms_orientation_error_rad']:.4g} rad"
-        f" ({s['rms_orientation_error_deg']:.4g} deg) over {s['rms_window_s']:g} s; chapter Table 3 (units not given):"
-        f" {s['chapter_table_3'].get(s['case'], ['-', '-'])}",
-        f"  max |z| = {s['max_z_norm']:.4g}",
-    ]
-    if "frames" in s:
-        f = s["frames"]
-        lines.append(
-            f"  frames: {f['frames_received']} received, {f['replies_sent']} replies, {f['rejected_total']} rejected,"
-            f" {f['watchdog_trips']} watchdog trips"
-        )
-    certificate = s.get("certificate")
-    if certificate:
-        lines.append(f"  certificate: {certificate['verdict']}")
-        if "sigma" in certificate:
-            lines.append(
-                f"  max |z| {s['max_z_norm']:.4g} <= σ = {certificate['sigma']:.4g}:"
-                f" {certificate['max_z_within_sigma']};"
-                f" tail max |z| after T = {certificate['reaching_time_s']:.3g} s: {certificate['tail_max_z']}"
-                f" (ultimate bound {certificate['ultimate_bound']:.4g})"
-            )
-    return "\n".join(lines)
+    return _format_summary(result.summary)

@@ -1,0 +1,624 @@
+"""Monte Carlo robustness campaigns on Dask: many simulations of one gain set on perturbed arms.
+
+A campaign draws, for run i, a :class:`~pa10_tuning.uncertainty.Perturbation` from the uncertainty file with
+a random stream seeded by ``(seed, i)`` alone, applies it to the robot (masses, centres of mass, inertias,
+payload, friction), and simulates the task with it (sensing noise, period jitter, lost frames, start offset)
+through :func:`~pa10_tuning.simulation.simulate`. The result of a run is one row: the drawn parameters, the
+RMS and peak errors, the peak torque and saturation share, the frame statistics, how the run ended and
+whether it was a success (completed, no saturation, no limit cycle, speeds within limits; see
+:mod:`pa10_tuning.simulation.summary`).
+
+Runs are grouped in fixed chunks (the chunking is part of the campaign's identity, not of the cluster), each
+chunk a Dask task. The client writes each chunk's rows as they arrive, as one Parquet file, atomically
+(``chunks/chunk_000012.parquet``), so that:
+
+* the same seed gives the same table whatever the number of workers or the order the chunks finish in;
+* ``resume`` after a kill (even ``kill -9``) runs only the chunks without a file;
+* a remote cluster (``scheduler="tcp://host:port"``) runs the very same code: the robot, gains, task and
+  uncertainty travel to the workers as objects, so only ``pa10_tuning`` itself must be installed there.
+
+The summary gives the success rate with its Clopper–Pearson 95 % interval, quantiles of the errors, and the
+worst runs with their parameters; each is re-runnable alone (``pa10-tune simulate --campaign DIR
+--campaign-row K``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError, ToolkitError
+from .fileio import jsonable, write_atomic, write_json_atomic
+from .gains import GainSet
+from .robot import Robot
+from .simulation import SimulationOptions, SimulationResult, check_engine, simulate
+from .task import Task
+from .uncertainty import Perturbation, UncertaintyModel
+
+CAMPAIGN_SCHEMA = "pa10_tuning.campaign"
+CAMPAIGN_SCHEMA_VERSION = 1
+#: Default number of runs per chunk (one Dask task, one Parquet file).
+DEFAULT_CHUNK_SIZE = 10
+#: Worst runs listed in the summary.
+WORST_RUNS = 5
+
+
+class CampaignError(ToolkitError):
+    """A campaign folder cannot be used (another campaign's files, a damaged chunk)."""
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What defines a campaign's table (the same spec gives the same table).
+
+    Attributes:
+        runs: Number of runs N.
+        case: ``A`` (torque mode) or ``B`` (velocity mode).
+        duration_s: Simulated time per run [s]; None for the task's duration.
+        seed: Campaign seed; run i draws from ``numpy.random.SeedSequence([seed, i])``.
+        chunk_size: Runs per chunk.
+        engine: Tick engine (``fast`` or ``reference``); it does not change the numbers (to round-off).
+    """
+
+    runs: int
+    case: str = "B"
+    duration_s: float | None = None
+    seed: int = 0
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+    engine: str = "fast"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
+            raise InputError("runs", self.runs, "a whole number of runs >= 1")
+        if self.case not in ("A", "B"):
+            raise InputError("case", self.case, "A (torque mode) or B (velocity mode)")
+        if self.duration_s is not None and not (
+            isinstance(self.duration_s, int | float) and math.isfinite(self.duration_s) and self.duration_s > 0
+        ):
+            raise InputError("duration_s", self.duration_s, "a positive, finite duration [s]")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError("seed", self.seed, "a whole number >= 0")
+        if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, int) or self.chunk_size < 1:
+            raise InputError("chunk_size", self.chunk_size, "a whole number of runs per chunk >= 1")
+        check_engine(self.engine)
+
+    @property
+    def chunks(self) -> list[tuple[int, range]]:
+        """``(chunk index, run indices)`` for every chunk."""
+        return [
+            (k, range(start, min(start + self.chunk_size, self.runs)))
+            for k, start in enumerate(range(0, self.runs, self.chunk_size))
+        ]
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignInputs:
+    """Everything a worker needs, shipped to it once."""
+
+    robot: Robot
+    gains: GainSet
+    task: Task
+    uncertainty: UncertaintyModel
+    spec: CampaignSpec
+
+
+def run_perturbation(inputs: CampaignInputs, index: int) -> Perturbation:
+    """The perturbation of run ``index``: drawn from ``SeedSequence([seed, index])`` alone."""
+    rng = np.random.default_rng(np.random.SeedSequence([inputs.spec.seed, index]))
+    return inputs.uncertainty.sample(rng, inputs.robot)
+
+
+def simulation_options(spec: CampaignSpec, perturbation: Perturbation, log_every: int = 1) -> SimulationOptions:
+    """The simulation options of a run: the spec's case, duration and engine, the perturbation's disturbances."""
+    return SimulationOptions(
+        case=spec.case,  # type: ignore[arg-type]
+        duration_s=spec.duration_s,
+        friction=True,
+        viscous_Nm_s_per_rad=tuple(float(v) for v in perturbation.viscous_Nm_s_per_rad),
+        coulomb_Nm=tuple(float(v) for v in perturbation.coulomb_Nm),
+        initial_offset_rad=tuple(float(v) for v in perturbation.start_offset_rad),
+        angle_quantum_rad=perturbation.angle_quantum_rad,
+        velocity_noise_rad_s=perturbation.velocity_noise_rad_s,
+        period_jitter_s=perturbation.period_jitter_s,
+        lost_frame_probability=perturbation.lost_frame_probability,
+        noise_seed=perturbation.noise_seed,
+        engine=spec.engine,
+        log_every=log_every,
+    )
+
+
+def simulate_perturbed(inputs: CampaignInputs, perturbation: Perturbation) -> SimulationResult:
+    """Simulate the task on the perturbed arm (the controller keeps the nominal model's kinematics)."""
+    robot = perturbation.apply(inputs.robot)
+    return simulate(robot, inputs.gains, inputs.task, simulation_options(inputs.spec, perturbation))
+
+
+#: Result columns of a run, after the perturbation's, with their Arrow types.
+RESULT_COLUMNS: dict[str, str] = {
+    "ended": "string",
+    "success": "bool",
+    "completed": "bool",
+    "flags": "string",
+    "simulated_s": "float64",
+    "rms_position_error_mm": "float64",
+    "rms_orientation_error_rad": "float64",
+    "peak_position_error_mm": "float64",
+    "peak_orientation_error_rad": "float64",
+    "peak_position_error_after_settling_mm": "float64",
+    "peak_orientation_error_after_settling_rad": "float64",
+    "max_z_norm": "float64",
+    "peak_torque_share_of_limit": "float64",
+    "torque_saturation_share": "float64",
+    "limit_cycle": "bool",
+    "frames_received": "int64",
+    "frames_rejected": "int64",
+    "frames_lost": "int64",
+    "watchdog_trips": "int64",
+    "engine": "string",
+    "wall_time_s": "float64",
+}
+
+
+def run_row(inputs: CampaignInputs, index: int) -> dict[str, Any]:
+    """One run of the campaign as a table row (never raises for a failing run: the row says how it failed)."""
+    perturbation = run_perturbation(inputs, index)
+    row: dict[str, Any] = {"run": index, **perturbation.as_row()}
+    started = time.perf_counter()
+    try:
+        summary = simulate_perturbed(inputs, perturbation).summary
+    except (ToolkitError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        row.update({name: None for name in RESULT_COLUMNS})
+        row.update(ended=f"error: {type(exc).__name__}: {exc}", success=False, completed=False, flags="")
+        row["wall_time_s"] = time.perf_counter() - started
+        return row
+    frames = summary.get("frames", {})
+    cycle = summary.get("limit_cycle") or {}
+    row.update(
+        ended=summary["ended"],
+        success=bool(summary["success"]),
+        completed=summary["ended"] == "completed",
+        flags="; ".join(summary["flags"]),
+        simulated_s=summary["simulated_s"],
+        rms_position_error_mm=summary["rms_position_error_mm"],
+        rms_orientation_error_rad=summary["rms_orientation_error_rad"],
+        peak_position_error_mm=1e3 * summary["peak_position_error_m"],
+        peak_orientation_error_rad=summary["peak_orientation_error_rad"],
+        peak_position_error_after_settling_mm=1e3 * summary["peak_position_error_after_settling_m"],
+        peak_orientation_error_after_settling_rad=summary["peak_orientation_error_after_settling_rad"],
+        max_z_norm=summary["max_z_norm"],
+        peak_torque_share_of_limit=summary["peak_torque_share_of_limit"],
+        torque_saturation_share=summary["torque_saturation_share"],
+        limit_cycle=bool(cycle.get("detected", False)),
+        frames_received=frames.get("frames_received"),
+        frames_rejected=frames.get("rejected_total"),
+        frames_lost=frames.get("lost"),
+        watchdog_trips=frames.get("watchdog_trips"),
+        engine=summary.get("engine"),
+        wall_time_s=time.perf_counter() - started,
+    )
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
+
+
+def run_chunk(inputs: CampaignInputs, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """The rows of the runs ``indices`` (one Dask task)."""
+    return [run_row(inputs, int(i)) for i in indices]
+
+
+# --- Files -------------------------------------------------------------------------------------------------------
+
+
+def _schema(columns: Sequence[str]) -> Any:
+    import pyarrow as pa
+
+    types = {"string": pa.string(), "bool": pa.bool_(), "float64": pa.float64(), "int64": pa.int64()}
+    fields = []
+    for name in columns:
+        if name in RESULT_COLUMNS:
+            kind = types[RESULT_COLUMNS[name]]
+        elif name in ("run", "noise_seed"):
+            kind = pa.int64()
+        else:
+            kind = pa.float64()
+        fields.append(pa.field(name, kind))
+    return pa.schema(fields)
+
+
+def _columns(inputs: CampaignInputs) -> list[str]:
+    return ["run", *inputs.uncertainty.nominal(inputs.robot).as_row(), *RESULT_COLUMNS]
+
+
+def write_chunk(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> Path:
+    """Write one chunk's rows as a Parquet file, atomically."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pylist([{c: row.get(c) for c in columns} for row in rows], schema=_schema(columns))
+    buffer = io.BytesIO()
+    pq.write_table(table, buffer)
+    return write_atomic(path, buffer.getvalue())
+
+
+def read_table(folder: str | Path) -> dict[str, np.ndarray]:
+    """The campaign table of a folder (``runs.parquet``, else the chunks), as columns sorted by run."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folder = Path(folder)
+    merged = folder / "runs.parquet"
+    if merged.is_file():
+        table = pq.read_table(merged)
+    else:
+        files = sorted((folder / "chunks").glob("chunk_*.parquet"))
+        if not files:
+            raise CampaignError(f"{folder}: no campaign results (no runs.parquet and no chunks/chunk_*.parquet)")
+        table = pa.concat_tables([pq.read_table(f) for f in files])
+    table = table.sort_by("run")
+    return {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False)) for name in table.column_names}
+
+
+def _manifest(inputs: CampaignInputs) -> dict[str, Any]:
+    from . import __version__
+
+    spec = asdict(inputs.spec)
+    identity = {
+        "spec": spec,
+        "robot": {"name": inputs.robot.name, "model_hash": inputs.robot.model_hash},
+        "gains": inputs.gains.name,
+        "gains_source": inputs.gains.source,
+        "gains_K": np.asarray(inputs.gains.K).tolist(),
+        "task": inputs.task.name,
+        "task_source": inputs.task.source,
+        "uncertainty": inputs.uncertainty.to_json(),
+    }
+    digest = hashlib.sha256(json.dumps(jsonable(identity), sort_keys=True).encode()).hexdigest()[:16]
+    return {
+        "schema": CAMPAIGN_SCHEMA,
+        "schema_version": CAMPAIGN_SCHEMA_VERSION,
+        "campaign_id": digest,
+        "pa10_tuning": __version__,
+        **identity,
+        "chunks": len(inputs.spec.chunks),
+        "determinism": "run i draws from numpy.random.SeedSequence([seed, i]); chunks are fixed by chunk_size",
+    }
+
+
+def _chunk_path(folder: Path, index: int) -> Path:
+    return folder / "chunks" / f"chunk_{index:06d}.parquet"
+
+
+def _finished_chunks(folder: Path, inputs: CampaignInputs) -> set[int]:
+    """Chunks with a complete file; stale temporary files of a killed write are removed, never read."""
+    import pyarrow.parquet as pq
+
+    chunk_dir = folder / "chunks"
+    for stale in chunk_dir.glob(".*.tmp"):
+        stale.unlink(missing_ok=True)
+    done = set()
+    for index, runs in inputs.spec.chunks:
+        path = _chunk_path(folder, index)
+        if not path.is_file():
+            continue
+        try:
+            numbers = pq.read_table(path, columns=["run"]).column("run").to_pylist()
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{path}: a damaged chunk file ({exc}); delete it and resume") from exc
+        if numbers != list(runs):
+            raise CampaignError(f"{path}: holds runs {numbers[:3]}..., expected {runs.start}..{runs.stop - 1}")
+        done.add(index)
+    return done
+
+
+def prepare_folder(folder: Path, inputs: CampaignInputs, resume: bool) -> set[int]:
+    """Check or create the campaign folder; the set of chunks already done (only with ``resume``)."""
+    manifest = _manifest(inputs)
+    path = folder / "campaign.json"
+    if path.is_file():
+        try:
+            existing = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{path}: not a readable campaign manifest ({exc})") from exc
+        if existing.get("campaign_id") != manifest["campaign_id"]:
+            raise CampaignError(
+                f"{folder}: holds another campaign (id {existing.get('campaign_id')}, this one {manifest['campaign_id']}):"
+                " choose another --out"
+            )
+        if not resume:
+            raise CampaignError(f"{folder}: this campaign was started already: add --resume to finish it")
+        return _finished_chunks(folder, inputs)
+    if (folder / "chunks").is_dir() and any((folder / "chunks").iterdir()):
+        raise CampaignError(f"{folder}: has chunk files but no campaign.json: choose another --out")
+    write_json_atomic(path, jsonable(manifest))
+    return set()
+
+
+# --- Running -----------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class CampaignProgress:
+    """Counts for the progress bar."""
+
+    runs: int = 0
+    failures: int = 0
+    chunks: int = 0
+    started: float = field(default_factory=time.perf_counter)
+
+
+def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError("scheduler", scheduler, f"the address of a running Dask scheduler ({exc})") from exc
+    count = workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+    )
+    return Client(cluster), cluster
+
+
+def run_campaign(
+    inputs: CampaignInputs,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or finish) the campaign into ``out_dir`` and return its summary (also written as summary.json).
+
+    Args:
+        inputs: Robot, gains, task, uncertainty and spec.
+        out_dir: The campaign folder.
+        resume: Finish a campaign started in ``out_dir`` (its chunks with a file are not redone).
+        scheduler: Address of an existing Dask scheduler; default a local cluster.
+        workers: Worker processes of the local cluster (default one per core).
+        progress: Show a progress bar (on a terminal).
+    """
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    folder = Path(out_dir)
+    done = prepare_folder(folder, inputs, resume)
+    columns = _columns(inputs)
+    todo = [(index, runs) for index, runs in inputs.spec.chunks if index not in done]
+    counts = CampaignProgress(runs=sum(len(r) for i, r in inputs.spec.chunks if i in done))
+    if done:
+        counts.failures = int(np.sum(~read_table(folder)["success"].astype(bool)))
+    bar = tqdm(
+        total=inputs.spec.runs, initial=counts.runs, unit="run", desc="campaign", disable=None if progress else True
+    )
+    if todo:
+        _warm_compiled_engine(inputs)
+        client, cluster = _client(scheduler, workers)
+        try:
+            shipped = client.scatter(inputs, broadcast=True)
+            futures = [client.submit(run_chunk, shipped, list(runs), pure=False) for _, runs in todo]
+            index_of = {future.key: index for future, (index, _) in zip(futures, todo, strict=True)}
+            for future in as_completed(futures):
+                rows = future.result()
+                write_chunk(_chunk_path(folder, index_of[future.key]), rows, columns)
+                counts.runs += len(rows)
+                counts.failures += sum(1 for row in rows if not row["success"])
+                bar.update(len(rows))
+                bar.set_postfix(failures=counts.failures)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    bar.close()
+    return finish_campaign(folder, inputs)
+
+
+def _warm_compiled_engine(inputs: CampaignInputs) -> None:
+    """Compile (or load) the tick library once in the client, so local workers find it in the cache."""
+    if inputs.spec.engine == "fast":
+        from .simulation.engines import make_engine
+
+        make_engine("fast", inputs.robot.model)
+
+
+def run_campaign_serially(inputs: CampaignInputs, out_dir: str | Path) -> dict[str, Any]:
+    """The same campaign in this process, without Dask (for measurements and small checks)."""
+    folder = Path(out_dir)
+    done = prepare_folder(folder, inputs, resume=True) if (folder / "campaign.json").is_file() else prepare_folder(
+        folder, inputs, resume=False
+    )
+    columns = _columns(inputs)
+    for index, runs in inputs.spec.chunks:
+        if index not in done:
+            write_chunk(_chunk_path(folder, index), run_chunk(inputs, list(runs)), columns)
+    return finish_campaign(folder, inputs)
+
+
+# --- Summary -----------------------------------------------------------------------------------------------------
+
+
+def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper–Pearson) two-sided interval of a binomial proportion."""
+    from scipy.stats import beta
+
+    alpha = 1.0 - confidence
+    low = 0.0 if successes == 0 else float(beta.ppf(alpha / 2, successes, trials - successes + 1))
+    high = 1.0 if successes == trials else float(beta.ppf(1 - alpha / 2, successes + 1, trials - successes))
+    return low, high
+
+
+def _quantiles(values: np.ndarray) -> dict[str, float | None]:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return {"p05": None, "p50": None, "p95": None, "max": None, "count": 0}
+    p05, p50, p95 = np.quantile(finite, [0.05, 0.5, 0.95])
+    return {"p05": float(p05), "p50": float(p50), "p95": float(p95), "max": float(finite.max()), "count": int(finite.size)}
+
+
+def _float_column(table: Mapping[str, np.ndarray], name: str) -> np.ndarray:
+    return np.array([np.nan if v is None else float(v) for v in table[name]], dtype=float)
+
+
+def worst_runs(table: Mapping[str, np.ndarray], count: int = WORST_RUNS) -> list[int]:
+    """Row indices of the worst runs: failures first (earliest end first), then the largest RMS(p̃)."""
+    success = table["success"].astype(bool)
+    rms = _float_column(table, "rms_position_error_mm")
+    simulated = _float_column(table, "simulated_s")
+    order = sorted(
+        range(success.size),
+        key=lambda i: (bool(success[i]), simulated[i] if not success[i] else 0.0, -np.nan_to_num(rms[i], nan=np.inf)),
+    )
+    return order[:count]
+
+
+def summarise_campaign(table: Mapping[str, np.ndarray], manifest: Mapping[str, Any]) -> dict[str, Any]:
+    """Success rate with its Clopper–Pearson 95 % interval, error quantiles, failure reasons, worst runs."""
+    n = int(table["run"].size)
+    success = table["success"].astype(bool)
+    k = int(success.sum())
+    low, high = clopper_pearson(k, n)
+    reasons: dict[str, int] = {}
+    for ended, flags, ok in zip(table["ended"], table["flags"], success, strict=True):
+        if ok:
+            continue
+        reason = str(ended) if ended != "completed" else str(flags).split(" in ")[0].split(":")[0]
+        reason = reason.split(" at t = ")[0] if reason.startswith("stopped") else reason
+        reasons[reason] = reasons.get(reason, 0) + 1
+    worst = []
+    for i in worst_runs(table):
+        worst.append(
+            {
+                "row": i,
+                "run": int(table["run"][i]),
+                "success": bool(success[i]),
+                "ended": str(table["ended"][i]),
+                "flags": str(table["flags"][i]),
+                "rms_position_error_mm": _none(table["rms_position_error_mm"][i]),
+                "peak_position_error_mm": _none(table["peak_position_error_mm"][i]),
+                "payload_mass_kg": float(table["payload_mass_kg"][i]),
+                "mass_scale": [float(table[f"mass_scale_{j}"][i]) for j in _joint_numbers(table, "mass_scale_")],
+                "rerun": f"pa10-tune simulate --campaign DIR --campaign-row {i}",
+            }
+        )
+    spec = manifest["spec"]
+    return {
+        "schema": "pa10_tuning.campaign_summary",
+        "campaign_id": manifest["campaign_id"],
+        "runs": n,
+        "case": spec["case"],
+        "duration_s": spec["duration_s"],
+        "seed": spec["seed"],
+        "gains": manifest["gains"],
+        "task": manifest["task"],
+        "uncertainty": manifest["uncertainty"]["name"],
+        "successes": k,
+        "success_rate": k / n,
+        "success_rate_ci95": [low, high],
+        "success_definition": (
+            "completed the duration with no torque saturation in more than 1 % of frames, no joint speed beyond "
+            "its limit or at the reply's encoding limit, and no limit cycle (pa10_tuning.simulation.summary)"
+        ),
+        "failure_reasons": reasons,
+        "quantiles": {
+            name: _quantiles(_float_column(table, name))
+            for name in (
+                "rms_position_error_mm",
+                "rms_orientation_error_rad",
+                "peak_position_error_mm",
+                "peak_orientation_error_rad",
+                "peak_torque_share_of_limit",
+                "torque_saturation_share",
+            )
+        },
+        "worst_runs": worst,
+        "wall_time_s_total": float(np.nansum(_float_column(table, "wall_time_s"))),
+    }
+
+
+def _none(value: Any) -> float | None:
+    return None if value is None or (isinstance(value, float) and not math.isfinite(value)) else float(value)
+
+
+def _joint_numbers(table: Mapping[str, np.ndarray], prefix: str) -> Iterator[int]:
+    j = 1
+    while f"{prefix}{j}" in table:
+        yield j
+        j += 1
+
+
+def finish_campaign(folder: Path, inputs: CampaignInputs) -> dict[str, Any]:
+    """Merge the chunks into ``runs.parquet``, write ``summary.json`` and the worst run's log (``worst/``)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    manifest = json.loads((folder / "campaign.json").read_text())
+    files = [_chunk_path(folder, index) for index, _ in inputs.spec.chunks]
+    missing = [f.name for f in files if not f.is_file()]
+    if missing:
+        raise CampaignError(f"{folder}: chunks missing ({', '.join(missing[:3])}...): resume the campaign")
+    table = pa.concat_tables([pq.read_table(f) for f in files]).sort_by("run")
+    import io
+
+    buffer = io.BytesIO()
+    pq.write_table(table, buffer)
+    write_atomic(folder / "runs.parquet", buffer.getvalue())
+    columns = {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False)) for name in table.column_names}
+    summary = summarise_campaign(columns, manifest)
+    worst = summary["worst_runs"][0]["row"] if summary["worst_runs"] else None
+    if worst is not None:
+        result = rerun(inputs, columns, worst)
+        result.save(folder / "worst")
+        summary["worst_run_trace"] = "worst/log.npz"
+    write_json_atomic(folder / "summary.json", jsonable(summary))
+    return summary
+
+
+def rerun(inputs: CampaignInputs, table: Mapping[str, np.ndarray], row: int) -> SimulationResult:
+    """Simulate row ``row`` of a campaign table again, with its logs (the perturbation from its columns)."""
+    n = inputs.robot.n_joints
+    if not 0 <= row < table["run"].size:
+        raise InputError("campaign-row", row, f"a row of the campaign table, 0..{table['run'].size - 1}")
+    values = {name: column[row] for name, column in table.items()}
+    perturbation = Perturbation.from_row(values, n)
+    expected = run_perturbation(inputs, int(values["run"]))
+    if perturbation.noise_seed != expected.noise_seed:
+        raise CampaignError(f"row {row}: its noise seed does not match run {values['run']} of this campaign")
+    return simulate_perturbed(inputs, perturbation)
+
+
+def format_campaign(summary: Mapping[str, Any]) -> str:
+    """Plain-text campaign summary."""
+    low, high = summary["success_rate_ci95"]
+    q = summary["quantiles"]["rms_position_error_mm"]
+    peak = summary["quantiles"]["peak_position_error_mm"]
+    lines = [
+        f"Campaign {summary['campaign_id']}: {summary['runs']} runs of {summary['gains']} (case {summary['case']})"
+        f" on {summary['task']} with uncertainty {summary['uncertainty']}, seed {summary['seed']}",
+        f"  success: {summary['successes']}/{summary['runs']} = {100 * summary['success_rate']:.1f} %"
+        f" (Clopper-Pearson 95 %: {100 * low:.1f}-{100 * high:.1f} %)",
+    ]
+    if q["count"]:
+        lines.append(
+            f"  RMS(p̃) [mm]: median {q['p50']:.3g}, 95 % {q['p95']:.3g}, max {q['max']:.3g};"
+            f" peak |p̃| [mm]: median {peak['p50']:.3g}, 95 % {peak['p95']:.3g}, max {peak['max']:.3g}"
+        )
+    for reason, count in summary["failure_reasons"].items():
+        lines.append(f"  failed: {count} x {reason}")
+    for worst in summary["worst_runs"][:3]:
+        lines.append(
+            f"  worst row {worst['row']}: {worst['ended']}{'; ' + worst['flags'] if worst['flags'] else ''};"
+            f" RMS(p̃) {worst['rms_position_error_mm']} mm; payload {worst['payload_mass_kg']:.2f} kg"
+            f" (re-run: {worst['rerun']})"
+        )
+    return "\n".join(lines)
