@@ -110,6 +110,24 @@ class CampaignInputs:
     uncertainty: UncertaintyModel
     spec: CampaignSpec
 
+    def check(self) -> None:
+        """Refuse, before any work, what would fail every run: a robot the cabinet cannot drive, gains or an
+        uncertainty file for another robot, torque mode without PI gains, a perturbation that cannot apply.
+
+        Raises:
+            InputError: naming the offending input.
+        """
+        robot = self.robot
+        if robot.n_joints != 7:
+            raise InputError("robot", robot.name, "a 7-axis arm (the campaign simulates the PA10 cabinet)")
+        self.uncertainty.check_robot(robot)
+        for what, name in (("gains", getattr(self.gains, "robot", None)), ("task", self.task.robot)):
+            if name and name != robot.name:
+                raise InputError(f"{what}.robot", name, f"the campaign's robot '{robot.name}'")
+        if self.spec.case == "A" and not self.gains.inner_gains_known:
+            raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
+        run_perturbation(self, 0).apply(robot)  # the first draw applies (ranges checked against the model)
+
 
 def run_perturbation(inputs: CampaignInputs, index: int) -> Perturbation:
     """The perturbation of run ``index``: drawn from ``SeedSequence([seed, index])`` alone."""
@@ -273,7 +291,12 @@ def _manifest(inputs: CampaignInputs) -> dict[str, Any]:
     spec = asdict(inputs.spec)
     identity = {
         "spec": spec,
-        "robot": {"name": inputs.robot.name, "model_hash": inputs.robot.model_hash},
+        "robot": {
+            "name": inputs.robot.name,
+            "model_hash": inputs.robot.model_hash,
+            "source": str(inputs.robot.sidecar_path or inputs.robot.urdf_path),
+            "tip_frame": inputs.robot.tip_frame,
+        },
         "gains": inputs.gains.name,
         "gains_source": inputs.gains.source,
         "gains_K": np.asarray(inputs.gains.K).tolist(),
@@ -432,12 +455,10 @@ def _warm_compiled_engine(inputs: CampaignInputs) -> None:
         make_engine("fast", inputs.robot.model)
 
 
-def run_campaign_serially(inputs: CampaignInputs, out_dir: str | Path) -> dict[str, Any]:
-    """The same campaign in this process, without Dask (for measurements and small checks)."""
+def run_campaign_serially(inputs: CampaignInputs, out_dir: str | Path, resume: bool = False) -> dict[str, Any]:
+    """The same campaign in this process, without Dask (the single-process baseline of bench_campaign)."""
     folder = Path(out_dir)
-    done = prepare_folder(folder, inputs, resume=True) if (folder / "campaign.json").is_file() else prepare_folder(
-        folder, inputs, resume=False
-    )
+    done = prepare_folder(folder, inputs, resume)
     columns = _columns(inputs)
     for index, runs in inputs.spec.chunks:
         if index not in done:
@@ -492,9 +513,8 @@ def summarise_campaign(table: Mapping[str, np.ndarray], manifest: Mapping[str, A
     for ended, flags, ok in zip(table["ended"], table["flags"], success, strict=True):
         if ok:
             continue
-        reason = str(ended) if ended != "completed" else str(flags).split(" in ")[0].split(":")[0]
-        reason = reason.split(" at t = ")[0] if reason.startswith("stopped") else reason
-        reasons[reason] = reasons.get(reason, 0) + 1
+        for reason in failure_reasons(str(ended), str(flags or "")):
+            reasons[reason] = reasons.get(reason, 0) + 1
     worst = []
     for i in worst_runs(table):
         worst.append(
@@ -546,6 +566,16 @@ def summarise_campaign(table: Mapping[str, np.ndarray], manifest: Mapping[str, A
     }
 
 
+def failure_reasons(ended: str, flags: str) -> list[str]:
+    """Why a run failed, without its instants and amounts, so that runs failing alike count together."""
+    import re
+
+    if ended != "completed":
+        reason = re.sub(r" at t = [-0-9.e+]+ s", "", ended)
+        return [re.sub(r"\(status 0x[0-9A-F]+, ", "(", reason)]
+    return [re.split(r" in [0-9.]+ %| on joint|: velocity", flag)[0].strip() for flag in flags.split("; ") if flag]
+
+
 def _none(value: Any) -> float | None:
     return None if value is None or (isinstance(value, float) and not math.isfinite(value)) else float(value)
 
@@ -584,8 +614,18 @@ def finish_campaign(folder: Path, inputs: CampaignInputs) -> dict[str, Any]:
     return summary
 
 
-def rerun(inputs: CampaignInputs, table: Mapping[str, np.ndarray], row: int) -> SimulationResult:
-    """Simulate row ``row`` of a campaign table again, with its logs (the perturbation from its columns)."""
+def rerun(
+    inputs: CampaignInputs, table: Mapping[str, np.ndarray], row: int, engine: str | None = None
+) -> SimulationResult:
+    """Simulate row ``row`` of a campaign table again, with its logs (the perturbation from its columns).
+
+    Args:
+        engine: The tick engine (default the campaign's); the numbers are the same to round-off.
+    """
+    if engine is not None and engine != inputs.spec.engine:
+        from dataclasses import replace
+
+        inputs = replace(inputs, spec=replace(inputs.spec, engine=engine))
     n = inputs.robot.n_joints
     if not 0 <= row < table["run"].size:
         raise InputError("campaign-row", row, f"a row of the campaign table, 0..{table['run'].size - 1}")
@@ -595,6 +635,40 @@ def rerun(inputs: CampaignInputs, table: Mapping[str, np.ndarray], row: int) -> 
     if perturbation.noise_seed != expected.noise_seed:
         raise CampaignError(f"row {row}: its noise seed does not match run {values['run']} of this campaign")
     return simulate_perturbed(inputs, perturbation)
+
+
+def load_campaign(folder: str | Path) -> tuple[CampaignInputs, dict[str, np.ndarray]]:
+    """The inputs and the table of a campaign folder, the inputs reloaded from the files the manifest names and
+    checked against its identity (the same files must still say the same)."""
+    from .gains import load_gains
+    from .robot import load_robot
+    from .task import load_task
+    from .uncertainty import uncertainty_from_dict
+
+    folder = Path(folder)
+    path = folder / "campaign.json"
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError("campaign", str(folder), f"a campaign folder with a readable campaign.json ({exc})") from exc
+    if manifest.get("schema") != CAMPAIGN_SCHEMA:
+        raise InputError("campaign", str(folder), f"a folder written by 'pa10-tune campaign' ({CAMPAIGN_SCHEMA})")
+    robot_info = manifest["robot"]
+    robot = load_robot(robot_info["source"], tip_frame=robot_info.get("tip_frame"))
+    spec = CampaignSpec(**manifest["spec"])
+    inputs = CampaignInputs(
+        robot,
+        load_gains(manifest["gains_source"]),
+        load_task(manifest["task_source"]),
+        uncertainty_from_dict(manifest["uncertainty"], source=manifest["uncertainty"].get("source")),
+        spec,
+    )
+    if _manifest(inputs)["campaign_id"] != manifest["campaign_id"]:
+        raise CampaignError(
+            f"{folder}: the robot, gains, task or uncertainty files changed since the campaign ran"
+            f" (id {manifest['campaign_id']}): the rows cannot be re-run as they were"
+        )
+    return inputs, read_table(folder)
 
 
 def format_campaign(summary: Mapping[str, Any]) -> str:

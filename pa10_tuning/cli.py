@@ -39,6 +39,13 @@ def _add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_engine_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--engine", choices=("fast", "reference"), default="fast",
+        help="drives and plant between frames: fast (compiled, default) or reference (Python)",
+    )  # fmt: skip
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pa10-tune", description=__doc__.splitlines()[0])
     from . import __version__
@@ -91,8 +98,8 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.set_defaults(handler=_run_tune)
 
     simulate = commands.add_parser("simulate", help="closed-loop simulation against the emulated cabinet")
-    simulate.add_argument("--gains", required=True, help="gain file or shipped set name")
-    simulate.add_argument("--task", required=True, help="task file or shipped task name")
+    simulate.add_argument("--gains", default=None, help="gain file or shipped set name (required without --campaign)")
+    simulate.add_argument("--task", default=None, help="task file or shipped task name (required without --campaign)")
     simulate.add_argument(
         "--case", choices=("A", "B", "C", "ideal"), default=None,
         help="A torque mode, B velocity mode, ideal continuous time (default: from the gains' location)",
@@ -105,7 +112,27 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--coulomb", type=_angles, default=None, help="Coulomb friction per joint [N m]")
     simulate.add_argument("--offset-deg", type=_angles, default=None, help="start offset from the task's q0 [deg]")
     simulate.add_argument("--out", type=Path, default=None, help="output folder (default reports/<robot>/sim_<case>)")
+    _add_engine_argument(simulate)
+    simulate.add_argument("--campaign", type=Path, default=None, help="a campaign folder: re-run one of its runs")
+    simulate.add_argument("--campaign-row", type=int, default=None, help="the row of the campaign table to re-run")
     simulate.set_defaults(handler=_run_simulate)
+
+    campaign = commands.add_parser("campaign", help="Monte Carlo robustness campaign on Dask (exit 1: a run failed)")
+    campaign.add_argument("--gains", required=True, help="gain file or shipped set name")
+    campaign.add_argument("--task", required=True, help="task file or shipped task name")
+    campaign.add_argument("--uncertainty", required=True, help="uncertainty file or shipped name (pa10_default)")
+    campaign.add_argument("--runs", type=int, required=True, help="number of runs")
+    campaign.add_argument("--case", choices=("A", "B"), default=None, help="default: from the gains' location")
+    campaign.add_argument("--duration-s", type=float, default=None, help="simulated time per run (default: the task's)")
+    campaign.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    campaign.add_argument("--chunk-size", type=int, default=10, help="runs per Dask task and per file (default 10)")
+    campaign.add_argument("--scheduler", default=None, help="address of a Dask scheduler (default: a local cluster)")
+    campaign.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    campaign.add_argument("--robot", default=None, help="robot (default: the task's)")
+    campaign.add_argument("--out", type=Path, default=None, help="folder (default reports/<robot>/campaign_<gains>)")
+    campaign.add_argument("--resume", action="store_true", help="finish a campaign started in --out")
+    _add_engine_argument(campaign)
+    campaign.set_defaults(handler=_run_campaign)
 
     emulate = commands.add_parser("emulate", help="serve the emulated PA10 cabinet over UDP")
     emulate.add_argument("--port", type=int, default=50000, help="UDP port (default 50000; 0 picks one)")
@@ -114,6 +141,7 @@ def _build_parser() -> argparse.ArgumentParser:
     emulate.add_argument("--task", default=None, help="start the arm at this task's q0 (default: q = 0)")
     emulate.add_argument("--watchdog-s", type=float, default=None, help="watchdog limit (default 0.030 s)")
     emulate.add_argument("--duration-s", type=float, default=None, help="serve this long (default: until Ctrl-C)")
+    _add_engine_argument(emulate)
     emulate.set_defaults(handler=_run_emulate)
 
     control = commands.add_parser("control", help="run the runtime controller against a cabinet over UDP")
@@ -232,6 +260,11 @@ def _run_simulate(args: argparse.Namespace) -> int:
     from .simulation import SimulationOptions, format_summary, simulate
     from .task import load_task
 
+    if args.campaign is not None or args.campaign_row is not None:
+        return _rerun_campaign_row(args)
+    for name, value in (("--gains", args.gains), ("--task", args.task)):
+        if value is None:
+            raise InputError(name, None, "a gain file and a task file (or --campaign DIR --campaign-row K)")
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
     case = _default_case(gains, args.case)
@@ -246,6 +279,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
         viscous_Nm_s_per_rad=None if args.viscous is None else tuple(args.viscous),
         coulomb_Nm=None if args.coulomb is None else tuple(args.coulomb),
         initial_offset_rad=None if args.offset_deg is None else tuple(np.deg2rad(args.offset_deg)),
+        engine=args.engine,
     )
     certificate = None
     if args.bounds is not None:
@@ -255,7 +289,49 @@ def _run_simulate(args: argparse.Namespace) -> int:
     print(format_summary(result))
     for path in result.save(out):
         print(f"wrote {path}")
-    return 0 if not result.diverged else 1
+    return 0 if not result.failed else 1
+
+
+def _rerun_campaign_row(args: argparse.Namespace) -> int:
+    from .campaign import load_campaign, rerun
+    from .simulation import format_summary
+
+    if args.campaign is None or args.campaign_row is None:
+        raise InputError("--campaign/--campaign-row", "only one given", "both: the campaign folder and a row of it")
+    inputs, table = load_campaign(args.campaign)
+    result = rerun(inputs, table, args.campaign_row, engine=args.engine)
+    print(f"campaign {args.campaign}, row {args.campaign_row} (run {int(table['run'][args.campaign_row])}):")
+    print(format_summary(result))
+    out = args.out if args.out is not None else Path(args.campaign) / f"row_{args.campaign_row}"
+    for path in result.save(out):
+        print(f"wrote {path}")
+    return 0 if not result.failed else 1
+
+
+def _run_campaign(args: argparse.Namespace) -> int:
+    from .campaign import CampaignInputs, CampaignSpec, format_campaign, run_campaign
+    from .gains import load_gains
+    from .robot import load_robot
+    from .task import load_task
+    from .uncertainty import load_uncertainty
+
+    gains, task = load_gains(args.gains), load_task(args.task)
+    uncertainty = load_uncertainty(args.uncertainty)
+    robot = load_robot(args.robot or task.robot or "pa10_7ce")
+    uncertainty.check_robot(robot)
+    spec = CampaignSpec(
+        runs=args.runs, case=_default_case(gains, args.case), duration_s=args.duration_s, seed=args.seed,
+        chunk_size=args.chunk_size, engine=args.engine,
+    )  # fmt: skip
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", args.workers, "a number of worker processes >= 1")
+    inputs = CampaignInputs(robot, gains, task, uncertainty, spec)
+    inputs.check()
+    out = args.out if args.out is not None else Path("reports") / robot.name / f"campaign_{gains.name}"
+    summary = run_campaign(inputs, out, resume=args.resume, scheduler=args.scheduler, workers=args.workers)
+    print(format_campaign(summary))
+    print(f"wrote {out / 'runs.parquet'} and {out / 'summary.json'}")
+    return 0 if summary["successes"] == summary["runs"] else 1
 
 
 def _run_emulate(args: argparse.Namespace) -> int:
@@ -263,7 +339,7 @@ def _run_emulate(args: argparse.Namespace) -> int:
 
     from .emulator import Cabinet, CabinetSettings, UdpCabinetServer
     from .robot import load_robot
-    from .simulation import RigidBodyPlant
+    from .simulation import RigidBodyPlant, make_engine
     from .task import load_task
 
     robot = load_robot(args.robot)
@@ -274,7 +350,7 @@ def _run_emulate(args: argparse.Namespace) -> int:
         watchdog_s=args.watchdog_s if args.watchdog_s is not None else CabinetSettings().watchdog_s,
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
     )  # fmt: skip
-    cabinet = Cabinet(RigidBodyPlant(robot, q0), settings)
+    cabinet = Cabinet(RigidBodyPlant(robot, q0), settings, engine=make_engine(args.engine, robot.model))
     try:
         server = UdpCabinetServer(cabinet, host=args.host, port=args.port)
     except OSError as exc:

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from .emulator import (
+    SERVO_COMM_TIMEOUT,
     SERVO_ON,
     TORQUE_MODE,
     UNCONTROLLABLE,
@@ -222,7 +223,8 @@ def reply_alarm(reply: ControlReply) -> str | None:
     for j, axis in enumerate(reply.axes):
         code = alarm_code(axis.status)
         if code or axis.status & UNCONTROLLABLE:
-            return f"cabinet alarm on axis {j + 1} (status 0x{axis.status:04X}, code 0x{code:02X})"
+            meaning = " = communication timeout: the watchdog tripped" if code == SERVO_COMM_TIMEOUT else ""
+            return f"cabinet alarm on axis {j + 1} (status 0x{axis.status:04X}, code 0x{code:02X}{meaning})"
     if reply.master_status & UNCONTROLLABLE:
         return f"cabinet reports the arm uncontrollable (master status 0x{reply.master_status:04X})"
     return None
