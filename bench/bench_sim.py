@@ -65,6 +65,40 @@ def bare_loop(duration_s: float) -> float:
     return duration_s / (time.perf_counter() - started)
 
 
+def frame_breakdown(duration_s: float) -> dict[str, float]:
+    """Mean wall time per frame [µs] of the fast path's parts: the codec and the cabinet's state machine, the
+    runtime controller, the compiled ticks, and the bare loop's RMRC and 25 Python ticks (same task)."""
+    from pa10_tuning.emulator import Cabinet, CabinetSettings, LockstepLink, command_packet, decode_reply
+    from pa10_tuning.emulator.protocol import decode_form, encode_form
+    from pa10_tuning.runtime import TwoLoopController
+    from pa10_tuning.simulation import RigidBodyPlant, make_engine
+
+    robot, task, gains = load_robot("pa10_7ce"), load_task("paper_line"), load_gains("paper_case_b")
+    limits = {"joint_lower_rad": tuple(robot.lower_limit_rad), "joint_upper_rad": tuple(robot.upper_limit_rad)}
+    plant = RigidBodyPlant(robot, task.start_configuration_rad)
+    cabinet = Cabinet(plant, CabinetSettings(**limits), engine=make_engine("fast", robot.model))
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(robot, gains, task, "B")
+    link.exchange(controller.start_packet())
+    command = controller.hold_command()
+    clock = time.perf_counter
+    parts = {"codec and cabinet state machine": 0.0, "runtime controller (RMRC)": 0.0, "compiled ticks": 0.0}
+    frames = round(duration_s / gains.controller_period_s)
+    for k in range(frames):
+        start = clock()
+        reply = decode_reply(decode_form(cabinet.handle_frame(encode_form(command_packet(command), "compact")),
+                                         "compact").data)  # fmt: skip
+        q, qdot = controller.state_from_reply(reply)
+        middle = clock()
+        command, _ = controller.compute(k * gains.controller_period_s, q, qdot)
+        after = clock()
+        link.advance(gains.controller_period_s)
+        parts["codec and cabinet state machine"] += middle - start
+        parts["runtime controller (RMRC)"] += after - middle
+        parts["compiled ticks"] += clock() - after
+    return {name: 1e6 * value / frames for name, value in parts.items()}
+
+
 def toolkit(duration_s: float, engine: str) -> tuple[float, str]:
     """Simulated seconds per wall second of :func:`simulate` with ``engine``, and how the run ended."""
     robot, task, gains = load_robot("pa10_7ce"), load_task("paper_line"), load_gains("paper_case_b")
@@ -92,10 +126,19 @@ def main() -> None:
     print(f"Case B, {args.duration_s:g} s of the default task, drive tick 400 us, frames every 10 ms,")
     print(f"best of {args.repeat} interleaved runs each, one core")
     print(f"toolkit simulate, fast engine (compiled ticks) : {fast:8.1f} simulated s per wall s ({fast_ended})")
-    print(f"toolkit simulate, reference engine (Python)   : {reference:8.1f} simulated s per wall s ({reference_ended})")
+    print(
+        f"toolkit simulate, reference engine (Python)   : {reference:8.1f} simulated s per wall s",
+        f"({reference_ended})",
+    )
     print(f"bare loop of the same dynamics and laws        : {bare:8.1f} simulated s per wall s")
     print(f"ratio fast / bare                              : {fast / bare:8.2f}")
     print(f"ratio fast / reference                         : {fast / reference:8.2f}")
+    parts = frame_breakdown(min(args.duration_s, 10.0))
+    print(f"per frame of the fast path ({1e6 / (100 * fast):.0f} us in all, 10 ms simulated each):")
+    for name, value in parts.items():
+        print(f"  {name:45s}: {value:7.1f} us")
+    print(f"  {'logging, checks and the session loop':45s}: {1e6 / (100 * fast) - sum(parts.values()):7.1f} us")
+    print(f"  the bare loop's whole frame, for comparison  : {1e6 / (100 * bare):7.1f} us")
 
 
 if __name__ == "__main__":

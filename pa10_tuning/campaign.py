@@ -353,8 +353,8 @@ def prepare_folder(folder: Path, inputs: CampaignInputs, resume: bool) -> set[in
             raise CampaignError(f"{path}: not a readable campaign manifest ({exc})") from exc
         if existing.get("campaign_id") != manifest["campaign_id"]:
             raise CampaignError(
-                f"{folder}: holds another campaign (id {existing.get('campaign_id')}, this one {manifest['campaign_id']}):"
-                " choose another --out"
+                f"{folder}: holds another campaign (id {existing.get('campaign_id')}, this one"
+                f" {manifest['campaign_id']}): choose another --out"
             )
         if not resume:
             raise CampaignError(f"{folder}: this campaign was started already: add --resume to finish it")
@@ -484,7 +484,9 @@ def _quantiles(values: np.ndarray) -> dict[str, float | None]:
     if finite.size == 0:
         return {"p05": None, "p50": None, "p95": None, "max": None, "count": 0}
     p05, p50, p95 = np.quantile(finite, [0.05, 0.5, 0.95])
-    return {"p05": float(p05), "p50": float(p50), "p95": float(p95), "max": float(finite.max()), "count": int(finite.size)}
+    return {
+        "p05": float(p05), "p50": float(p50), "p95": float(p95), "max": float(finite.max()), "count": int(finite.size)
+    }  # fmt: skip
 
 
 def _float_column(table: Mapping[str, np.ndarray], name: str) -> np.ndarray:

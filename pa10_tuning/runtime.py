@@ -41,7 +41,7 @@ from .emulator import (
     command_packet,
     decode_reply,
 )
-from .emulator.protocol import alarm_code
+from .emulator.protocol import ALARM_CODE_MASK, alarm_code
 from .errors import InputError, ToolkitError
 from .gains import GainSet
 from .model import ArmModel
@@ -49,6 +49,7 @@ from .robot import Robot
 from .task import Task, cycloid
 
 Case = Literal["A", "B"]
+_ALARM_BITS = ALARM_CODE_MASK | UNCONTROLLABLE
 _cholesky_solve = lapack.dposv  # (J Jᵀ) y = r by Cholesky: a direct LAPACK call, no numpy.linalg wrapper
 
 
@@ -220,6 +221,8 @@ class TwoLoopController:
 
 def reply_alarm(reply: ControlReply) -> str | None:
     """A reason to stop when the reply reports an alarm or an uncontrollable arm (arcnet_pa10.md §2.7)."""
+    if not (reply.master_status & UNCONTROLLABLE) and not any(a.status & _ALARM_BITS for a in reply.axes):
+        return None  # the common case, checked in one pass
     for j, axis in enumerate(reply.axes):
         code = alarm_code(axis.status)
         if code or axis.status & UNCONTROLLABLE:

@@ -46,7 +46,6 @@ from .protocol import (
     N_AXES,
     NEGATIVE_LIMIT,
     POSITIVE_LIMIT,
-    POWER_OFF,
     SERVO_COMM_TIMEOUT,
     START,
     U8_MAX,
@@ -491,29 +490,25 @@ class Cabinet:
     def _control_reply(self, seq: int) -> ControlReply:
         """The 'C' reply from the plant's state and the drives' (§2.6, §2.7), per axis in plain Python numbers
         (seven axes: cheaper than numpy here)."""
-        positions = np.asarray(self._plant.positions(), dtype=float)
-        velocities = np.asarray(self._plant.velocities(), dtype=float)
+        positions = self._plant.positions()
+        q = positions.tolist() if isinstance(positions, np.ndarray) else [float(v) for v in positions]
+        velocities = self._plant.velocities()
+        v = velocities.tolist() if isinstance(velocities, np.ndarray) else [float(x) for x in velocities]
         _, applied = self._drives.tick_state()
-        angles = self._scaling.angle_counts_list(positions.tolist())
-        speeds = self._scaling.speed_counts_list(velocities.tolist())
+        angles = self._scaling.angle_counts_list(q)
+        speeds = self._scaling.speed_counts_list(v)
         torques = self._scaling.joint_torque_counts_list(applied.tolist())
-        lower = self._lower_list or (None,) * N_AXES
-        upper = self._upper_list or (None,) * N_AXES
         uncontrollable = UNCONTROLLABLE if self._state is CabinetState.ALARM else 0
-        axes = []
-        for i, (q, code, servo) in enumerate(
-            zip(positions.tolist(), self._drives.alarm_codes.tolist(), self._drives.servo_axes.tolist(), strict=True)
-        ):
-            status = code << ALARM_CODE_SHIFT
-            if lower[i] is not None and q <= lower[i]:
-                status |= NEGATIVE_LIMIT
-            if upper[i] is not None and q >= upper[i]:
-                status |= POSITIVE_LIMIT
-            if not servo:
-                status |= POWER_OFF
-            axes.append(AxisReply(status | uncontrollable, angles[i], speeds[i], torques[i]))
+        status = [bits | uncontrollable for bits in self._drives.reply_status_bits]
+        lower, upper = self._lower_list, self._upper_list
+        for i in range(N_AXES):
+            if lower is not None and q[i] <= lower[i]:
+                status[i] |= NEGATIVE_LIMIT
+            if upper is not None and q[i] >= upper[i]:
+                status[i] |= POSITIVE_LIMIT
+        axes = tuple(map(AxisReply, status, angles, speeds, torques))
         master = (self._master_code << ALARM_CODE_SHIFT) | uncontrollable
-        return ControlReply(seq, tuple(axes), master, self._settings.reply_length)
+        return ControlReply(seq, axes, master, self._settings.reply_length)
 
     # --- Bookkeeping ------------------------------------------------------------------------------------------------
 

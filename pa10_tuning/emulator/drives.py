@@ -18,14 +18,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import SettingsError
 from .protocol import (
+    ALARM_CODE_SHIFT,
     BRAKE,
     N_AXES,
+    POWER_OFF,
     SERVO_ON,
     SPEED_COUNTS_PER_RAD_S,
     TORQUE_COUNTS_AT_RATED,
@@ -103,44 +106,31 @@ class DriveBank:
         self._alarm_codes = np.zeros(N_AXES, dtype=np.int64)
         self._integrator = np.zeros(N_AXES)
         self._applied = np.zeros(N_AXES)
+        self._torque_scale = self._scaling.torque_per_count_Nm.tolist()
+        self._masks: dict[tuple[bytes, bytes], tuple[Any, ...]] = {}
         self._refresh()
 
     def _refresh(self) -> None:
         """Derive the per-command quantities once per latched command or alarm change (the hot path is per tick).
 
-        Seven axes: a plain loop over Python numbers costs less here than a dozen numpy calls on 7 elements.
+        Seven axes: plain Python numbers cost less here than a dozen numpy calls on 7 elements. What depends on
+        the status words and alarms only (brakes, servo, mode) is kept per distinct combination: a controller
+        sends the same status words frame after frame.
         """
-        torque_scale = self._scaling.torque_per_count_Nm.tolist()
+        key = (self._status.tobytes(), self._alarm_codes.tobytes())
+        masks = self._masks.get(key)
+        if masks is None:
+            masks = self._masks[key] = _status_masks(self._status.tolist(), self._alarm_codes.tolist())
+        self._servo, self._brakes, self._speed_axes, self._active_mask, torque_axes, flags, self._reply_bits = masks
         limit = TORQUE_COUNTS_AT_RATED
-        brakes, servos, speed_axes, actives, references, targets = [], [], [], [], [], []
-        for status, code, torque, speed, scale in zip(
-            self._status.tolist(),
-            self._alarm_codes.tolist(),
-            self._torque_counts.tolist(),
-            self._speed_counts.tolist(),
-            torque_scale,
-            strict=True,
-        ):
-            alarm = code != 0
-            brake = bool(status & BRAKE) or alarm
-            servo = bool(status & SERVO_ON) and not alarm
-            active = servo and not brake
-            torque_mode = bool(status & TORQUE_MODE)
-            brakes.append(brake)
-            servos.append(servo)
-            actives.append(active)
-            speed_axes.append(active and not torque_mode)
-            references.append(min(max(torque, -limit), limit) * scale if active and torque_mode else 0.0)
-            targets.append(speed / SPEED_COUNTS_PER_RAD_S)  # Scaling.counts_to_speed
-        self._servo = _read_only(np.array(servos))
-        self._brakes = _read_only(np.array(brakes))
-        self._speed_axes = np.array(speed_axes)
-        self._active_mask = np.array(actives, dtype=float)
+        references = [
+            min(max(torque, -limit), limit) * scale if on else 0.0
+            for torque, scale, on in zip(self._torque_counts.tolist(), self._torque_scale, torque_axes, strict=True)
+        ]
+        targets = [speed / SPEED_COUNTS_PER_RAD_S for speed in self._speed_counts.tolist()]  # Scaling.counts_to_speed
         self._torque_reference = np.array(references)
         self._speed_target = np.array(targets)
-        self._tick_inputs = _read_only(
-            np.array(targets + references + [float(v) for v in speed_axes + actives + brakes])
-        )
+        self._tick_inputs = _read_only(np.array(targets + references + flags))
 
     @property
     def settings(self) -> DriveSettings:
@@ -241,6 +231,12 @@ class DriveBank:
         return self.step(velocity, float(dt)).copy()
 
     @property
+    def reply_status_bits(self) -> list[int]:
+        """Per axis, the bits of a 'C' reply's status word (§2.7) that the drives decide: the alarm code in bits
+        4..11 and servo power off (0x8000). The internal list: read it, do not modify it."""
+        return self._reply_bits
+
+    @property
     def servo_axes(self) -> np.ndarray:
         """:attr:`servo_on` as cached for the current command (read-only array, no copy)."""
         return self._servo
@@ -294,6 +290,35 @@ class DriveBank:
             applied = self._applied + (1.0 - math.exp(-dt / lag)) * (reference - self._applied)
         self._applied = applied * self._active_mask
         return self._applied
+
+
+def _status_masks(statuses: list[int], alarm_codes: list[int]) -> tuple[Any, ...]:
+    """Per axis, from the status words (§2.4) and alarm codes: servo, brakes, velocity-mode, active (read-only
+    arrays), torque-mode-and-active (list), and the three tick-input flag rows as one list of floats."""
+    brakes, servos, speed_axes, actives, torque_axes = [], [], [], [], []
+    for status, code in zip(statuses, alarm_codes, strict=True):
+        alarm = code != 0
+        brake = bool(status & BRAKE) or alarm
+        servo = bool(status & SERVO_ON) and not alarm
+        active = servo and not brake
+        torque_mode = bool(status & TORQUE_MODE)
+        brakes.append(brake)
+        servos.append(servo)
+        actives.append(active)
+        speed_axes.append(active and not torque_mode)
+        torque_axes.append(active and torque_mode)
+    flags = [float(v) for v in speed_axes + actives + brakes]
+    pairs = zip(alarm_codes, servos, strict=True)
+    reply_bits = [(code << ALARM_CODE_SHIFT) | (0 if servo else POWER_OFF) for code, servo in pairs]
+    return (
+        _read_only(np.array(servos)),
+        _read_only(np.array(brakes)),
+        _read_only(np.array(speed_axes)),
+        _read_only(np.array(actives, dtype=float)),
+        torque_axes,
+        flags,
+        reply_bits,
+    )
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

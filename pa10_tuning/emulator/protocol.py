@@ -739,9 +739,10 @@ class Scaling:
         limit = TORQUE_COUNTS_AT_RATED
         scales = self._counts_per_joint_torque_list
         try:
-            return [min(max(round(v * k), -limit), limit) for v, k in zip(torque_Nm, scales, strict=True)]
+            counts = [round(v * k) for v, k in zip(torque_Nm, scales, strict=True)]
         except (ValueError, OverflowError):
             raise InvalidField("torque_Nm", list(torque_Nm), "finite numbers") from None
+        return [c if -limit <= c <= limit else (-limit if c < 0 else limit) for c in counts]
 
     @functools.cached_property
     def _counts_per_joint_torque_list(self) -> list[float]:
@@ -858,9 +859,10 @@ _ANGLE_COUNTS_PER_RAD = ANGLE_COUNTS_PER_REV / (2.0 * math.pi)
 def _count_list(name: str, values: Sequence[float], scale: float, low: int, high: int) -> list[int]:
     """``clip(rint(v x scale), low, high)`` on Python numbers (``round`` ties to even, as ``numpy.rint``)."""
     try:
-        return [min(max(round(v * scale), low), high) for v in values]
+        counts = [round(v * scale) for v in values]
     except (ValueError, OverflowError):
         raise InvalidField(name, list(values), "finite numbers") from None
+    return [c if low <= c <= high else (low if c < low else high) for c in counts]
 
 
 def _to_counts(name: str, value: ArrayLike, scale: Any, low: int, high: int) -> np.ndarray:

@@ -48,7 +48,7 @@ from .plant import RigidBodyPlant
 
 #: Compiler flags: optimised, position independent, and no contraction into fused multiply-adds.
 COMPILER_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
-_GENERATOR_VERSION = "1"
+_GENERATOR_VERSION = "2"
 
 
 def _tick_function(model: pin.Model, coulomb: bool) -> cs.Function:
@@ -124,18 +124,26 @@ def tick_parameters(drives: DriveBank, plant: RigidBodyPlant, dt: float) -> np.n
 
 
 _WRAPPER = r"""
-/* The loop over ticks: one call per frame from Python (pa10_tuning.simulation.fast). */
-int pa10_run_ticks(int count, int coulomb, casadi_real* x, casadi_real* scratch, const casadi_real* u,
-                   const casadi_real* p, casadi_int* iw, casadi_real* w) {
+/* The loop over ticks: one call per frame from Python (pa10_tuning.simulation.fast). The state lives in the
+   caller's arrays (plant q, q dot; drives' integrators and applied torques), read before and written after. */
+int pa10_run_ticks(int count, int coulomb, casadi_real* q, casadi_real* qdot, casadi_real* integrator,
+                   casadi_real* applied, const casadi_real* u, const casadi_real* p, casadi_int* iw, casadi_real* w) {
+  casadi_real x[4 * N_JOINTS], next[4 * N_JOINTS];
   const casadi_real* arg[3];
   casadi_real* res[1];
   int k, status;
   casadi_int i;
+  for (i = 0; i < N_JOINTS; ++i) {
+    x[i] = q[i]; x[N_JOINTS + i] = qdot[i]; x[2 * N_JOINTS + i] = integrator[i]; x[3 * N_JOINTS + i] = applied[i];
+  }
   for (k = 0; k < count; ++k) {
-    arg[0] = x; arg[1] = u; arg[2] = p; res[0] = scratch;
+    arg[0] = x; arg[1] = u; arg[2] = p; res[0] = next;
     status = coulomb ? pa10_tick_coulomb(arg, res, iw, w, 0) : pa10_tick(arg, res, iw, w, 0);
     if (status) return status;
-    for (i = 0; i < STATE_SIZE; ++i) x[i] = scratch[i];
+    for (i = 0; i < 4 * N_JOINTS; ++i) x[i] = next[i];
+  }
+  for (i = 0; i < N_JOINTS; ++i) {
+    q[i] = x[i]; qdot[i] = x[N_JOINTS + i]; integrator[i] = x[2 * N_JOINTS + i]; applied[i] = x[3 * N_JOINTS + i];
   }
   return 0;
 }
@@ -148,7 +156,7 @@ def _generate_source(model: pin.Model) -> str:
     generator.add(_tick_function(model, coulomb=False))
     generator.add(_tick_function(model, coulomb=True))
     source: str = generator.dump()
-    return source + f"\n#define STATE_SIZE {4 * n}\n" + _WRAPPER
+    return source + f"\n#define N_JOINTS {n}\n" + _WRAPPER
 
 
 def cache_dir() -> Path:
@@ -219,7 +227,7 @@ def _load(key: str, n: int, library_path: str) -> TickLibrary:
     library = ctypes.CDLL(library_path)
     sizes = [_work_sizes(library, name) for name in ("pa10_tick", "pa10_tick_coulomb")]
     function = library.pa10_run_ticks
-    function.argtypes = [ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 6
+    function.argtypes = [ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 8
     function.restype = ctypes.c_int
     return TickLibrary(Path(library_path), n, max(1, *(s[2] for s in sizes)), max(1, *(s[3] for s in sizes)), function)
 
@@ -256,10 +264,10 @@ def load_tick_library(model: pin.Model) -> tuple[TickLibrary | None, str]:
 class CompiledTicks:
     """:class:`~pa10_tuning.emulator.ticks.TickEngine` running the ticks in the compiled library.
 
-    Works with a :class:`RigidBodyPlant` (its model, friction and state) and the cabinet's drives; the state
-    is copied into the engine's buffers before each span and handed back as new arrays after it, so the drives
-    and the plant hold what the reference engine would have left there. The buffers' addresses are taken once
-    (``ndarray.ctypes`` costs microseconds per call).
+    Works with a :class:`RigidBodyPlant` (its model, friction and state) and the cabinet's drives. The compiled
+    loop reads the state from, and writes it back into, the plant's and the drives' own arrays, so they hold
+    what the reference engine would have left there (in place, where the reference binds new arrays). The
+    arrays' addresses are looked up only when the arrays change (``ndarray.ctypes`` costs microseconds).
     """
 
     name = "fast"
@@ -267,36 +275,43 @@ class CompiledTicks:
     def __init__(self, library: TickLibrary) -> None:
         self.library = library
         n = library.n
-        self._x = np.zeros(4 * n)
-        self._scratch = np.zeros(4 * n)
         self._u = np.zeros(5 * n)
         self._iw = np.zeros(library.work_int, dtype=np.int64)
         self._w = np.zeros(library.work_real)
         self._p = np.zeros(parameter_count(n))
-        self._addresses = tuple(
-            int(a.ctypes.data) for a in (self._x, self._scratch, self._u, self._p, self._iw, self._w)
-        )
+        self._fixed = tuple(int(a.ctypes.data) for a in (self._u, self._p, self._iw, self._w))
         self._key: tuple[int, int, float] | None = None
         self._coulomb = 0
+        self._state: tuple[np.ndarray, ...] = ()
+        self._addresses: tuple[int, ...] = ()
+
+    def _bind(self, arrays: tuple[np.ndarray, ...]) -> tuple[int, ...]:
+        n = self.library.n
+        for array in arrays:
+            if array.dtype != np.float64 or array.shape != (n,) or not array.flags.c_contiguous:
+                raise TypeError(f"the compiled engine needs float64 state vectors of {n}: {array.dtype} {array.shape}")
+            if not array.flags.writeable:
+                raise TypeError("the compiled engine writes the state in place: the state arrays must be writeable")
+        self._state = arrays
+        self._addresses = tuple(int(a.ctypes.data) for a in arrays)
+        return self._addresses
 
     def run(self, drives: DriveBank, plant: RigidBodyPlant, ticks: int, dt: float) -> None:  # type: ignore[override]
         """Run ``ticks`` ticks of length ``dt`` [s] in one compiled call."""
-        n = self.library.n
         key = (id(drives), id(plant), dt)
         if key != self._key:
             self._p[:] = tick_parameters(drives, plant, dt)
             self._coulomb = int(plant.has_coulomb)
             self._key = key
-        x = self._x
         integrator, applied = drives.tick_state()
-        x[:n] = plant.q
-        x[n : 2 * n] = plant.qdot
-        x[2 * n : 3 * n] = integrator
-        x[3 * n :] = applied
+        arrays = (plant.q, plant.qdot, integrator, applied)
+        state = self._state
+        if len(state) != 4 or any(a is not b for a, b in zip(arrays, state, strict=True)):
+            if not plant.q.flags.writeable or not plant.qdot.flags.writeable:
+                plant.q, plant.qdot = np.array(plant.q, dtype=float), np.array(plant.qdot, dtype=float)
+                arrays = (plant.q, plant.qdot, integrator, applied)
+            self._bind(arrays)
         self._u[:] = drives.tick_inputs
-        status = self.library.function(ticks, self._coulomb, *self._addresses)
+        status = self.library.function(ticks, self._coulomb, *self._addresses, *self._fixed)
         if status:
             raise RuntimeError(f"compiled tick function returned {status}")
-        plant.q = x[:n].copy()
-        plant.qdot = x[n : 2 * n].copy()
-        drives.set_tick_state(x[2 * n : 3 * n], x[3 * n :])
