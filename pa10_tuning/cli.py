@@ -162,10 +162,17 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--samples", type=int, default=100_000, help="bounds samples (default 100000)")
     run.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
     run.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
+    run.add_argument("--runs", type=int, default=200, help="campaign runs per recommended set (default 200; 0: none)")
+    run.add_argument("--uncertainty", default=None, help="campaign uncertainty file (default: <robot>_default)")
+    run.add_argument("--workers", type=int, default=None, help="processes for bounds and campaign (default: all)")
+    _add_engine_argument(run)
     run.set_defaults(handler=_run_pipeline)
 
     report = commands.add_parser("report", help="re-render the report of a run folder from its saved results")
     report.add_argument("--from", dest="source", type=Path, required=True, help="folder written by 'run'")
+    report.add_argument(
+        "--campaign", type=Path, action="append", default=[], help="a campaign folder to include (repeatable)"
+    )
     report.set_defaults(handler=_run_report)
     return parser
 
@@ -203,7 +210,7 @@ def _run_bounds(args: argparse.Namespace) -> int:
 
 
 def _run_certify(args: argparse.Namespace) -> int:
-    from .certificate import CertificateOptions, certify_files, format_certificate
+    from .certificates.proposition1 import CertificateOptions, certify_files, format_certificate
     from .fileio import write_json_atomic
 
     options = CertificateOptions(mode=args.mode, theta=args.theta)
@@ -217,10 +224,10 @@ def _run_certify(args: argparse.Namespace) -> int:
 
 def _run_tune(args: argparse.Namespace) -> int:
     from .bounds import ModelBounds
-    from .certificate import check_same_robot
+    from .certificates.per_axis import MarginRequirement
+    from .certificates.proposition1 import check_same_robot
     from .fileio import write_json_atomic
     from .gainfiles import write_gain_files
-    from .sampled_data import MarginRequirement
     from .synthesis import SynthesisOptions, format_synthesis, synthesize
     from .task import load_task
 
@@ -254,7 +261,7 @@ def _default_case(gains: object, case: str | None) -> str:
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
-    from .certificate import CertificateOptions, certify_files
+    from .certificates.proposition1 import CertificateOptions, certify_files
     from .gains import load_gains
     from .robot import load_robot
     from .simulation import SimulationOptions, format_summary, simulate
@@ -426,6 +433,10 @@ def _run_pipeline(args: argparse.Namespace) -> int:
         samples=args.samples,
         seed=args.seed,
         duration_s=args.duration_s,
+        campaign_runs=args.runs,
+        uncertainty=args.uncertainty,
+        workers=args.workers,
+        engine=args.engine,
     )
     out = run_pipeline(options)
     print(f"report: {out / 'report.html'} and {out / 'report.pdf'}")
@@ -435,7 +446,7 @@ def _run_pipeline(args: argparse.Namespace) -> int:
 def _run_report(args: argparse.Namespace) -> int:
     from .report import render_report
 
-    for path in render_report(args.source):
+    for path in render_report(args.source, campaigns=args.campaign):
         print(f"wrote {path}")
     return 0
 

@@ -13,19 +13,21 @@ loop for the certified synthesized set.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_model_bounds
-from .certificate import CertificateOptions, certify
+from .certificates.per_axis import assess_loops
+from .certificates.proposition1 import CertificateOptions, certify
+from .errors import InputError
 from .fileio import jsonable, package_versions, write_json_atomic
 from .gainfiles import write_gain_files
 from .gains import GainSet, load_gains
 from .robot import Robot, load_robot
-from .sampled_data import assess_loops
 from .simulation import SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
 from .task import load_task
@@ -46,6 +48,9 @@ class PipelineOptions:
         samples, seed, workers: Bounds sampling.
         duration_s: Simulated time; default the task's duration.
         progress: Print a line per stage (and the bounds progress bar on a terminal).
+        campaign_runs: Runs of the robustness campaign of each recommended set (0: no campaign).
+        uncertainty: Uncertainty file of the campaign; default the shipped ``<robot>_default`` when there is one.
+        engine: Tick engine of the simulations (``fast`` or ``reference``).
     """
 
     robot: str = "pa10_7ce"
@@ -56,6 +61,18 @@ class PipelineOptions:
     workers: int | None = None
     duration_s: float | None = None
     progress: bool = True
+    campaign_runs: int = 200
+    uncertainty: str | None = None
+    engine: str = "fast"
+
+    def __post_init__(self) -> None:
+        from .simulation import check_engine
+
+        if isinstance(self.campaign_runs, bool) or not isinstance(self.campaign_runs, int) or self.campaign_runs < 0:
+            raise InputError("runs", self.campaign_runs, "a whole number of campaign runs >= 0 (0: no campaign)")
+        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise InputError("duration_s", self.duration_s, "a positive, finite duration [s]")
+        check_engine(self.engine)
 
 
 class _Stages:
@@ -88,7 +105,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     robot = load_robot(options.robot)
     task = load_task(options.task)
     out = Path(options.out_dir) if options.out_dir is not None else Path("reports") / robot.name
-    stages = _Stages(7, options.progress)
+    stages = _Stages(8 if options.campaign_runs else 7, options.progress)
     results: dict[str, Any] = {
         "schema": RESULTS_SCHEMA,
         "schema_version": 1,
@@ -167,12 +184,14 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
                 None,
             )
             runs["case_b"] = (chapter_sets["paper_case_b"], SimulationOptions(case="B", duration_s=duration), None)
+            runs = {name: (g, replace(o, engine=options.engine), c) for name, (g, o, c) in runs.items()}
         synthesized = _synthesized(synthesis)
         if "recommended" in synthesized:
             # The emulated cabinet is the PA10's: other arms run the recommended set in continuous time only.
             case: SimulationCase = "A" if _is_pa10(robot) else "ideal"
             name = "recommended" if case == "A" else "recommended_ideal"
-            runs[name] = (synthesized["recommended"].gains, SimulationOptions(case=case, duration_s=duration), None)
+            recommended_options = SimulationOptions(case=case, duration_s=duration, engine=options.engine)
+            runs[name] = (synthesized["recommended"].gains, recommended_options, None)
         if "certified" in synthesized:
             item = synthesized["certified"]
             runs["certified_ideal"] = (
@@ -188,10 +207,63 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         return summaries
 
     results["simulations"] = stages.run("simulate", run_simulations)
+    if options.campaign_runs:
+        campaign_sets = {
+            f"recommended_{item.case.lower()}": (item.gains, item.case)
+            for item in _recommended_sets(synthesis)
+        }
+        results["campaigns"] = stages.run(
+            f"robustness campaign ({options.campaign_runs} runs per recommended set)",
+            lambda: _campaigns(robot, task, campaign_sets, options, out),
+        )
     results["wall_time_s"] = {"compute": time.perf_counter() - started}
     write_json_atomic(out / "results.json", jsonable(results))
     stages.run("report (HTML and PDF)", lambda: render_report(out))
     return out
+
+
+class _RecommendedSet:
+    def __init__(self, gains: GainSet, case: str) -> None:
+        self.gains, self.case = gains, case
+
+
+def _recommended_sets(synthesis: Any) -> list[_RecommendedSet]:
+    """The recommended synthesized sets with their architecture (torque mode today)."""
+    if synthesis.recommended is None:
+        return []
+    return [_RecommendedSet(synthesis.recommended.gains, "A")]
+
+
+def _campaigns(
+    robot: Robot, task: Any, sets: dict[str, tuple[GainSet, str]], options: PipelineOptions, out: Path
+) -> dict[str, Any]:
+    """The robustness campaign of each recommended set; a note instead where none can run."""
+    from .campaign import CampaignInputs, CampaignSpec, run_campaign
+    from .uncertainty import load_uncertainty, shipped_uncertainty_names
+
+    if robot.n_joints != 7 or not _is_pa10(robot):
+        return {"note": f"no campaign: the emulated cabinet is the PA10's, and {robot.name} is not a PA10"}
+    name = options.uncertainty or f"{robot.name}_default"
+    if options.uncertainty is None and name not in shipped_uncertainty_names():
+        name = "pa10_default"
+    uncertainty = load_uncertainty(name)
+    uncertainty.check_robot(robot)
+    results: dict[str, Any] = {}
+    for label, (gains, case) in sets.items():
+        spec = CampaignSpec(
+            runs=options.campaign_runs, case=case, duration_s=options.duration_s, seed=options.seed,
+            engine=options.engine,
+        )  # fmt: skip
+        inputs = CampaignInputs(robot, gains, task, uncertainty, spec)
+        inputs.check()
+        folder = out / "campaign" / label
+        if folder.exists():
+            import shutil
+
+            shutil.rmtree(folder)  # a run rewrites its folder: an older campaign there is replaced
+        summary = run_campaign(inputs, folder, workers=options.workers, progress=options.progress)
+        results[label] = {"folder": f"campaign/{label}", "gains": gains.name, "summary": summary}
+    return results
 
 
 def _synthesized(synthesis: Any) -> dict[str, SynthesizedSet]:

@@ -19,13 +19,13 @@ Who does what:
 * casadi + Ipopt solve the smooth nonconvex programs. Minima and maxima (λ1, λ2, λ3, k_K, α_max,
   p_min, σ) become epigraph variables; everything is in logarithms, because γ spans 20 orders of
   magnitude. The sampled-data limits enter as interpolants of the admissible K_p/M interval against
-  α (a table computed with python-control, see :mod:`pa10_tuning.sampled_data`).
+  α (a table computed with python-control, see :mod:`pa10_tuning.certificates.per_axis`).
 * cvxpy with Clarabel solves the semidefinite parts: the largest decay rate λ3 (Q >= λ3 I as an LMI)
   within the gain limits, which proves (39) infeasible when it is, and the smallest κ = sqrt(λ2/λ1)
   of the per-joint blocks (B_j^- >= λ1 I, B_j^+ <= t λ1 I, quasiconvex, by bisection on t), whose
   solution starts Ipopt and whose value bounds the ultimate bound from below.
-* Every candidate is re-certified by :func:`pa10_tuning.certificate.certify`, re-checked by
-  :func:`pa10_tuning.sampled_data.assess_loops` and the effort check; the solvers' status is never
+* Every candidate is re-certified by :func:`pa10_tuning.certificates.proposition1.certify`, re-checked by
+  :func:`pa10_tuning.certificates.per_axis.assess_loops` and the effort check; the solvers' status is never
   trusted.
 """
 
@@ -42,7 +42,14 @@ import cvxpy as cp
 import numpy as np
 
 from .bounds import ModelBounds
-from .certificate import (
+from .certificates.per_axis import (
+    MarginRequirement,
+    SampledDataReport,
+    assess_loops,
+    pi_ratio_interval,
+    rmrc_gain_limit,
+)
+from .certificates.proposition1 import (
     AnalysisSettings,
     Certificate,
     CertificateOptions,
@@ -57,13 +64,6 @@ from .certificate import (
 from .errors import InputError
 from .gains import GainSet
 from .robot import Robot
-from .sampled_data import (
-    MarginRequirement,
-    SampledDataReport,
-    assess_loops,
-    pi_ratio_interval,
-    rmrc_gain_limit,
-)
 from .task import Task
 
 Objective = Literal["ultimate-bound", "gamma"]
@@ -481,8 +481,8 @@ class SynthesizedSet:
     Attributes:
         kind: Which problem produced it.
         gains: The gain set (K, K_p, K_i, periods, λ).
-        certificate: :func:`~pa10_tuning.certificate.certify` of the set (the verdict that counts).
-        sampled_data: :func:`~pa10_tuning.sampled_data.assess_loops` of the set.
+        certificate: :func:`~pa10_tuning.certificates.proposition1.certify` of the set (the verdict that counts).
+        sampled_data: :func:`~pa10_tuning.certificates.per_axis.assess_loops` of the set.
         effort_use: Per joint, ``sqrt(K_p^2 + K_i^2) σ / τ_max`` at the certificate's σ (<= 1 fits).
         solver: Ipopt's report (status, iterations, objective) — informative only.
     """

@@ -35,12 +35,12 @@ def cycloid(t: np.ndarray | float, duration_s: float) -> tuple[np.ndarray, np.nd
     """
     if isinstance(t, float | int):  # one instant (the controller's hot path): the same formulas on floats
         instant = min(max(float(t), 0.0), duration_s)
-        inside = 0.0 <= t <= duration_s
-        angle = 2 * math.pi * instant / duration_s
+        within = 0.0 <= t <= duration_s
+        turn = 2 * math.pi * instant / duration_s
         return (
-            instant / duration_s - math.sin(angle) / (2 * math.pi),
-            (1 - math.cos(angle)) / duration_s if inside else 0.0,
-            2 * math.pi * math.sin(angle) / duration_s**2 if inside else 0.0,
+            instant / duration_s - math.sin(turn) / (2 * math.pi),
+            (1 - math.cos(turn)) / duration_s if within else 0.0,
+            2 * math.pi * math.sin(turn) / duration_s**2 if within else 0.0,
         )  # type: ignore[return-value]
     time = np.clip(np.asarray(t, dtype=float), 0.0, duration_s)
     inside = (np.asarray(t) >= 0) & (np.asarray(t) <= duration_s)

@@ -407,3 +407,26 @@ def test_status_bit_values() -> None:
     # §2.4, B's comments: 0x0005 brake on / servo off / torque; 0x0006 brake off / servo on / torque.
     assert BRAKE | TORQUE_MODE == 0x0005
     assert SERVO_ON | TORQUE_MODE == 0x0006
+
+
+@FIXED
+@given(st.lists(st.floats(min_value=-1e7, max_value=1e7, allow_nan=False), min_size=7, max_size=7))
+def test_count_lists_equal_the_vectorised_conversions(values):
+    # The per-frame hot paths convert lists of Python floats; they must give the array conversions' counts,
+    # ties to even and saturation included.
+    scaling = Scaling()
+    assert scaling.angle_counts_list(values) == scaling.angle_to_counts(values).tolist()
+    assert scaling.speed_counts_list(values) == scaling.speed_to_counts(values).tolist()
+    assert scaling.joint_torque_counts_list(values) == scaling.joint_torque_to_counts(values).tolist()
+
+
+def test_count_lists_round_ties_to_even_and_refuse_non_finite_values():
+    scaling = Scaling()
+    ties = [0.5 / 5000, 2.5 / 5000, -0.5 / 5000, 3.5 / 5000]  # exactly 0.5, 2.5, -0.5, 3.5 counts in binary
+    assert [v * 5000 for v in ties] == [0.5, 2.5, -0.5, 3.5]
+    assert scaling.speed_counts_list(ties) == [0, 2, 0, 4] == scaling.speed_to_counts(ties).tolist()
+    for bad in (math.nan, math.inf):
+        with pytest.raises(errors.InvalidField, match=r"speed_rad_s = \[.*\]: expected finite numbers"):
+            scaling.speed_counts_list([0.0, bad])
+        with pytest.raises(errors.InvalidField, match="torque_Nm"):
+            scaling.joint_torque_counts_list([bad] * 7)

@@ -16,13 +16,17 @@ from pa10_tuning.cli import main
 from pa10_tuning.pipeline import PipelineOptions, run_pipeline
 from pa10_tuning.report.document import format_number, lookup
 
-SECTIONS = ("summary", "model", "bounds", "conditions", "synthesis", "simulation", "limitations")
+SECTIONS = ("summary", "model", "bounds", "conditions", "synthesis", "simulation", "campaign", "limitations")
+#: A short campaign keeps the pipeline tests quick; the default of ``run`` is 200 runs per recommended set.
+CAMPAIGN_RUNS = 6
 
 
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("run") / "pa10"
-    options = PipelineOptions(out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False)
+    options = PipelineOptions(
+        out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS
+    )
     return run_pipeline(options)
 
 
@@ -41,6 +45,10 @@ def test_pipeline_writes_every_stage(run_folder, results):
     for summary in results["simulations"].values():
         assert (run_folder / summary["log"]).is_file()
     assert results["simulations"]["case_b"]["ended"] == "completed"
+    campaign = results["campaigns"]["recommended_a"]
+    assert campaign["summary"]["runs"] == CAMPAIGN_RUNS
+    assert (run_folder / campaign["folder"] / "runs.parquet").is_file()
+    assert (run_folder / campaign["folder"] / "worst" / "log.npz").is_file()
 
 
 def test_html_has_every_section_and_the_json_numbers(run_folder, results):
@@ -95,8 +103,11 @@ def test_report_from_a_folder_without_results_exits_2(tmp_path, capsys):
 
 def test_same_inputs_give_the_same_numbers(tmp_path, results):
     again = run_pipeline(
-        PipelineOptions(out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False)
-    )
+        PipelineOptions(
+            out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False,
+            campaign_runs=CAMPAIGN_RUNS,
+        )
+    )  # fmt: skip
     second = json.loads((again / "results.json").read_text())
 
     def numbers(document: dict) -> dict:
@@ -105,6 +116,8 @@ def test_same_inputs_give_the_same_numbers(tmp_path, results):
         document["bounds"].pop("wall_time_s")
         for summary in document["simulations"].values():
             summary.pop("log", None)
+        for campaign in document.get("campaigns", {}).values():
+            campaign["summary"].pop("wall_time_s_total")  # the machine's time, not the runs'
         return document
 
     assert numbers(second) == numbers(results)
@@ -126,3 +139,21 @@ def test_report_renders_in_headless_chromium(run_folder, tmp_path):
         [chromium, *flags, f"--screenshot={screenshot}", url], capture_output=True, text=True, timeout=120
     )
     assert shot.returncode == 0 and screenshot.stat().st_size > 50_000
+
+
+def test_report_includes_a_campaign_folder_given_to_it(run_folder, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(run_folder, copy)
+    extra = tmp_path / "extra_campaign"
+    shutil.copytree(run_folder / "campaign" / "recommended_a", extra)
+    assert main(["report", "--from", str(copy), "--campaign", str(extra)]) == 0
+    html = (copy / "report.html").read_text(encoding="utf-8")
+    assert "extra_campaign" in html and str(extra) in html  # its worst runs' re-run commands name its folder
+    assert main(["report", "--from", str(copy), "--campaign", str(tmp_path / "nothing")]) == 2
+
+
+def test_a_run_without_campaign_says_so_nowhere_and_skips_it(tmp_path):
+    out = run_pipeline(PipelineOptions(out_dir=tmp_path / "r", samples=2000, seed=0, workers=1, duration_s=0.5,
+                                       progress=False, campaign_runs=0))  # fmt: skip
+    results = json.loads((out / "results.json").read_text())
+    assert "campaigns" not in results and not (out / "campaign").exists()

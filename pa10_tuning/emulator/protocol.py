@@ -808,7 +808,7 @@ def _integer_column(name: str, value: ArrayLike) -> list[Any]:
 def _trusted(cls: type, **fields: Any) -> Any:
     """An instance of a frozen message dataclass from fields known to be valid (decoded from the wire), without
     the validation of ``__post_init__``: the decoders' hot path."""
-    message = object.__new__(cls)
+    message: Any = object.__new__(cls)
     for name, value in fields.items():
         object.__setattr__(message, name, value)
     return message

@@ -64,10 +64,27 @@ def render_html(report: Report, source: str) -> str:
     )
 
 
-def render_report(folder: str | Path) -> list[Path]:
-    """Write ``report.html`` and ``report.pdf`` into a run folder from its saved results."""
+def render_report(folder: str | Path, campaigns: list[Path] | None = None) -> list[Path]:
+    """Write ``report.html`` and ``report.pdf`` into a run folder from its saved results.
+
+    Args:
+        folder: The folder written by ``pa10-tune run``.
+        campaigns: Further campaign folders (written by ``pa10-tune campaign``) to show in the report.
+    """
     folder = Path(folder)
     results = load_results(folder)
+    for extra in campaigns or []:
+        summary_path = Path(extra) / "summary.json"
+        try:
+            summary = json.loads(summary_path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise SchemaError("--campaign", str(extra), f"a folder written by 'pa10-tune campaign' ({exc})") from exc
+        if summary.get("schema") != "pa10_tuning.campaign_summary":
+            raise SchemaError("--campaign", str(extra), "a folder written by 'pa10-tune campaign' (no campaign summary)")
+        label = f"{Path(extra).name}"
+        results.setdefault("campaigns", {})[label] = {
+            "folder": str(Path(extra).resolve()), "gains": summary["gains"], "summary": summary
+        }  # fmt: skip
     report = build_report(results, folder)
     html = render_html(report, str(folder / "results.json"))
     pdf = render_pdf(report)

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import figures
 
 
@@ -358,6 +360,78 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
     return Section("simulation", "Simulation against the emulated servo cabinet", tuple(blocks))
 
 
+CAMPAIGN_QUANTITIES = (
+    ("rms_position_error_mm", "RMS(p̃) [mm]"),
+    ("rms_orientation_error_rad", "RMS(φ̃) [rad]"),
+    ("peak_position_error_mm", "peak |p̃| [mm]"),
+    ("peak_orientation_error_rad", "peak |φ̃| [rad]"),
+    ("peak_torque_share_of_limit", "peak |τ| / drive limit"),
+    ("torque_saturation_share", "share of frames at the torque limit"),
+)
+
+
+def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
+    """The robustness campaigns: success rate with its interval, quantiles, histograms, the worst run."""
+    campaigns = results.get("campaigns")
+    if not campaigns:
+        return None
+    if "note" in campaigns:
+        return Section("campaign", "Robustness campaign", (Paragraph(campaigns["note"]),))
+    from ..campaign import read_table
+
+    blocks: list[Block] = []
+    for label, entry in campaigns.items():
+        summary, base = entry["summary"], f"campaigns.{label}.summary"
+        where = Path(entry["folder"]) if Path(entry["folder"]).is_absolute() else folder / entry["folder"]
+        low, high = summary["success_rate_ci95"]
+        blocks.append(Paragraph(
+            f"{summary['runs']} runs of {summary['gains']} (case {summary['case']}) on task {summary['task']}, each with its own "
+            f"draw from the uncertainty file {summary['uncertainty']} (seed {summary['seed']}): success in "
+            f"{summary['successes']} of {summary['runs']} runs, {100 * summary['success_rate']:.1f} % "
+            f"(Clopper–Pearson 95 % interval {100 * low:.1f}–{100 * high:.1f} %). A success {summary['success_definition']}.",
+            emphasis=True,
+        ))  # fmt: skip
+        rows = []
+        for key, name in CAMPAIGN_QUANTITIES:
+            q = f"{base}.quantiles.{key}"
+            rows.append((name, _num(results, f"{q}.p05"), _num(results, f"{q}.p50"), _num(results, f"{q}.p95"),
+                         _num(results, f"{q}.max")))  # fmt: skip
+        blocks.append(Table(("quantity", "5 %", "median", "95 %", "max"), tuple(rows),
+                            f"Quantiles over the runs of {label} (completed and failed runs alike, over the time each ran)."))  # fmt: skip
+        if summary["failure_reasons"]:
+            blocks.append(Items(tuple(f"{count} run(s): {reason}" for reason, count in summary["failure_reasons"].items())))
+        try:
+            table = read_table(where)
+        except Exception as exc:  # the report still renders without the table
+            blocks.append(Paragraph(f"The campaign's table could not be read from {where}: {exc}"))
+        else:
+            blocks.append(Figure(
+                figures.campaign_histograms(table, f"{label}: {summary['runs']} runs"),
+                f"Histograms of RMS(p̃) and peak |p̃| over the runs of {label}; failed runs in red.",
+                f"campaign_{label}_histograms",
+            ))  # fmt: skip
+        worst_rows = tuple(
+            (str(w["row"]), w["ended"] + (f"; {w['flags']}" if w["flags"] else ""),
+             Num(w["rms_position_error_mm"], f"{base}.worst_runs.{i}.rms_position_error_mm", "mm"),
+             Num(w["payload_mass_kg"], f"{base}.worst_runs.{i}.payload_mass_kg", "kg"),
+             w["rerun"].replace("DIR", str(where)))
+            for i, w in enumerate(summary["worst_runs"])
+        )  # fmt: skip
+        blocks.append(Table(("row", "how it ended", "RMS(p̃)", "payload", "re-run it"), worst_rows,
+                            "The worst runs: failures first, then the largest RMS(p̃); each row re-runs alone."))  # fmt: skip
+        trace = where / "worst" / "log.npz"
+        if trace.is_file() and summary["worst_runs"]:
+            with np.load(trace) as data:
+                log = {k: data[k] for k in data.files}
+            worst = summary["worst_runs"][0]
+            blocks.append(Figure(
+                figures.campaign_worst(log, list(results["inputs"]["robot"]["task_coordinates"]),
+                                       f"{label}, worst run (row {worst['row']}): {worst['ended']}"),
+                "Position and orientation error of the campaign's worst run.", f"campaign_{label}_worst",
+            ))  # fmt: skip
+    return Section("campaign", "Robustness campaign", tuple(blocks))
+
+
 LIMITATIONS = (
     "The certificate is about a model: a rigid arm with the sampled model constants, driven in continuous time by an exact PI and RMRC. The real controller samples at 10 ms and the drives at 400 µs; that is not covered.",
     "Friction, torque saturation and integrator wind-up are not in the proof. The chapter attributes Case A's error peaks to static friction.",
@@ -382,6 +456,7 @@ def build_report(results: Mapping[str, Any], folder: Path) -> Report:
             _conditions(results),
             _synthesis(results),
             _simulation(results, folder),
+            *([campaign] if (campaign := _campaigns(results, folder)) is not None else []),
             Section("limitations", "Limitations of the certificate", (Items(LIMITATIONS),)),
         ),
     )

@@ -207,3 +207,46 @@ def torques(results: Mapping[str, Any], folder: Path) -> bytes:
     axes[0][0].set_ylabel("|τ_j| / τ_max,j (robot file)")
     axes[0][0].legend(fontsize=6)
     return _png(figure)
+
+
+def campaign_histograms(table: Mapping[str, np.ndarray], title: str) -> bytes:
+    """Histograms of a campaign's RMS(p̃) and peak |p̃| [mm], successes and failures stacked."""
+    success = np.asarray(table["success"], dtype=bool)
+    figure, axes = plt.subplots(1, 2, figsize=(11, 3.2))
+    for axis, (key, label) in zip(
+        axes, (("rms_position_error_mm", "RMS(p̃) [mm]"), ("peak_position_error_mm", "peak |p̃| [mm]")), strict=True
+    ):
+        values = np.array([np.nan if v is None else float(v) for v in table[key]], dtype=float)
+        finite = np.isfinite(values)
+        if not np.any(finite):
+            axis.text(0.5, 0.5, "no finite values", ha="center", transform=axis.transAxes)
+            continue
+        bins = np.histogram_bin_edges(values[finite], bins=30)
+        axis.hist(
+            [values[finite & success], values[finite & ~success]], bins=bins, stacked=True,
+            color=["#4c72b0", "#c44e52"], label=["success", "failed (saturation, limit cycle, stopped, diverged)"],
+        )  # fmt: skip
+        axis.set_xlabel(label)
+        axis.set_ylabel("runs")
+        axis.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    figure.suptitle(title, fontsize=10)
+    return _png(figure)
+
+
+def campaign_worst(log: Mapping[str, np.ndarray], coordinates: list[str], title: str) -> bytes:
+    """‖p̃(t)‖ and ‖φ̃(t)‖ of a campaign's worst run."""
+    position = [i for i, c in enumerate(coordinates) if c in ("x", "y", "z")]
+    angles = [i for i, c in enumerate(coordinates) if c in ("alpha", "beta", "gamma")]
+    figure, axes = plt.subplots(1, 2, figsize=(11, 3.0))
+    if log["t"].size:
+        axes[0].plot(log["t"], np.linalg.norm(log["x_error"][:, position], axis=1) * 1e3, lw=1, color="#c44e52")
+        if angles:
+            axes[1].plot(log["t"], np.linalg.norm(log["x_error"][:, angles], axis=1), lw=1, color="#c44e52")
+    axes[0].set_ylabel("‖p̃‖ [mm]")
+    axes[1].set_ylabel("‖φ̃‖ [rad]")
+    for axis in axes:
+        axis.set_xlabel("t [s]")
+        axis.grid(alpha=0.3)
+    figure.suptitle(title, fontsize=10)
+    return _png(figure)

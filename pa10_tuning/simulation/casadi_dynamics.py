@@ -24,6 +24,7 @@ the reference engine.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -127,13 +128,13 @@ def _skew(v: cs.SX) -> cs.SX:
 class _Kinematics:
     """Per joint: liMi = (R, p), motion subspace S and spatial velocity v (frame i)."""
 
-    rotation: list[cs.SX]
-    translation: list[cs.SX]
-    subspace: list[cs.DM]
-    velocity: list[cs.SX]
+    rotation: list[Any]
+    translation: list[Any]
+    subspace: list[Any]
+    velocity: list[Any]
 
 
-def _joint_transform(joint: JointStructure, angle: cs.SX) -> tuple[cs.SX, cs.SX]:
+def _joint_transform(joint: JointStructure, angle: cs.SX) -> tuple[Any, Any]:
     """liMi = placement * exp(S q): rotation (3, 3) and translation (3,)."""
     placement_rotation = cs.DM(np.array(joint.rotation))
     placement_translation = cs.DM(np.array(joint.translation))
@@ -152,7 +153,10 @@ def _subspace(joint: JointStructure) -> cs.DM:
 
 
 def _forward_kinematics(chain: tuple[JointStructure, ...], q: cs.SX, qdot: cs.SX) -> _Kinematics:
-    rotations, translations, subspaces, velocities = [], [], [], []
+    rotations: list[Any] = []
+    translations: list[Any] = []
+    subspaces: list[Any] = []
+    velocities: list[Any] = []
     for k, joint in enumerate(chain):
         rotation, translation = _joint_transform(joint, q[k])
         subspace = _subspace(joint)
@@ -209,7 +213,9 @@ def articulated_body_accelerations(
     chain = chain_structure(model)
     kin = _forward_kinematics(chain, q, qdot)
     n = len(chain)
-    articulated, bias, velocity_products = [], [], []
+    articulated: list[Any] = []
+    bias: list[Any] = []
+    velocity_products: list[Any] = []
     for k in range(n):
         velocity = kin.velocity[k]
         linear, angular = velocity[:3], velocity[3:]
@@ -228,7 +234,9 @@ def articulated_body_accelerations(
                 cs.cross(angular, momentum[:3]), cs.cross(angular, momentum[3:]) + cs.cross(linear, momentum[:3])
             )
         )  # p_i = v_i x* (I_i v_i)
-    projected, pivots, forces = [None] * n, [None] * n, [None] * n
+    projected: list[Any] = [None] * n
+    pivots: list[Any] = [None] * n
+    forces: list[Any] = [None] * n
     for k in range(n - 1, -1, -1):
         subspace = kin.subspace[k]
         projected[k] = articulated[k] @ subspace  # U = I^A S
@@ -246,7 +254,7 @@ def articulated_body_accelerations(
             )
     gravity = model.gravity
     base_acceleration = -cs.vertcat(cs.DM(gravity.linear), cs.DM(gravity.angular))
-    accelerations: list[cs.SX] = [None] * n  # type: ignore[list-item]
+    accelerations: list[Any] = [None] * n
     qddot = []
     for k in range(n):
         parent = chain[k].parent
@@ -268,7 +276,7 @@ def joint_inertia_diagonal(model: pin.Model, q: cs.SX, inertias: cs.SX, armature
     chain = chain_structure(model)
     zero = cs.SX.zeros(len(chain))
     kin = _forward_kinematics(chain, q, zero)
-    composite = [_spatial_inertia(inertias[k, :].T) for k in range(len(chain))]
+    composite: list[Any] = [_spatial_inertia(inertias[k, :].T) for k in range(len(chain))]
     for k in range(len(chain) - 1, -1, -1):
         parent = chain[k].parent
         if parent > 0:

@@ -41,7 +41,7 @@ def make_engine(name: str, model: pin.Model) -> TickEngine:
     if library is None:
         _notice(reason)
         return PythonTicks()
-    return CompiledTicks(library)
+    return CompiledTicks(library)  # type: ignore[return-value]  # runs a RigidBodyPlant, not any Plant
 
 
 def engine_label(engine: TickEngine) -> str:

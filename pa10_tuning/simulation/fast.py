@@ -178,7 +178,7 @@ def structure_key(model: pin.Model) -> str:
     parts = [
         repr(chain_structure(model)),
         repr(tuple(np.asarray(model.gravity.vector).tolist())),
-        cs.__version__,
+        cs.CasadiMeta.version(),
         _GENERATOR_VERSION,
         (here / "fast.py").read_text(),
         (here / "casadi_dynamics.py").read_text(),

@@ -1,0 +1,130 @@
+"""The result of Proposition 1 for a gain set: the verdict, every intermediate and the JSON document."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .analysis import Analysis
+from .conditions import Condition, finite_or_none
+from .constants import ModelConstants, TaskConstants
+from .settings import AnalysisSettings, Mode
+from .theta import ThetaPoint
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """What Proposition 1 certifies for a gain set, with every intermediate (theory.md §10).
+
+    ``certified`` is True only when every required condition holds and the available excess gain
+    γ_min is at least the required γ; False otherwise, including when the inner gains are unknown
+    (``assessable`` False). False means "not certified", never "unstable".
+    """
+
+    certified: bool
+    assessable: bool
+    mode: Mode
+    settings: AnalysisSettings
+    gains_name: str
+    analysis: Analysis | None
+    point: ThetaPoint | None
+    optimum: ThetaPoint | None
+    gamma_available: float | None
+    reaching: Mapping[str, float] | None
+    conditions: Mapping[str, Condition]
+    split_search: Mapping[str, Mapping[str, Any]]
+    constants: ModelConstants
+    task: TaskConstants
+    assumptions: tuple[str, ...]
+    cannot_assess: tuple[str, ...]
+    requirement: Mapping[str, Any] | None
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def gamma_required(self) -> float | None:
+        return None if self.point is None else self.point.gamma_required
+
+    @property
+    def ultimate_bound(self) -> float | None:
+        """κ η̄ at the reported θ, only when certified."""
+        return self.point.ultimate_bound if self.certified and self.point is not None else None
+
+    @property
+    def gap(self) -> float | None:
+        """min over θ of γ_req divided by the available γ_min (> 1: not certified)."""
+        if self.optimum is None or not self.gamma_available:
+            return None
+        return self.optimum.gamma_required / self.gamma_available
+
+    @property
+    def verdict(self) -> str:
+        if self.certified:
+            return (
+                "CERTIFIED (conditionally): uniform and ultimate boundedness of Proposition 1 hold "
+                "under the assumptions listed"
+            )
+        if not self.assessable:
+            return "NOT CERTIFIED: not assessable (" + self.cannot_assess[0] + "); this says nothing about stability"
+        failed = [c.equation for c in self.conditions.values() if c.required and not c.holds]
+        reason = f"condition {', '.join(failed)} not met" if failed else "conditions not met"
+        if self.gap is not None and math.isfinite(self.gap):
+            reason += f"; required γ exceeds the available γ by a factor {self.gap:.3g}"
+        return (
+            f"NOT CERTIFIED: {reason}. This is not a finding of instability: Proposition 1 gives "
+            "sufficient conditions only and its bounds are very conservative"
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The certificate as a JSON document (keys as documented in the README)."""
+        analysis, point = self.analysis, self.point
+        document: dict[str, Any] = {
+            "schema": "pa10_tuning.certificate",
+            "schema_version": 1,
+            "certified": self.certified,
+            "assessable": self.assessable,
+            "verdict": self.verdict,
+            "mode": self.mode,
+            "settings": self.settings.describe(),
+            "gains": self.gains_name,
+            "conditions": {name: c.to_json() for name, c in self.conditions.items()},
+            "lambda1": None if analysis is None else analysis.lambda1,
+            "lambda1_printed_P1": None if analysis is None else analysis.lambda1_printed,
+            "lambda1_improved_P1_star": None if analysis is None else analysis.lambda1_improved,
+            "lambda2": None if analysis is None else analysis.lambda2,
+            "lambda3": None if analysis is None else analysis.lambda3,
+            "kappa": None if analysis is None or analysis.lambda1 <= 0 else analysis.kappa,
+            "P1": None if analysis is None else analysis.P1,
+            "P1_star": None if analysis is None else analysis.P1_star,
+            "P2": None if analysis is None else analysis.P2,
+            "Q": None if analysis is None else analysis.Q,
+            "varsigma": None if analysis is None else list(analysis.varsigma),
+            "disturbance_terms": None if analysis is None else dict(analysis.terms),
+            "lambda_min_K": None if analysis is None else analysis.lambda_min_K,
+            "k_K": None if analysis is None else analysis.k_K,
+            "split": None if analysis is None else analysis.split.describe(),
+            "split_search": {k: dict(v) for k, v in self.split_search.items()},
+            "epsilon_max": None if analysis is None else finite_or_none(analysis.epsilon_max),
+            "theta": None if point is None else point.theta,
+            "epsilon": None if point is None else point.epsilon,
+            "eta_bar": None if point is None else point.eta_bar,
+            "sigma": None if point is None else point.sigma,
+            "rho_sigma": None if point is None else point.rho_sigma,
+            "gamma_required": self.gamma_required,
+            "gamma_available": self.gamma_available,
+            "gamma_lower_bound": None if analysis is None or not analysis.valid else analysis.gamma_lower_bound,
+            "theta_opt": None if self.optimum is None else self.optimum.theta,
+            "gamma_required_min": None if self.optimum is None else self.optimum.gamma_required,
+            "gamma_gap": None if self.gap is None else finite_or_none(self.gap),
+            "ultimate_bound": self.ultimate_bound,
+            "ultimate_bound_if_gamma_met": None if self.optimum is None else self.optimum.ultimate_bound,
+            "reaching": None if self.reaching is None else dict(self.reaching),
+            "constants": dict(self.constants.__dict__),
+            "task": dict(self.task.__dict__),
+            "assumptions": list(self.assumptions),
+            "cannot_assess": list(self.cannot_assess),
+            "requirement": None if self.requirement is None else dict(self.requirement),
+            "provenance": dict(self.provenance),
+        }
+        return document

@@ -1,0 +1,336 @@
+"""Certifying a gain set: the options, the verdict with its assumptions, and the three input files."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from ...bounds import ModelBounds
+from ...errors import InputError, RobotModelError
+from ...gains import GainSet
+from ...robot import Robot
+from ...task import Task
+from .analysis import Analysis, analyse
+from .certificate import Certificate
+from .conditions import Condition, finite_or_none
+from .constants import ModelConstants, TaskConstants, task_constants
+from .settings import MODES, AnalysisSettings, Mode
+from .split import Split, evaluate_split, search_split
+from .theta import ThetaPoint
+
+
+@dataclass(frozen=True)
+class CertificateOptions:
+    """Choices of the certificate.
+
+    Attributes:
+        mode: ``rigorous`` (default) or ``paper``.
+        theta: Fixed θ in (0, 1); default: searched (the smallest feasible θ when certified,
+            else the θ minimising γ_req).
+        strategies: Split strategies to search (``S1``, ``S2``); uniform gains use ``scalar``.
+        split_parameter: Fix the split parameter instead of searching it.
+        reaching_factor: η̄' / η̄ for the reaching time T of (D7).
+        settings: Override the mode's :class:`AnalysisSettings` (for reproducing theory.md tables).
+    """
+
+    mode: Mode = "rigorous"
+    theta: float | None = None
+    strategies: tuple[str, ...] = ("S1", "S2")
+    split_parameter: float | None = None
+    reaching_factor: float = 1.1
+    settings: AnalysisSettings | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InputError("mode", self.mode, "'paper' or 'rigorous'")
+        if self.theta is not None and not 0 < self.theta < 1:
+            raise InputError("theta", self.theta, "a number in (0, 1)")
+        if not self.reaching_factor > 1:
+            raise InputError("reaching_factor", self.reaching_factor, "a number > 1 (η̄' > η̄)")
+        for strategy in self.strategies:
+            if strategy not in ("S1", "S2"):
+                raise InputError("strategies", strategy, "'S1' or 'S2'")
+
+    def analysis_settings(self) -> AnalysisSettings:
+        return self.settings or AnalysisSettings.for_mode(self.mode)
+
+
+def _assumptions(
+    settings: AnalysisSettings, task: TaskConstants, gains: GainSet, domain: Mapping[str, Any] | None,
+    sampled: Mapping[str, Any] | None, point: ThetaPoint | None, analysis: Analysis | None,
+) -> tuple[str, ...]:  # fmt: skip
+    lines = []
+    if domain is not None:
+        lines.append(
+            f"q(t) stays in D_q for all t: the {domain.get('box_source', 'joint-limit')} box with "
+            f"sigma_min(J) >= {domain['s_min']:g} and |cos beta| >= {domain['c_min']:g}; the analysis does "
+            "not ensure this (theory.md §7)."
+        )
+    else:
+        lines.append("q(t) stays in the domain over which the model constants hold (theory.md §7).")
+    lines.append(
+        f"Continuous time: the implementation samples the RMRC at {gains.controller_period_s:g} s and the PI at "
+        f"{gains.inner_period_s:g} s; sampled-data effects are not covered (theory.md §8.3)."
+    )
+    lines.append(
+        "No friction, no torque saturation, no integrator wind-up; rigid links and joints (no harmonic-drive "
+        "compliance); exact measurement of q and q̇."
+    )
+    if sampled is not None:
+        lines.append(
+            f"The model constants are sampled bounds ({sampled['samples']} configurations, seed {sampled['seed']}, "
+            "refined locally, with safety factors): estimates, not proofs (theory.md W4)."
+        )
+    if task.nominal_initial_error > 0:
+        lines.append(
+            f"Initial error |z(t0)| <= r0 = {task.r0:.4g} (semi-global result, theory.md §5.5): the task's bound on"
+            f" the deviation from the start state plus |z(t0)| = {task.nominal_initial_error:.4g} at rest on h(q0),"
+            " where the null-space term already asks for a joint velocity."
+        )
+    else:
+        lines.append(f"Initial error |z(t0)| <= r0 = {task.r0:g} (semi-global result, theory.md §5.5).")
+    if gains.null_space_gain > 0:
+        if settings.null_space and task.has_null_space:
+            lines.append(
+                f"The null-space term (λ = {gains.null_space_gain:g}) is covered by extension E1 (theory.md §6.5)."
+            )
+        else:
+            lines.append(
+                f"The null-space term (λ = {gains.null_space_gain:g}) used by the controller is NOT covered: "
+                "the chapter's Proposition 1 excludes it (theory.md E17)."
+            )
+    if settings.variant == "A" and analysis is not None and point is not None and domain is not None:
+        speed = float(domain["joint_speed_bound_rad_s"])
+        needed = analysis.terms["a_N"] + (analysis.terms["b"] + 1) * point.sigma
+        verdict = "holds" if needed <= speed else "FAILS"
+        lines.append(
+            f"Variant A treats |dJ†/dt| <= k_dJp as a constant, valid for |q̇| <= V̄ = {speed:.4g} rad/s;"
+            f" the a-posteriori check a_N + (b+1) σ = {needed:.4g} <= V̄ {verdict} (theory.md W1)."
+        )
+    lines.append("|z| mixes m, rad and rad/s (SI); σ and the ultimate bound depend on that choice (theory.md W9).")
+    return tuple(lines)
+
+
+def _cannot_assess(gains: GainSet) -> tuple[str, ...]:
+    lines = []
+    if not gains.inner_gains_known:
+        lines.append("the inner PI gains of the drives are unknown, so Proposition 1 cannot be evaluated for this set")
+        lines.append("conditions (33), (39), (48) and the bounds σ and κη̄ depend on those gains")
+    lines += [
+        f"sampled-data effects of the {gains.controller_period_s:g} s RMRC and the {gains.inner_period_s:g} s PI",
+        "friction, torque saturation and integrator wind-up",
+        "harmonic-drive compliance, measurement noise and velocity estimation",
+        "whether q(t) stays away from kinematic and representation singularities",
+    ]
+    if gains.location == "drives":
+        lines.append("the drives' current loop and internal filtering (velocity mode)")
+    return tuple(lines)
+
+
+def drive_requirement(
+    constants: ModelConstants, task: TaskConstants, K: np.ndarray, settings: AnalysisSettings, n: int
+) -> dict[str, Any]:
+    """What scalar PI gains the drives would need for a certificate with this K (Case B).
+
+    Minimises the total ``K_p = k_p + min_θ γ_req`` over the nominal ``k_p`` and the ratio α on a
+    log grid refined by Nelder-Mead in log coordinates. Also reports (39)'s lower bound on k_p.
+    """
+    lambda_min_K = float(np.linalg.eigvalsh(K)[0])
+    kp_floor = constants.k_J**2 / (4 * lambda_min_K)
+
+    def total(log_kp: float, log_alpha: float) -> float:
+        kp, alpha = 10.0**log_kp, 10.0**log_alpha
+        analysis = analyse(constants, task, K, Split.scalar(kp, alpha * kp, n), settings)
+        if not analysis.valid:
+            return math.inf
+        return kp + analysis.optimal_theta().gamma_required
+
+    grid = [(total(lk, la), lk, la) for lk in np.linspace(-2, 4, 25) for la in np.linspace(-2, 1.5, 15)]
+    value, log_kp, log_alpha = min(grid)
+    found = optimize.minimize(
+        lambda x: total(x[0], x[1]),
+        [log_kp, log_alpha],
+        method="Nelder-Mead",
+        options={"xatol": 1e-6, "fatol": 1e-9 * value},
+    )
+    if found.fun < value:
+        value, (log_kp, log_alpha) = float(found.fun), found.x
+    kp, alpha = 10.0**log_kp, 10.0**log_alpha
+    return {
+        "statement": "smallest scalar drive PI gain K_p that Proposition 1 would certify with this K",
+        "Kp_required_Nm_s_per_rad": value,
+        "Ki_required_Nm_per_rad": alpha * value,
+        "alpha_per_s": alpha,
+        "nominal_k_p": kp,
+        "eq39_k_p_lower_bound": kp_floor,
+    }
+
+
+def certify(
+    bounds: ModelBounds | ModelConstants,
+    task: Task,
+    gains: GainSet,
+    options: CertificateOptions | None = None,
+    robot: Robot | None = None,
+) -> Certificate:
+    """Assess a gain set with Proposition 1 (theory.md §10).
+
+    Args:
+        bounds: The model bounds (or bare constants).
+        task: The task (trajectory bounds, r0, secondary task).
+        gains: The gain set.
+        options: Mode, θ and split choices.
+        robot: The arm, to add |z(t0)| at rest on h(q0) to r0 (see :func:`task_constants`); without it,
+            loaded from the bounds file's robot files when they exist, else r0 is the task's alone.
+
+    Returns:
+        The certificate with every intermediate, its verdict and its assumptions.
+    """
+    options = options or CertificateOptions()
+    settings = options.analysis_settings()
+    constants = bounds if isinstance(bounds, ModelConstants) else ModelConstants.from_bounds(bounds)
+    domain = None if isinstance(bounds, ModelConstants) else bounds.domain.describe()
+    sampled = None if isinstance(bounds, ModelConstants) else {"samples": bounds.samples, "seed": bounds.seed}
+    n = int(task.start_configuration_rad.size)
+    if robot is None and isinstance(bounds, ModelBounds):
+        robot = robot_of_bounds(bounds)
+    task_c = task_constants(task, gains, robot)
+    provenance: dict[str, Any] = {"task": task.describe(), "gains_source": gains.source}
+    if not isinstance(bounds, ModelConstants):
+        provenance["bounds_model_hash"] = bounds.model_hash
+        provenance["robot"] = bounds.robot.get("name")
+
+    if not gains.inner_gains_known:
+        requirement = drive_requirement(constants, task_c, gains.K, settings, n)
+        return Certificate(
+            certified=False, assessable=False, mode=options.mode, settings=settings, gains_name=gains.name,
+            analysis=None, point=None, optimum=None, gamma_available=None, reaching=None, conditions={},
+            split_search={}, constants=constants, task=task_c,
+            assumptions=_assumptions(settings, task_c, gains, domain, sampled, None, None),
+            cannot_assess=_cannot_assess(gains), requirement=requirement, provenance=provenance,
+        )  # fmt: skip
+
+    Kp, Ki = gains.joint_gains(n)
+    if options.split_parameter is not None:
+        uniform = bool(np.all(Kp == Kp[0]) and np.all(Ki == Ki[0]))
+        strategy = "scalar" if uniform else options.strategies[0]
+        if not 0 < options.split_parameter < Kp.min():
+            raise InputError("split_parameter", options.split_parameter, f"a number in (0, {Kp.min():g}) (min K_p)")
+        parameter = options.split_parameter
+        if uniform and options.strategies[0] == "S2":  # the scalar family is parametrised by the nominal k_p
+            parameter = float(Kp[0] - options.split_parameter)
+        split = Split.from_gains(Kp, Ki, strategy, parameter)
+        best = evaluate_split(analyse(constants, task_c, gains.K, split, settings), options.theta)
+        per_strategy = {strategy: best}
+    else:
+        best, per_strategy = search_split(
+            constants, task_c, gains.K, Kp, Ki, settings, options.strategies, options.theta
+        )
+
+    analysis = best.analysis
+    point = best.point
+    optimum = analysis.optimal_theta() if analysis.valid else None
+    gamma_available = analysis.split.gamma_min
+    conditions: dict[str, Condition] = {"eq33": analysis.eq33, "eq39": analysis.eq39}
+    if point is not None and gamma_available is not None:
+        searched = options.theta is None and optimum is not None
+        required = optimum.gamma_required if searched and optimum is not None else point.gamma_required
+        conditions["eq48"] = Condition.compare(
+            "eq48",
+            "(48)" if settings.gamma_factor == 1 else "(48)/(D6)",
+            f"γ >= ρ(σ)/({settings.gamma_factor:g} ε) for some θ: "
+            + ("min over θ of required γ" if searched else "required γ at the given θ")
+            + " <= available γ_min",
+            required,
+            gamma_available,
+            strict=False,
+        )
+        conditions["eq49"] = Condition.compare("eq49", "(49)", "0 < ε < λ3/ς2", point.epsilon, analysis.epsilon_max)
+    certified = bool(best.certified and all(c.holds for c in conditions.values() if c.required))
+    reaching = None
+    if point is not None:
+        reaching = analysis.reaching_time(point, task_c.r0, options.reaching_factor)
+    search = {
+        name: {
+            "parameter": o.analysis.split.parameter,
+            "certified": o.certified,
+            "gamma_ratio": finite_or_none(o.ratio),
+            "ultimate_bound": None if o.point is None or not o.certified else o.point.ultimate_bound,
+        }
+        for name, o in per_strategy.items()
+    }
+    return Certificate(
+        certified=certified, assessable=True, mode=options.mode, settings=settings, gains_name=gains.name,
+        analysis=analysis, point=point, optimum=optimum, gamma_available=gamma_available, reaching=reaching,
+        conditions=conditions, split_search=search, constants=constants, task=task_c,
+        assumptions=_assumptions(settings, task_c, gains, domain, sampled, point, analysis),
+        cannot_assess=_cannot_assess(gains), requirement=None, provenance=provenance,
+    )  # fmt: skip
+
+
+def robot_of_bounds(bounds: ModelBounds) -> Robot | None:
+    """The robot a bounds file was computed for, from its recorded files (None if they are gone or changed)."""
+    from ...robot import load_robot
+
+    spec = bounds.robot.get("sidecar") or bounds.robot.get("urdf")
+    if not spec:
+        return None
+    try:
+        robot = load_robot(str(spec), tip_frame=str(bounds.robot.get("tip_frame") or "") or None)
+    except (InputError, OSError):
+        return None
+    return robot if robot.model_hash == bounds.model_hash else None
+
+
+def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, relative_to: str = "") -> Robot | None:
+    """Raise :class:`InputError` if ``robot_spec`` (a name or path) is not the robot of ``bounds``.
+
+    Returns:
+        The robot loaded from ``robot_spec`` (None when no robot is named).
+    """
+    from pathlib import Path
+
+    from ...robot import load_robot
+
+    if not robot_spec:
+        return None
+    spec = robot_spec
+    if relative_to and not Path(spec).is_absolute() and (Path(relative_to).parent / spec).exists():
+        spec = str(Path(relative_to).parent / spec)
+    try:  # the bounds may have been computed with a tip-frame override
+        robot = load_robot(spec, tip_frame=str(bounds.robot.get("tip_frame") or "") or None)
+    except RobotModelError:
+        robot = load_robot(spec)
+    if robot.model_hash != bounds.model_hash:
+        raise InputError(
+            "bounds.robot.model_hash",
+            bounds.model_hash[:19] + "...",
+            f"the hash of robot '{robot_spec}' named by {field_name} ({robot.model_hash[:19]}...): "
+            "the bounds file belongs to another robot model",
+        )
+    return robot
+
+
+def certify_files(
+    bounds_path: str, gains_path: str, task_path: str, options: CertificateOptions | None = None
+) -> Certificate:
+    """Load the three files, check that they describe one robot, and certify."""
+    from ...gains import load_gains
+    from ...task import load_task
+
+    bounds = ModelBounds.load(bounds_path)
+    gains = load_gains(gains_path)
+    task = load_task(task_path)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source)
+    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source) or robot
+    n, m = int(bounds.robot["n_joints"]), len(bounds.robot["task_coordinates"])
+    gains.check_dimensions(n, m)
+    if task.start_configuration_rad.size != n:
+        raise InputError(f"{task.source}: start_configuration_deg", task.start_configuration_rad.size, f"{n} angles")
+    task.displacement_vector(tuple(bounds.robot["task_coordinates"]))
+    return certify(bounds, task, gains, options, robot)
