@@ -79,6 +79,22 @@ def _build_parser() -> argparse.ArgumentParser:
     certify.add_argument("--json", type=Path, default=None, help="write the certificate as JSON")
     certify.set_defaults(handler=_run_certify)
 
+    verify = commands.add_parser(
+        "verify", help="frozen-configuration sampled-data certificate of a gain set (exit 0 certified, 1 not)"
+    )
+    verify.add_argument("--gains", required=True, help="gain file or shipped set name")
+    verify.add_argument("--task", required=True, help="task file or shipped task name")
+    verify.add_argument("--bounds", required=True, help="bounds JSON written by 'bounds' (its domain D_q is sampled)")
+    verify.add_argument("--case", choices=("A", "B"), default=None, help="default: from the gains' location")
+    verify.add_argument("--configurations", type=int, default=500, help="configurations sampled in D_q (default 500)")
+    verify.add_argument("--task-configurations", type=int, default=100, help="along the task's path (default 100)")
+    verify.add_argument("--rho-max", type=float, default=None, help="required spectral radius per RMRC period")
+    verify.add_argument("--gain-margin", type=float, default=2.0, help="required gain margin (default 2)")
+    verify.add_argument("--phase-margin-deg", type=float, default=30.0, help="required phase margin (default 30)")
+    verify.add_argument("--seed", type=int, default=0, help="seed of the domain sampling (default 0)")
+    verify.add_argument("--json", type=Path, default=None, help="write the certificate as JSON")
+    verify.set_defaults(handler=_run_verify)
+
     tune = commands.add_parser("tune", help="choose gains by optimisation and write gain files (exit 1: none)")
     tune.add_argument("--bounds", required=True, help="bounds JSON written by 'bounds'")
     tune.add_argument("--task", required=True, help="task file (YAML) or shipped task name")
@@ -216,6 +232,34 @@ def _run_certify(args: argparse.Namespace) -> int:
     options = CertificateOptions(mode=args.mode, theta=args.theta)
     certificate = certify_files(args.bounds, args.gains, args.task, options)
     print(format_certificate(certificate))
+    if args.json is not None:
+        write_json_atomic(args.json, certificate.to_json())
+        print(f"wrote {args.json}")
+    return 0 if certificate.certified else 1
+
+
+def _run_verify(args: argparse.Namespace) -> int:
+    from .bounds import ModelBounds
+    from .certificates.linear import VerifyOptions, format_linear_certificate, verify
+    from .certificates.proposition1 import check_same_robot, robot_of_bounds
+    from .fileio import write_json_atomic
+    from .gains import load_gains
+    from .sampled_data import MarginRequirement
+    from .task import load_task
+
+    bounds = ModelBounds.load(args.bounds)
+    gains, task = load_gains(args.gains), load_task(args.task)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source)
+    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source) or robot or robot_of_bounds(bounds)
+    if robot is None:
+        raise InputError("--bounds", args.bounds, "a bounds file whose robot files are still where it says")
+    options = VerifyOptions(
+        case=_default_case(gains, args.case),  # type: ignore[arg-type]
+        configurations=args.configurations, task_configurations=args.task_configurations, seed=args.seed,
+        margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), rho_max=args.rho_max,
+    )  # fmt: skip
+    certificate = verify(robot, gains, task, bounds.domain, options)
+    print(format_linear_certificate(certificate))
     if args.json is not None:
         write_json_atomic(args.json, certificate.to_json())
         print(f"wrote {args.json}")

@@ -84,8 +84,11 @@ class VerifyOptions:
         drive_settings: The drives' PI and lag (default: the emulator's, those the simulator uses).
         lyapunov_configurations: Configurations the Lyapunov program starts with (evenly along the task path; the
             worst violators of its solution are added, and the result is verified at every path configuration).
+        lyapunov_rounds, lyapunov_steps: Cutting-plane rounds and bisection steps of the Lyapunov program (each
+            program takes seconds to tens of seconds: Clarabel's cost grows with the number of 5n x 5n cones).
         margin_configurations: Configurations at which margins are computed (the worst by ρ, then the task's).
         predict: Compute the predicted peak error along the task.
+        lyapunov: Search the common quadratic Lyapunov function (without it nothing can be certified).
     """
 
     case: Case = "B"
@@ -97,14 +100,18 @@ class VerifyOptions:
     integration: Integration = "exact"
     friction: bool = True
     drive_settings: DriveSettings | None = None
-    lyapunov_configurations: int = 8
-    margin_configurations: int = 40
+    lyapunov_configurations: int = 3
+    lyapunov_rounds: int = 3
+    lyapunov_steps: int = 1
+    margin_configurations: int = 20
     predict: bool = True
+    lyapunov: bool = True
 
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
             raise InputError("case", self.case, "A (torque mode) or B (velocity mode)")
-        for name in ("configurations", "task_configurations", "lyapunov_configurations", "margin_configurations"):
+        for name in ("configurations", "task_configurations", "lyapunov_configurations", "margin_configurations",
+                 "lyapunov_rounds", "lyapunov_steps"):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise InputError(name, value, "a whole number >= 0")
@@ -830,11 +837,16 @@ def verify(
     margins["uniform_K_gain_margin"] = min(along + over_domain) if along or over_domain else None
 
     lyapunov_set = path_indices or list(range(len(configurations)))
-    if stable:
-        found, rho, _ = common_lyapunov([loops[i].A for i in lyapunov_set], initial=options.lyapunov_configurations)
+    if stable and options.lyapunov:
+        found, rho, _ = common_lyapunov(
+            [loops[i].A for i in lyapunov_set], initial=options.lyapunov_configurations,
+            rounds=options.lyapunov_rounds, steps=options.lyapunov_steps,
+        )  # fmt: skip
     else:
         found, rho = False, math.inf
-    if stable and not found:
+    if stable and not options.lyapunov:
+        reasons.append("the common Lyapunov function was not searched (lyapunov off)")
+    elif stable and not found:
         reasons.append("no common quadratic Lyapunov function with ρ < 1 over the task path's configurations")
     if found and options.rho_max is not None and rho > options.rho_max:
         reasons.append(f"the common Lyapunov function's ρ = {rho:.6g} is above the required {options.rho_max:g}")
