@@ -209,8 +209,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     results["simulations"] = stages.run("simulate", run_simulations)
     if options.campaign_runs:
         campaign_sets = {
-            f"recommended_{item.case.lower()}": (item.gains, item.case)
-            for item in _recommended_sets(synthesis)
+            f"recommended_{item.case.lower()}": (item.gains, item.case) for item in _recommended_sets(synthesis)
         }
         results["campaigns"] = stages.run(
             f"robustness campaign ({options.campaign_runs} runs per recommended set)",

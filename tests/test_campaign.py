@@ -131,7 +131,8 @@ def test_a_started_campaign_needs_resume_and_another_campaign_another_folder(inp
 
 def test_a_bad_uncertainty_file_is_refused_before_any_work(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
-    text = (Path(load_uncertainty("pa10_default").source).read_text()).replace("mass_kg: [0.0, 2.0]", "mass_kg: [2.0, 0.0]")
+    shipped = Path(load_uncertainty("pa10_default").source).read_text()
+    text = shipped.replace("mass_kg: [0.0, 2.0]", "mass_kg: [2.0, 0.0]")
     bad.write_text(text)
     out = tmp_path / "never"
     command = _campaign_command(out)

@@ -26,9 +26,8 @@ from pa10_tuning.emulator import SERVO_ON, TORQUE_MODE, Cabinet, DriveBank, Driv
 from pa10_tuning.emulator.ticks import PythonTicks
 from pa10_tuning.gains import load_gains
 from pa10_tuning.robot import load_robot
-from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, make_engine, simulate
+from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, fast, make_engine, simulate
 from pa10_tuning.simulation import casadi_dynamics as cd
-from pa10_tuning.simulation import fast
 from pa10_tuning.task import load_task
 
 DATA = Path(__file__).parent / "data"
@@ -200,13 +199,15 @@ def test_case_a_runs_agree_end_to_end_until_the_first_count_differs(pa10, line_t
         for engine in ("fast", "reference")
     }
     fast_log, reference_log = runs["fast"].log, runs["reference"].log
-    same = np.all(fast_log["q"] == reference_log["q"], axis=1) & np.all(fast_log["qdot"] == reference_log["qdot"], axis=1)
+    same_q = np.all(fast_log["q"] == reference_log["q"], axis=1)
+    same = same_q & np.all(fast_log["qdot"] == reference_log["qdot"], axis=1)
     first = int(np.argmin(same)) if not np.all(same) else same.size
-    assert first > 200  # seconds of identical counts before round-off flips one
+    assert first > 200  # 2 s of identical counts at least before round-off flips one
     scale = np.max(np.abs(reference_log["tau"]))
     assert np.max(np.abs(fast_log["tau"][:first] - reference_log["tau"][:first])) <= 1e-9 * scale
     if first < same.size:  # after it, the two runs stay within the quantisation noise of the loop
-        assert abs(runs["fast"].summary["rms_position_error_mm"] - runs["reference"].summary["rms_position_error_mm"]) < 0.05
+        rms = [runs[engine].summary["rms_position_error_mm"] for engine in ("fast", "reference")]
+        assert abs(rms[0] - rms[1]) < 0.05
 
 
 def test_watchdog_trips_at_the_same_tick_with_either_engine(pa10, compiled):

@@ -206,7 +206,7 @@ def test_margins_by_closed_loop_eigenvalues_equal_the_frequency_response_ones():
         realisation = control.tf2ss(loop)
         A, b, c = realisation.A, realisation.B.ravel(), -realisation.C.ravel()  # L = −c (zI − A)⁻¹ b
         assert linear.phase_margin_deg(A, b, c) == pytest.approx(pm, abs=0.01)
-        lower, upper = linear.gain_interval(A, b, c)
+        _, upper = linear.gain_interval(A, b, c)
         assert upper == pytest.approx(gm, rel=2e-3)
 
 

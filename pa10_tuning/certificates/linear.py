@@ -590,12 +590,12 @@ def common_lyapunov(
     low, high = radius, target
     for _ in range(steps):
         middle = 0.5 * (low + high)
-        P = solve(middle, picks)
-        rates = None if P is None else np.array([_lyapunov_rate(A, P) for A in matrices])
-        if rates is None or rates.max() >= 1.0:
+        tighter = solve(middle, picks)
+        rates = None if tighter is None else np.array([_lyapunov_rate(A, tighter) for A in matrices])
+        if tighter is None or rates is None or rates.max() >= 1.0:
             low = middle
         else:
-            best, high = (float(rates.max()), P), middle
+            best, high = (float(rates.max()), tighter), middle
     return True, best[0], best[1]
 
 

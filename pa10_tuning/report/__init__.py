@@ -80,7 +80,9 @@ def render_report(folder: str | Path, campaigns: list[Path] | None = None) -> li
         except (OSError, json.JSONDecodeError) as exc:
             raise SchemaError("--campaign", str(extra), f"a folder written by 'pa10-tune campaign' ({exc})") from exc
         if summary.get("schema") != "pa10_tuning.campaign_summary":
-            raise SchemaError("--campaign", str(extra), "a folder written by 'pa10-tune campaign' (no campaign summary)")
+            raise SchemaError(
+                "--campaign", str(extra), "a folder written by 'pa10-tune campaign' (no campaign summary)"
+            )
         label = f"{Path(extra).name}"
         results.setdefault("campaigns", {})[label] = {
             "folder": str(Path(extra).resolve()), "gains": summary["gains"], "summary": summary

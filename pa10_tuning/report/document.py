@@ -399,7 +399,9 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
         blocks.append(Table(("quantity", "5 %", "median", "95 %", "max"), tuple(rows),
                             f"Quantiles over the runs of {label} (completed and failed runs alike, over the time each ran)."))  # fmt: skip
         if summary["failure_reasons"]:
-            blocks.append(Items(tuple(f"{count} run(s): {reason}" for reason, count in summary["failure_reasons"].items())))
+            blocks.append(
+                Items(tuple(f"{count} run(s): {reason}" for reason, count in summary["failure_reasons"].items()))
+            )
         try:
             table = read_table(where)
         except Exception as exc:  # the report still renders without the table
