@@ -591,11 +591,14 @@ def common_lyapunov(
     for _ in range(steps):
         middle = 0.5 * (low + high)
         tighter = solve(middle, picks)
-        rates = None if tighter is None else np.array([_lyapunov_rate(A, tighter) for A in matrices])
-        if tighter is None or rates is None or rates.max() >= 1.0:
+        if tighter is None:
+            low = middle
+            continue
+        achieved = max(_lyapunov_rate(A, tighter) for A in matrices)
+        if achieved >= 1.0:
             low = middle
         else:
-            best, high = (float(rates.max()), tighter), middle
+            best, high = (achieved, tighter), middle
     return True, best[0], best[1]
 
 
