@@ -98,7 +98,16 @@ def _build_parser() -> argparse.ArgumentParser:
     tune = commands.add_parser("tune", help="choose gains by optimisation and write gain files (exit 1: none)")
     tune.add_argument("--bounds", required=True, help="bounds JSON written by 'bounds'")
     tune.add_argument("--task", required=True, help="task file (YAML) or shipped task name")
-    tune.add_argument("--objective", choices=("ultimate-bound", "gamma"), default="ultimate-bound")
+    tune.add_argument(
+        "--objective", choices=("tracking", "ultimate-bound", "gamma"), default="tracking",
+        help="tracking (default: the best simulated tracking under the frozen-configuration certificate), or "
+        "Proposition 1's ultimate bound or γ",
+    )  # fmt: skip
+    tune.add_argument("--case", choices=("A", "B"), default="A", help="tracking: A torque mode, B velocity mode")
+    tune.add_argument("--evaluations", type=int, default=60, help="tracking: candidates the simplex may try (60)")
+    tune.add_argument(
+        "--orientation-weight-m", type=float, default=0.1, help="tracking: w of RMS(p̃) + w RMS(φ̃) [m/rad]"
+    )
     tune.add_argument("--target-ultimate-bound", type=float, default=None, help="κη̄ target for --objective gamma")
     tune.add_argument("--mode", choices=("rigorous", "paper"), default="rigorous", help="default rigorous")
     tune.add_argument("--period-s", type=float, default=0.01, help="RMRC controller period [s] (default 0.01)")
@@ -267,6 +276,8 @@ def _run_verify(args: argparse.Namespace) -> int:
 
 
 def _run_tune(args: argparse.Namespace) -> int:
+    if args.objective == "tracking":
+        return _run_tune_tracking(args)
     from .bounds import ModelBounds
     from .certificates.per_axis import MarginRequirement
     from .certificates.proposition1 import check_same_robot
@@ -291,6 +302,46 @@ def _run_tune(args: argparse.Namespace) -> int:
     print(format_synthesis(result))
     out_dir = args.out_dir if args.out_dir is not None else Path("reports") / str(bounds.robot["name"]) / "gains"
     written = write_gain_files(result, bounds, task, out_dir, args.bounds, args.write_certified)
+    if args.json is not None:
+        written.append(write_json_atomic(args.json, result.to_json()))
+    for path in written:
+        print(f"wrote {path}")
+    return 0 if result.recommended is not None else 1
+
+
+def _run_tune_tracking(args: argparse.Namespace) -> int:
+    from .bounds import ModelBounds
+    from .certificates.proposition1 import CertificateOptions, certify, check_same_robot, robot_of_bounds
+    from .fileio import write_json_atomic
+    from .gainfiles import write_tracking_gain_files
+    from .sampled_data import MarginRequirement
+    from .task import load_task
+    from .tracking import TrackingOptions, format_tracking, synthesize_tracking
+
+    bounds = ModelBounds.load(args.bounds)
+    task = load_task(args.task)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source) or robot_of_bounds(bounds)
+    if robot is None:
+        raise InputError("--bounds", args.bounds, "a bounds file whose robot files are still where it says")
+    options = TrackingOptions(
+        case=args.case, orientation_weight_m=args.orientation_weight_m,
+        margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
+        null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
+        controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
+    )  # fmt: skip
+    result = synthesize_tracking(robot, bounds, task, options, progress=print)
+    print(format_tracking(result))
+    written = []
+    if result.recommended is not None:
+        gains = result.recommended.gains
+        proposition1 = {}
+        for mode in ("rigorous", "paper"):
+            c = certify(bounds, task, gains, CertificateOptions(mode=mode), robot)
+            proposition1[mode] = {"certified": c.certified, "verdict": c.verdict, "gamma_gap": c.gap}
+        name = f"tracking_case_{args.case.lower()}"
+        default = Path("reports") / str(bounds.robot["name"]) / "gains" / name
+        out_dir = args.out_dir if args.out_dir is not None else default
+        written = write_tracking_gain_files(result, bounds, task, out_dir, args.bounds, proposition1)
     if args.json is not None:
         written.append(write_json_atomic(args.json, result.to_json()))
     for path in written:

@@ -182,6 +182,105 @@ def write_gain_files(
     return _write_all(folder, files)
 
 
+def velocity_mode_document(gains: GainSet, joint_names: Sequence[str]) -> dict[str, Any]:
+    """ros2_control parameters of a velocity-mode set: the drives close the velocity loop themselves, so only
+    the RMRC's gains and period are given, with the joints' velocity command interface."""
+    return {
+        "controller_manager": {"ros__parameters": {"update_rate": round(1.0 / gains.controller_period_s)}},
+        "pa10_rmrc": {
+            "ros__parameters": {
+                "dof_names": list(joint_names),
+                "command_interface": "velocity",
+                "K_per_s": np.diag(gains.K).tolist(),
+                "null_space_gain": gains.null_space_gain,
+                "period_s": gains.controller_period_s,
+                "note": "velocity mode: the drives' own PI closes the joint-velocity loop",
+            }
+        },
+    }
+
+
+def write_tracking_gain_files(
+    result: Any,
+    bounds: ModelBounds,
+    task: Task,
+    out_dir: str | Path,
+    bounds_path: str | Path | None,
+    proposition1: Mapping[str, Any],
+) -> list[Path]:
+    """Write the recommended set of a tracking synthesis (:class:`~pa10_tuning.tracking.TrackingResult`):
+    ``gains.yaml``, ``gains.json`` and ``gains.ros2_control.yaml``, with the frozen-configuration certificate,
+    the simulated tracking, the perturbed arms' verdicts and the Proposition 1 certificates in the provenance.
+
+    Returns:
+        The files written; none when there is nothing to recommend.
+    """
+    recommended = result.recommended
+    if recommended is None:
+        return []
+    certificate = result.certificate
+    certified = bool(certificate is not None and certificate.certified
+                     and all(v["certified"] for v in result.perturbed_certificates.values()))  # fmt: skip
+    summary = recommended.summary
+    provenance = {
+        "written_by": "pa10-tune tune --objective tracking",
+        "note": result.statement,
+        "bounds_file": None if bounds_path is None else str(bounds_path),
+        "bounds_file_hash": None if bounds_path is None else file_hash(bounds_path),
+        "model_hash": bounds.model_hash,
+        "robot": bounds.robot.get("name"),
+        "task": task.name,
+        "task_source": task.source,
+        "case": result.case,
+        "versions": package_versions(("pa10-tuning", "pin", "numpy", "scipy", "cvxpy", "clarabel", "control")),
+        "parameters": recommended.parameters,
+        "simulation": {
+            "rms_position_error_mm": summary.get("rms_position_error_mm"),
+            "rms_orientation_error_rad": summary.get("rms_orientation_error_rad"),
+            "peak_position_error_after_settling_m": summary.get("peak_position_error_after_settling_m"),
+            "peak_torque_share_of_limit": summary.get("peak_torque_share_of_limit"),
+            "torque_saturation_share": summary.get("torque_saturation_share"),
+            "success": summary.get("success"),
+            "flags": summary.get("flags"),
+        },
+        "frozen_configuration_certificate": None if certificate is None else {
+            "certified": certificate.certified,
+            "reasons": list(certificate.reasons),
+            "spectral_radius_max": certificate.spectral_radius["max"],
+            "common_lyapunov": certificate.common_lyapunov,
+            "gain_margin_min": certificate.margins.get("gain_margin_min"),
+            "phase_margin_deg_min": certificate.margins.get("phase_margin_deg_min"),
+            "uniform_K_gain_margin": certificate.margins.get("uniform_K_gain_margin"),
+            "slowest_mode": certificate.slowest_mode,
+            "predicted_peak_error": certificate.predicted_peak_error,
+        },
+        "perturbed_arms": result.perturbed_certificates,
+        "certified_on_all_arms": certified,
+        "proposition1": dict(proposition1),
+    }
+    document = recommended.gains.to_dict()
+    document["provenance"] = provenance
+    document = jsonable(document)
+    verdict = "CERTIFIED (frozen-configuration certificate)" if certified else "NOT certified"
+    header = (
+        "Gain set written by pa10-tune (schema pa10_tuning.gains v1; see README).\n"
+        f"Tracking synthesis, case {result.case}: {verdict}. Not certified is not unstable."
+    )
+    joints = list(bounds.robot.get("joint_names") or [f"joint{j + 1}" for j in range(int(bounds.robot["n_joints"]))])
+    effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)
+    ros2 = (
+        ros2_control_document(recommended.gains, joints, effort)
+        if recommended.gains.inner_gains_known
+        else velocity_mode_document(recommended.gains, joints)
+    )
+    files = {
+        "gains.yaml": _yaml(document, header),
+        "gains.json": json.dumps(document, indent=2, allow_nan=False) + "\n",
+        "gains.ros2_control.yaml": _yaml(ros2, f"ros2_control parameters written by pa10-tune (case {result.case})."),
+    }
+    return _write_all(Path(out_dir), files)
+
+
 def _write_all(folder: Path, files: Mapping[str, str]) -> list[Path]:
     """Write every file to a temporary name first, then rename them all: no partial set survives."""
     folder.mkdir(parents=True, exist_ok=True)

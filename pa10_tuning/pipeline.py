@@ -20,6 +20,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_model_bounds
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
@@ -48,9 +50,10 @@ class PipelineOptions:
         samples, seed, workers: Bounds sampling.
         duration_s: Simulated time; default the task's duration.
         progress: Print a line per stage (and the bounds progress bar on a terminal).
-        campaign_runs: Runs of the robustness campaign of each recommended set (0: no campaign).
+        campaign_runs: Runs of the robustness campaign, shared evenly by the recommended sets (0: no campaign).
         uncertainty: Uncertainty file of the campaign; default the shipped ``<robot>_default`` when there is one.
         engine: Tick engine of the simulations (``fast`` or ``reference``).
+        tracking_evaluations: Candidates of each tracking synthesis (0: no tracking synthesis).
     """
 
     robot: str = "pa10_7ce"
@@ -64,6 +67,7 @@ class PipelineOptions:
     campaign_runs: int = 200
     uncertainty: str | None = None
     engine: str = "fast"
+    tracking_evaluations: int = 60
 
     def __post_init__(self) -> None:
         from .simulation import check_engine
@@ -105,7 +109,8 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     robot = load_robot(options.robot)
     task = load_task(options.task)
     out = Path(options.out_dir) if options.out_dir is not None else Path("reports") / robot.name
-    stages = _Stages(8 if options.campaign_runs else 7, options.progress)
+    tracking_stages = 4 if (_is_pa10(robot) and options.tracking_evaluations) else 0
+    stages = _Stages((8 if options.campaign_runs else 7) + tracking_stages, options.progress)
     results: dict[str, Any] = {
         "schema": RESULTS_SCHEMA,
         "schema_version": 1,
@@ -186,15 +191,15 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             runs["case_b"] = (chapter_sets["paper_case_b"], SimulationOptions(case="B", duration_s=duration), None)
             runs = {name: (g, replace(o, engine=options.engine), c) for name, (g, o, c) in runs.items()}
         synthesized = _synthesized(synthesis)
-        if "recommended" in synthesized:
-            # The emulated cabinet is the PA10's: other arms run the recommended set in continuous time only.
+        if "prop1_implementable" in synthesized:
+            # The emulated cabinet is the PA10's: other arms run the synthesized set in continuous time only.
             case: SimulationCase = "A" if _is_pa10(robot) else "ideal"
-            name = "recommended" if case == "A" else "recommended_ideal"
+            name = "prop1_implementable" if case == "A" else "prop1_implementable_ideal"
             recommended_options = SimulationOptions(case=case, duration_s=duration, engine=options.engine)
-            runs[name] = (synthesized["recommended"].gains, recommended_options, None)
-        if "certified" in synthesized:
-            item = synthesized["certified"]
-            runs["certified_ideal"] = (
+            runs[name] = (synthesized["prop1_implementable"].gains, recommended_options, None)
+        if "prop1_certified" in synthesized:
+            item = synthesized["prop1_certified"]
+            runs["prop1_certified_ideal"] = (
                 item.gains,
                 SimulationOptions(case="ideal", duration_s=duration),
                 item.certificate,
@@ -207,10 +212,42 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         return summaries
 
     results["simulations"] = stages.run("simulate", run_simulations)
+    recommended: dict[str, tuple[GainSet, str]] = {}
+    if _is_pa10(robot) and options.tracking_evaluations:
+        results["tracking"] = stages.run(
+            "tune for tracking (cases A and B) and verify",
+            lambda: _tracking(robot, bounds, bounds_path, task, options, out),
+        )
+        for case in ("A", "B"):
+            document = results["tracking"][case]
+            if document.get("recommended_gains"):
+                recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
+        results["verify"] = stages.run(
+            "verify the chapter's sets", lambda: _verify_chapter(robot, bounds, task, chapter_sets)
+        )
+        for case in ("A", "B"):
+            if results["tracking"][case].get("verify"):
+                results["verify"][f"recommended_{case.lower()}"] = results["tracking"][case]["verify"]
+
+        def certify_recommended() -> dict[str, Any]:
+            return {
+                label: {
+                    mode: certify(bounds, task, gains, CertificateOptions(mode=mode), robot).to_json()
+                    for mode in ("rigorous", "paper")
+                }
+                for label, (gains, _) in recommended.items()
+            }
+
+        results["certificates"].update(stages.run("certify the recommended sets (Proposition 1)", certify_recommended))
+        results["simulations"].update(
+            stages.run(
+                "simulate the recommended sets, nominal and perturbed",
+                lambda: _simulate_sets(robot, task, chapter_sets, recommended, options, out),
+            )
+        )
+        results["sets"] = _set_table(results)
     if options.campaign_runs:
-        campaign_sets = {
-            f"recommended_{item.case.lower()}": (item.gains, item.case) for item in _recommended_sets(synthesis)
-        }
+        campaign_sets = dict(recommended)
         results["campaigns"] = stages.run(
             f"robustness campaign ({options.campaign_runs} runs per recommended set)",
             lambda: _campaigns(robot, task, campaign_sets, options, out),
@@ -221,16 +258,142 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     return out
 
 
-class _RecommendedSet:
-    def __init__(self, gains: GainSet, case: str) -> None:
-        self.gains, self.case = gains, case
+def _tracking(
+    robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any, options: PipelineOptions, out: Path
+) -> dict[str, Any]:
+    """The tracking synthesis of both architectures, their gain files, and their Proposition 1 verdicts."""
+    from .gainfiles import write_tracking_gain_files
+    from .tracking import TrackingOptions, synthesize_tracking
+
+    documents = {}
+    for case in ("A", "B"):
+        result = synthesize_tracking(
+            robot, bounds, task, TrackingOptions(case=case, evaluations=options.tracking_evaluations,  # type: ignore[arg-type]
+                                                 engine=options.engine, seed=options.seed),
+        )  # fmt: skip
+        document = result.to_json()
+        if result.recommended is not None:
+            proposition1 = {}
+            for mode in ("rigorous", "paper"):
+                c = certify(bounds, task, result.recommended.gains, CertificateOptions(mode=mode), robot)
+                proposition1[mode] = {"certified": c.certified, "verdict": c.verdict, "gamma_gap": c.gap}
+            folder = out / "gains" / f"tracking_case_{case.lower()}"
+            written = write_tracking_gain_files(result, bounds, task, folder, bounds_path, proposition1)
+            document["gain_files"] = [str(p.relative_to(out)) for p in written]
+            document["proposition1"] = proposition1
+        documents[case] = document
+    return documents
 
 
-def _recommended_sets(synthesis: Any) -> list[_RecommendedSet]:
-    """The recommended synthesized sets with their architecture (torque mode today)."""
-    if synthesis.recommended is None:
-        return []
-    return [_RecommendedSet(synthesis.recommended.gains, "A")]
+def _verify_chapter(robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet]) -> dict[str, Any]:
+    """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)."""
+    from .certificates.linear import VerifyOptions, verify
+
+    table = {}
+    for name, gains in chapter_sets.items():
+        case = "A" if name == "paper_case_a" else "B"
+        options = VerifyOptions(case=case, configurations=200, task_configurations=50, lyapunov_configurations=3,  # type: ignore[arg-type]
+                                lyapunov_rounds=1, lyapunov_steps=0)  # fmt: skip
+        table[name] = verify(robot, gains, task, bounds.domain, options).to_json()
+    return table
+
+
+#: The perturbed arm of the summary's "perturbed RMS": masses and inertias x1.2 and a 2 kg flange payload.
+PERTURBED_LABEL = "masses and inertias x1.2 with a 2 kg payload at the flange"
+
+
+def _perturbed_arm(robot: Robot) -> Robot:
+    from .uncertainty import Perturbation
+
+    n = robot.n_joints
+    return Perturbation(
+        mass_scale=np.full(n, 1.2), com_offset_m=np.zeros((n, 3)), inertia_scale=np.full(n, 1.2),
+        payload_mass_kg=2.0, payload_com_m=np.array([0.0, 0.0, 0.05]),
+        viscous_Nm_s_per_rad=robot.viscous_friction_Nm_s_per_rad, coulomb_Nm=robot.coulomb_friction_Nm,
+        angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
+        start_offset_rad=np.zeros(n),
+    ).apply(robot)  # fmt: skip
+
+
+def _simulate_sets(
+    robot: Robot, task: Any, chapter: dict[str, GainSet], recommended: dict[str, tuple[GainSet, str]],
+    options: PipelineOptions, out: Path,
+) -> dict[str, Any]:  # fmt: skip
+    """The recommended sets on the nominal arm, and every set of the summary on the perturbed arm."""
+    perturbed = _perturbed_arm(robot)
+    runs: dict[str, tuple[Robot, GainSet, str]] = {}
+    for label, (gains, case) in recommended.items():
+        runs[label] = (robot, gains, case)
+        runs[f"{label}_perturbed"] = (perturbed, gains, case)
+    for name, gains in chapter.items():
+        runs[f"{'case_a' if name == 'paper_case_a' else 'case_b'}_perturbed"] = (
+            perturbed,
+            gains,
+            "A" if name == "paper_case_a" else "B",
+        )
+    summaries = {}
+    for name, (arm, gains, case) in runs.items():
+        result = simulate(arm, gains, task, SimulationOptions(case=case, duration_s=options.duration_s,  # type: ignore[arg-type]
+                                                              engine=options.engine))  # fmt: skip
+        result.save(out / "sim" / name)
+        summary = dict(result.summary) | {"gains": gains.name, "log": f"sim/{name}/log.npz"}
+        if name.endswith("_perturbed"):
+            summary["arm"] = PERTURBED_LABEL
+        summaries[name] = summary
+    return summaries
+
+
+SUMMARY_SETS = (("paper_case_a", "case_a", "A"), ("paper_case_b", "case_b", "B"),
+                ("recommended_a", "recommended_a", "A"), ("recommended_b", "recommended_b", "B"))  # fmt: skip
+
+
+def _mm(value: float | None) -> float | None:
+    return None if value is None else 1e3 * value
+
+
+def _cycle_frequency(cycle: dict[str, Any]) -> float | None:
+    """The dominant frequency [Hz] of the worst joint of a detected limit cycle."""
+    if not cycle.get("detected"):
+        return None
+    joints = cycle["joints"]
+    worst = max(joints, key=lambda j: cycle["oscillation_rms_rad_s"][j - 1])
+    return float(cycle["dominant_frequency_Hz"][worst - 1])
+
+
+def _set_table(results: dict[str, Any]) -> dict[str, Any]:
+    """One row per gain set of the summary (the chapter's A and B, the recommended A and B)."""
+    rows = {}
+    for label, run, case in SUMMARY_SETS:
+        simulation = results["simulations"].get(run)
+        if simulation is None:
+            continue
+        perturbed = results["simulations"].get(f"{run}_perturbed", {})
+        verify = results.get("verify", {}).get(label, {})
+        proposition1 = results["certificates"].get(label, {}).get("rigorous", {})
+        cycle = simulation.get("limit_cycle") or {}
+        rows[label] = {
+            "case": case,
+            "simulation": run,
+            "success": simulation.get("success"),
+            "ended": simulation.get("ended"),
+            "flags": simulation.get("flags", []),
+            "rms_position_error_mm": simulation.get("rms_position_error_mm"),
+            "rms_orientation_error_rad": simulation.get("rms_orientation_error_rad"),
+            "peak_position_error_after_settling_mm": _mm(simulation.get("peak_position_error_after_settling_m")),
+            "peak_orientation_error_after_settling_rad": simulation.get("peak_orientation_error_after_settling_rad"),
+            "torque_saturation_share": simulation.get("torque_saturation_share"),
+            "limit_cycle": bool(cycle.get("detected")),
+            "limit_cycle_frequency_Hz": _cycle_frequency(cycle),
+            "verify_certified": verify.get("certified"),
+            "verify_spectral_radius": (verify.get("spectral_radius") or {}).get("max"),
+            "verify_lyapunov_rho": (verify.get("common_lyapunov") or {}).get("rho"),
+            "predicted_peak_position_mm": _mm((verify.get("predicted_peak_error") or {}).get("position_m")),
+            "proposition1_certified": proposition1.get("certified"),
+            "proposition1_gamma_gap": proposition1.get("gamma_gap"),
+            "perturbed_rms_position_error_mm": perturbed.get("rms_position_error_mm"),
+            "perturbed_success": perturbed.get("success"),
+        }
+    return rows
 
 
 def _campaigns(
@@ -248,10 +411,10 @@ def _campaigns(
     uncertainty = load_uncertainty(name)
     uncertainty.check_robot(robot)
     results: dict[str, Any] = {}
+    per_set = max(1, options.campaign_runs // max(1, len(sets)))
     for label, (gains, case) in sets.items():
         spec = CampaignSpec(
-            runs=options.campaign_runs, case=case, duration_s=options.duration_s, seed=options.seed,
-            engine=options.engine,
+            runs=per_set, case=case, duration_s=options.duration_s, seed=options.seed, engine=options.engine,
         )  # fmt: skip
         inputs = CampaignInputs(robot, gains, task, uncertainty, spec)
         inputs.check()
@@ -268,7 +431,7 @@ def _campaigns(
 def _synthesized(synthesis: Any) -> dict[str, SynthesizedSet]:
     sets: dict[str, SynthesizedSet] = {}
     if synthesis.recommended is not None:
-        sets["recommended"] = synthesis.recommended
+        sets["prop1_implementable"] = synthesis.recommended
     if synthesis.certified is not None and synthesis.certified is not synthesis.recommended:
-        sets["certified"] = synthesis.certified
+        sets["prop1_certified"] = synthesis.certified
     return sets

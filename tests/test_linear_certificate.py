@@ -83,9 +83,8 @@ def _frame_map(robot, gains, case: str, q_star: np.ndarray):
         velocity = law(parts[0])
         speed_error = velocity - parts[1]
         return np.concatenate(
-            [plant.q, plant.qdot, drives._applied, Kp * speed_error + Ki * xi, xi + gains.inner_period_s * speed_error,
-             velocity]
-        )  # fmt: skip
+            [plant.q, plant.qdot, drives._applied, Kp * speed_error + Ki * xi, xi + gains.inner_period_s * speed_error]
+        )
 
     return step
 
@@ -97,7 +96,7 @@ def _equilibrium(robot, gains, case: str, q_star: np.ndarray) -> np.ndarray:
     if case == "B":
         return np.concatenate([q_star, zero, gravity, gravity, zero])
     _, Ki = gains.joint_gains(n)
-    return np.concatenate([q_star, zero, gravity, gravity, gravity / Ki, zero])
+    return np.concatenate([q_star, zero, gravity, gravity, gravity / Ki])
 
 
 @pytest.mark.parametrize(("gains_name", "case"), [("paper_case_b", "B"), (SYNTHESIZED_A, "A")])

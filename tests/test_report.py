@@ -40,8 +40,8 @@ def test_pipeline_writes_every_stage(run_folder, results):
              "gains/gains.ros2_control.yaml", "certificates/paper_case_a_rigorous.json")  # fmt: skip
     for name in names:
         assert (run_folder / name).is_file(), name
-    assert set(results["certificates"]) >= {"paper_case_a", "paper_case_b", "recommended"}
-    assert set(results["simulations"]) >= {"case_a", "case_b", "recommended"}
+    assert set(results["certificates"]) >= {"paper_case_a", "paper_case_b", "prop1_implementable"}
+    assert set(results["simulations"]) >= {"case_a", "case_b", "prop1_implementable"}
     for summary in results["simulations"].values():
         assert (run_folder / summary["log"]).is_file()
     assert results["simulations"]["case_b"]["ended"] == "completed"

@@ -327,7 +327,8 @@ def _case_a(
     gains: GainSet, q: np.ndarray, n: int, L: np.ndarray, M: np.ndarray, pinv: np.ndarray, jacobian: np.ndarray,
     Phi_t: np.ndarray, Gamma_t: np.ndarray, dt: float, lag: float, gain_part: np.ndarray, null_part: np.ndarray,
 ) -> FrozenLoop:  # fmt: skip
-    """Torque mode: x = [δq, δq̇, τ] per tick with the torque reference r held; z = [x, r, ξ, v_held] per frame."""
+    """Torque mode: x = [δq, δq̇, τ] per tick with the torque reference r held; z = [x, r, ξ] per frame, and the
+    held RMRC output v_held when the RMRC runs every few frames."""
     if not gains.inner_gains_known:
         raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
     Kp_vector, Ki_vector = gains.joint_gains(n)
@@ -344,8 +345,10 @@ def _case_a(
     B_d = np.vstack([-Gamma_t, np.zeros((n, n))])
     Phi, Gamma = _lift(A_t, B_r, ticks)
     _, Gamma_d = _lift(A_t, B_d, ticks)
-    size = 6 * n  # x (3n), r, ξ, v_held
-    x, r, xi, held = slice(0, 3 * n), slice(3 * n, 4 * n), slice(4 * n, 5 * n), slice(5 * n, 6 * n)
+    # x (3n), r, ξ and, when the RMRC is held over several frames, v_held (otherwise it feeds nothing)
+    size = 6 * n if frames > 1 else 5 * n
+    x, r, xi = slice(0, 3 * n), slice(3 * n, 4 * n), slice(4 * n, 5 * n)
+    held = slice(5 * n, 6 * n) if frames > 1 else slice(5 * n, 5 * n)
 
     def frame(update: bool) -> np.ndarray:
         F = np.zeros((size, size))
@@ -362,13 +365,16 @@ def _case_a(
         F[r, xi] += Ki
         F[xi] = T * speed_error
         F[xi, xi] += eye
-        F[held] = velocity
+        if frames > 1:
+            F[held] = velocity
         return F
 
-    update, hold = frame(True), frame(False)
+    update = frame(True)
+    hold = frame(False) if frames > 1 else np.eye(size)
     A = np.linalg.matrix_power(hold, frames - 1) @ update
-    blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r,
-              "xi": xi, "velocity": held}  # fmt: skip
+    blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r, "xi": xi}
+    if frames > 1:
+        blocks["velocity"] = held
 
     def torque_break(i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         row = 3 * n + i
@@ -387,7 +393,6 @@ def _case_a(
         column = np.zeros(size)
         column[r] = Kp[:, i]
         column[xi] = T * eye[:, i]
-        column[held] = eye[:, i]
         A_open -= np.outer(column, np.concatenate([L[i], np.zeros(size - n)]))
         return A_open, column, np.concatenate([L[i], np.zeros(size - n)])
 

@@ -106,8 +106,10 @@ def _num(results: Mapping[str, Any], key: str, unit: str = "") -> Num:
 SET_TITLES = {
     "paper_case_a": "chapter Case A",
     "paper_case_b": "chapter Case B",
-    "recommended": "synthesized, recommended",
-    "certified": "synthesized, certified (not implementable)",
+    "prop1_implementable": "Proposition 1 synthesis, implementable (not certified)",
+    "prop1_certified": "Proposition 1 synthesis, certified (not implementable)",
+    "recommended_a": "recommended, case A (tracking synthesis)",
+    "recommended_b": "recommended, case B (tracking synthesis)",
 }
 
 
@@ -344,7 +346,7 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
             "torques",
         ),
     ]
-    certified = results["simulations"].get("certified_ideal", {}).get("certificate")
+    certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate")
     if certified and certified.get("sigma") is not None:
         blocks.insert(1, Paragraph(
             f"Continuous-time run of the certified set: max ‖z‖ ≤ σ = {format_number(certified['sigma'])}: "

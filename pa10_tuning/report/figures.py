@@ -23,9 +23,11 @@ CASE_LABELS = {
     "case_a": "Case A (chapter gains, no friction)",
     "case_a_viscous": "Case A (chapter gains, placeholder viscous friction)",
     "case_b": "Case B (chapter gains, drives' PI)",
-    "recommended": "recommended synthesized set (torque mode)",
-    "recommended_ideal": "recommended synthesized set (continuous time)",
-    "certified_ideal": "certified synthesized set (continuous time)",
+    "prop1_implementable": "Proposition 1 synthesis, implementable (torque mode)",
+    "prop1_implementable_ideal": "Proposition 1 synthesis, implementable (continuous time)",
+    "prop1_certified_ideal": "Proposition 1 synthesis, certified (continuous time)",
+    "recommended_a": "recommended case A (tracking synthesis, torque mode)",
+    "recommended_b": "recommended case B (tracking synthesis, velocity mode)",
 }
 
 
@@ -179,7 +181,7 @@ def z_norm(results: Mapping[str, Any], folder: Path) -> bytes:
     for name, log in _logs(results, folder).items():
         if log["t"].size:
             axis.semilogy(log["t"], np.maximum(log["z_norm"], 1e-9), label=CASE_LABELS.get(name, name), lw=1)
-    certified = results["simulations"].get("certified_ideal", {}).get("certificate") or {}
+    certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate") or {}
     if certified.get("sigma") is not None:
         axis.axhline(certified["sigma"], color="#c44e52", ls="--", label="σ (uniform bound, certified)")
         axis.axhline(certified["ultimate_bound"], color="#8172b2", ls=":", label="κη̄ (ultimate bound, certified)")

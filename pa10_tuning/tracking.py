@@ -1,0 +1,518 @@
+"""Tracking-driven gain synthesis (``tune --objective tracking``, the default): the best tracking of the task
+among the gain sets that the frozen-configuration certificate accepts, on the nominal and perturbed arms.
+
+**What is searched.** Few, physical parameters:
+
+* Case A (torque mode, PI in the controller): the inner loop's bandwidths ω_arm (joints 1–4) and ω_wrist
+  (the others) [rad/s], with ``K_p,j = ω M_ref,j`` where ``M_ref,j`` is the geometric mean of the sampled range
+  of M_jj(q) (the bounds file); the integral ratio α [1/s] with ``K_i = α K_p``; the outer gains K_pos and K_ori
+  [1/s] on the position and orientation coordinates;
+* Case B (velocity mode, the drives' own PI as given): K_pos and K_ori.
+
+**Objective.** The simulated tracking of the whole task (the fast engine, the emulated cabinet, the chapter's
+Table 3 measure): ``RMS(p̃) + w RMS(φ̃)`` with ``w`` [m/rad] (default 0.1 m/rad: an orientation error weighs as
+the position error it makes 10 cm from the flange).
+
+**Constraints** (a candidate that fails one is not simulated, and scores a penalty that says how far it is):
+
+* the frozen-configuration certificate's spectral radius below 1 at check configurations along the task's
+  path and across the domain, on the nominal arm and on the perturbed ones (all link masses and inertias
+  ×0.8 and ×1.2, and a 2 kg payload at the flange);
+* the required gain and phase margins at every breaking point of the nominal arm's worst check configuration
+  (tested as stability of the loop with each channel's gain multiplied and divided by the gain margin and
+  its phase shifted by the phase margin);
+* the simulated run a success: no torque at a drive's limit in more than 1 % of frames, no speed beyond its
+  limit, no limit cycle.
+
+**Optimiser.** Nelder–Mead (scipy) on the logarithms of the parameters. Why: the constraints are spectral
+radii and margins of lifted multirate loops, maxima over configurations and channels: nonsmooth, with kinks
+where the worst configuration or eigenvalue changes, and the objective comes out of a simulation with count
+quantisation and saturation, not a formula. casadi/Ipopt would need smooth surrogates of both and their
+derivatives; a derivative-free simplex needs neither and, with two to five parameters, converges in a few
+dozen evaluations (``bench/bench_tune.py`` measures it against a random search scored by the same checks).
+
+The best feasible candidates are then verified in full (:func:`~pa10_tuning.certificates.linear.verify` with
+the Lyapunov program) on the nominal arm and the three perturbed ones; the first that passes is recommended.
+Every evaluated candidate that met the constraints, with its uniform gain margin in K along the task, forms
+the trade-off (the Pareto front of RMS(p̃) against the margin), with the chapter's set of the same case on it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from .bounds import ModelBounds
+from .certificates import linear
+from .errors import InputError
+from .gains import GainSet, load_gains
+from .model import ArmModel
+from .robot import Robot
+from .sampled_data import MarginRequirement
+from .simulation import SimulationOptions, simulate
+from .task import Task
+from .uncertainty import Perturbation
+
+Case = Literal["A", "B"]
+
+
+@dataclass(frozen=True)
+class TrackingOptions:
+    """Choices of the tracking synthesis.
+
+    Attributes:
+        case: ``A`` (torque mode) or ``B`` (velocity mode).
+        orientation_weight_m: w of the objective ``RMS(p̃) + w RMS(φ̃)`` [m/rad].
+        margins: Required gain and phase margins.
+        evaluations: Largest number of candidates the simplex evaluates.
+        path_configurations, domain_configurations: Check configurations of the constraints.
+        robust: Require the constraints on the perturbed arms too (×0.8, ×1.2, a ``payload_kg`` payload).
+        payload_kg: The flange payload the set must stay certified with [kg]; when no candidate can, the synthesis
+            says so and looks again with half of it, then with none (the result names the limit it reached).
+        null_space_gain: λ of Eq. (55) of the synthesized sets.
+        controller_period_s: RMRC period [s]; inner_period_s: PI period in torque mode [s] (default: the same).
+        engine: Tick engine of the simulations.
+        seed: Seed of the domain check configurations.
+        final_candidates: Best feasible candidates verified in full before one is recommended.
+    """
+
+    case: Case = "A"
+    orientation_weight_m: float = 0.1
+    margins: MarginRequirement = field(default_factory=MarginRequirement)
+    evaluations: int = 60
+    path_configurations: int = 6
+    domain_configurations: int = 8
+    robust: bool = True
+    null_space_gain: float = 2.5
+    controller_period_s: float = 0.01
+    inner_period_s: float | None = None
+    engine: str = "fast"
+    seed: int = 0
+    final_candidates: int = 1
+    payload_kg: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.case not in ("A", "B"):
+            raise InputError("case", self.case, "A (torque mode) or B (velocity mode)")
+        if not (math.isfinite(self.orientation_weight_m) and self.orientation_weight_m >= 0):
+            raise InputError("orientation_weight_m", self.orientation_weight_m, "a weight >= 0 [m/rad]")
+        if isinstance(self.evaluations, bool) or not isinstance(self.evaluations, int) or self.evaluations < 5:
+            raise InputError("evaluations", self.evaluations, "a whole number >= 5")
+        if not (math.isfinite(self.null_space_gain) and self.null_space_gain >= 0):
+            raise InputError("null_space_gain", self.null_space_gain, "a number >= 0")
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """One evaluated gain set."""
+
+    parameters: dict[str, float]
+    gains: GainSet
+    feasible: bool
+    violation: float
+    objective: float
+    rms_position_mm: float | None = None
+    rms_orientation_rad: float | None = None
+    spectral_radius: float | None = None
+    reason: str = ""
+    summary: dict[str, Any] = field(default_factory=dict)
+    uniform_K_gain_margin: float | None = None
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "parameters": self.parameters,
+            "feasible": self.feasible,
+            "violation": self.violation,
+            "objective": self.objective,
+            "rms_position_mm": self.rms_position_mm,
+            "rms_orientation_rad": self.rms_orientation_rad,
+            "spectral_radius": self.spectral_radius,
+            "uniform_K_gain_margin": self.uniform_K_gain_margin,
+            "reason": self.reason,
+            "K_per_s": np.diag(self.gains.K).tolist(),
+            "Kp": None if self.gains.Kp is None else np.asarray(self.gains.Kp).tolist(),
+            "Ki": None if self.gains.Ki is None else np.asarray(self.gains.Ki).tolist(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingResult:
+    """The recommended set, the evidence behind it and the trade-off."""
+
+    case: str
+    recommended: Candidate | None
+    certificate: linear.LinearCertificate | None
+    perturbed_certificates: dict[str, dict[str, Any]]
+    candidates: tuple[Candidate, ...]
+    pareto: tuple[Candidate, ...]
+    chapter: Candidate | None
+    options: TrackingOptions
+    statement: str
+    wall_time_s: float
+    evaluations: int
+    limits: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        from .fileio import jsonable
+
+        return jsonable(
+            {
+                "schema": "pa10_tuning.tracking_synthesis",
+                "schema_version": 1,
+                "case": self.case,
+                "statement": self.statement,
+                "recommended": None if self.recommended is None else self.recommended.describe(),
+                "recommended_gains": None if self.recommended is None else self.recommended.gains.to_dict(),
+                "simulation": None if self.recommended is None else self.recommended.summary,
+                "verify": None if self.certificate is None else self.certificate.to_json(),
+                "perturbed": self.perturbed_certificates,
+                "pareto": [c.describe() for c in self.pareto],
+                "chapter": None if self.chapter is None else self.chapter.describe(),
+                "candidates": [c.describe() for c in self.candidates],
+                "evaluations": self.evaluations,
+                "wall_time_s": self.wall_time_s,
+                "out_of_reach": list(self.limits),
+                "payload_kg": self.options.payload_kg,
+                "options": {
+                    "case": self.options.case,
+                    "orientation_weight_m": self.options.orientation_weight_m,
+                    "gain_margin": self.options.margins.gain_margin,
+                    "phase_margin_deg": self.options.margins.phase_margin_deg,
+                    "robust": self.options.robust,
+                    "null_space_gain": self.options.null_space_gain,
+                },
+            }
+        )
+
+
+def perturbed_arms(robot: Robot, payload_kg: float = 2.0) -> dict[str, Robot]:
+    """The arms the set must also be certified on: masses and inertias ×0.8 and ×1.2, a flange payload."""
+    n = robot.n_joints
+    zero, one = np.zeros(n), np.ones(n)
+
+    def perturbation(scale: float, payload: float) -> Perturbation:
+        return Perturbation(
+            mass_scale=scale * one, com_offset_m=np.zeros((n, 3)), inertia_scale=scale * one,
+            payload_mass_kg=payload, payload_com_m=np.array([0.0, 0.0, 0.05]),
+            viscous_Nm_s_per_rad=robot.viscous_friction_Nm_s_per_rad, coulomb_Nm=robot.coulomb_friction_Nm,
+            angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
+            start_offset_rad=zero,
+        )  # fmt: skip
+
+    arms = {
+        "masses and inertias x0.8": perturbation(0.8, 0.0).apply(robot),
+        "masses and inertias x1.2": perturbation(1.2, 0.0).apply(robot),
+    }
+    if payload_kg > 0:
+        arms[f"{payload_kg:g} kg payload at the flange"] = perturbation(1.0, payload_kg).apply(robot)
+    return arms
+
+
+class Problem:
+    """The tracking synthesis of one case, built once (check configurations, perturbed arms, templates) and
+    evaluated per candidate: inspectable before it is solved."""
+
+    def __init__(self, robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions) -> None:
+        self.robot, self.bounds, self.task, self.options = robot, bounds, task, options
+        self.arm = ArmModel(robot)
+        n = robot.n_joints
+        low, high = bounds.joint_inertia_range()
+        self.inertia_reference = np.sqrt(np.asarray(low) * np.asarray(high))
+        self.position_rows = [i for i, c in enumerate(robot.task_coordinates) if c in ("x", "y", "z")]
+        self.angle_rows = [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")]
+        template_name = "paper_case_a" if options.case == "A" else "paper_case_b"
+        template = load_gains(template_name)
+        inner = options.inner_period_s or options.controller_period_s
+        self.template = dataclasses.replace(
+            template, name=f"tracking_case_{options.case.lower()}", robot=robot.name, source="",
+            description=f"Synthesized by pa10-tune (tracking objective, case {options.case}).",
+            controller_period_s=options.controller_period_s, inner_period_s=inner,
+            null_space_gain=options.null_space_gain if task.secondary is not None else 0.0, notes=(),
+        )  # fmt: skip
+        self.wrist = np.arange(n) >= min(4, n)
+        self.check_options = linear.VerifyOptions(case=options.case, margins=options.margins, predict=False,
+                                                  lyapunov=False)  # fmt: skip
+        path, _ = linear.task_path_configurations(robot, self.template, task, options.path_configurations, self.arm)
+        domain = linear.domain_configurations(robot, bounds.domain, options.domain_configurations, options.seed,
+                                              self.arm)  # fmt: skip
+        self.configurations = np.vstack([path, domain])
+        self.arms = {"nominal": robot} | (perturbed_arms(robot, options.payload_kg) if options.robust else {})
+        self.arm_models = {name: ArmModel(arm) for name, arm in self.arms.items()}
+        self.history: list[Candidate] = []
+
+    # --- parameters -> gains ---------------------------------------------------------------------------------
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        if self.options.case == "A":
+            return ("omega_arm_rad_s", "omega_wrist_rad_s", "alpha_per_s", "K_position_per_s", "K_orientation_per_s")
+        return ("K_position_per_s", "K_orientation_per_s")
+
+    def start(self) -> np.ndarray:
+        """The simplex's first vertex (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
+        if self.options.case == "A":
+            return np.log([15.0, 60.0, 4.0, 3.0, 3.0])
+        return np.log([15.0, 20.0])
+
+    def gains(self, x: np.ndarray) -> GainSet:
+        values = dict(zip(self.names, np.exp(x).tolist(), strict=True))
+        m = self.robot.task_dim
+        K = np.zeros((m, m))
+        for i in range(m):
+            K[i, i] = values["K_position_per_s"] if i in self.position_rows else values["K_orientation_per_s"]
+        if self.options.case == "B":
+            return dataclasses.replace(self.template, K=K)
+        omega = np.where(self.wrist, values["omega_wrist_rad_s"], values["omega_arm_rad_s"])
+        Kp = omega * self.inertia_reference
+        return dataclasses.replace(self.template, K=K, Kp=Kp, Ki=values["alpha_per_s"] * Kp)
+
+    # --- constraints and objective ------------------------------------------------------------------------------
+
+    def constraints(self, gains: GainSet) -> tuple[float, float, str]:
+        """``(violation, worst spectral radius, reason)``: 0 violation when every check passes. The spectral
+        radius is checked at every check configuration of every arm; the margins at every check configuration
+        of the nominal arm (the full certificate checks them on all arms afterwards)."""
+        worst, violation = 0.0, 0.0
+        reasons: list[str] = []
+        for name, arm in self.arms.items():
+            for q in self.configurations:
+                loop = linear.frozen_loop(arm, gains, self.task, q, self.check_options, arm=self.arm_models[name])
+                radius = linear.spectral_radius(loop.A)
+                worst = max(worst, radius)
+                if radius >= 1.0:
+                    violation += radius - 1.0 + 1e-6
+                    if not reasons or not reasons[-1].startswith(f"unstable on the {name}"):
+                        reasons.append(f"unstable on the {name} arm (ρ = {radius:.4g})")
+                elif name == "nominal":
+                    margin = self.margin_violation(loop)
+                    if margin > 0 and "margins below the requirement" not in reasons:
+                        reasons.append("margins below the requirement")
+                    violation += margin
+        return violation, worst, "; ".join(reasons)
+
+    def margin_violation(self, loop: linear.FrozenLoop) -> float:
+        """How far the loop is from keeping stability with each channel's gain ×GM and ÷GM and phase ±PM."""
+        requirement = self.options.margins
+        total = 0.0
+        for name, (channels, build) in loop.breaks.items():
+            marginal = name == "drive torque"
+            threshold = 1.0 + 1e-9 if marginal else 1.0
+            shift = np.exp(1j * math.radians(requirement.phase_margin_deg))
+            for i in range(channels):
+                A_open, b, c = build(i)
+                feedback = np.outer(b, c)
+                for matrix in (A_open + requirement.gain_margin * feedback, A_open + feedback / requirement.gain_margin,
+                               A_open + shift * feedback):  # fmt: skip
+                    radius = float(np.max(np.abs(np.linalg.eigvals(matrix))))
+                    if radius >= threshold:
+                        total += radius - threshold + 1e-6
+        return total
+
+    def evaluate(self, x: np.ndarray) -> Candidate:
+        gains = self.gains(x)
+        parameters = dict(zip(self.names, np.exp(x).tolist(), strict=True))
+        violation, radius, reason = self.constraints(gains)
+        if violation > 0:
+            candidate = Candidate(parameters, gains, False, violation, 1.0 + 100.0 * violation, spectral_radius=radius,
+                                  reason=reason)  # fmt: skip
+        else:
+            run_options = SimulationOptions(case=self.options.case, engine=self.options.engine)
+            summary = dict(simulate(self.robot, gains, self.task, run_options).summary)
+            rms_p = summary["rms_position_error_m"]
+            rms_phi = summary["rms_orientation_error_rad"] if self.angle_rows else 0.0
+            score = rms_p + self.options.orientation_weight_m * (rms_phi if math.isfinite(rms_phi) else 0.0)
+            ok = bool(summary["success"])
+            reason = "" if ok else ("; ".join(summary["flags"]) or summary["ended"])
+            candidate = Candidate(
+                parameters, gains, ok, 0.0 if ok else 1e-3, score if ok else 0.5 + score, 1e3 * rms_p, rms_phi,
+                radius, reason, {k: v for k, v in summary.items() if k not in ("chapter_table_3",)},
+            )  # fmt: skip
+        self.history.append(candidate)
+        return candidate
+
+    def uniform_margin(self, gains: GainSet) -> float:
+        """The uniform gain margin in K along the task (two of its path configurations)."""
+        path = self.configurations[: self.options.path_configurations]
+        picks = path[:: max(1, len(path) // 2)]
+        return min(
+            linear.uniform_gain_margin(self.robot, gains, self.task, q, self.check_options, self.arm_models["nominal"])
+            for q in picks
+        )
+
+
+def pareto_front(candidates: Sequence[Candidate]) -> list[Candidate]:
+    """The feasible candidates that no other beats in both RMS(p̃) (lower) and uniform gain margin (higher)."""
+    points = [c for c in candidates if c.feasible and c.uniform_K_gain_margin is not None and c.rms_position_mm]
+    front = []
+    for c in points:
+        dominated = any(
+            o.rms_position_mm <= c.rms_position_mm  # type: ignore[operator]
+            and o.uniform_K_gain_margin >= c.uniform_K_gain_margin  # type: ignore[operator]
+            and (o.rms_position_mm < c.rms_position_mm or o.uniform_K_gain_margin > c.uniform_K_gain_margin)  # type: ignore[operator]
+            for o in points
+        )
+        if not dominated:
+            front.append(c)
+    return sorted(front, key=lambda c: c.rms_position_mm or 0.0)
+
+
+def synthesize_tracking(
+    robot: Robot,
+    bounds: ModelBounds,
+    task: Task,
+    options: TrackingOptions | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> TrackingResult:
+    """Choose the gains that track the task best under the frozen-configuration certificate (module docstring)."""
+    from scipy.optimize import minimize
+
+    options = options or TrackingOptions()
+    if robot.n_joints != 7:
+        raise InputError("robot", robot.name, "a 7-axis arm: tracking is scored on the emulated PA10 cabinet")
+    started = time.perf_counter()
+    limits: list[str] = []
+    payloads = [options.payload_kg, options.payload_kg / 2, 0.0] if options.robust and options.payload_kg > 0 else [0.0]
+    for payload in payloads:
+        problem = Problem(robot, bounds, task, dataclasses.replace(options, payload_kg=payload))
+        x0 = problem.start()
+        simplex = np.vstack([x0] + [x0 + 0.5 * e for e in np.eye(x0.size)])
+        minimize(
+            lambda x, problem=problem: problem.evaluate(x).objective, x0, method="Nelder-Mead",
+            options={"maxfev": options.evaluations, "initial_simplex": simplex, "xatol": 0.02, "fatol": 2e-6},
+        )  # fmt: skip
+        if progress:
+            progress(f"case {options.case}, payload {payload:g} kg: {len(problem.history)} candidates evaluated in "
+                     f"{time.perf_counter() - started:.0f} s")  # fmt: skip
+        if any(c.feasible for c in problem.history):
+            break
+        best = min(problem.history, key=lambda c: c.violation)
+        limits.append(_limit_analysis(problem, best, payload))
+    feasible = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
+    candidates = []
+    for c in problem.history:
+        margin = problem.uniform_margin(c.gains) if c.feasible else None
+        candidates.append(dataclasses.replace(c, uniform_K_gain_margin=margin))
+    chapter = _chapter_point(problem)
+    recommended, certificate, perturbed = None, None, {}
+    for c in feasible[: options.final_candidates]:
+        full = linear.verify(robot, c.gains, task, bounds.domain, linear.VerifyOptions(
+            case=options.case, margins=options.margins, configurations=200, task_configurations=50,
+            lyapunov_configurations=3, lyapunov_rounds=2, lyapunov_steps=0))  # fmt: skip
+        checks = {
+            name: linear.verify(arm, c.gains, task, bounds.domain, linear.VerifyOptions(
+                case=options.case, margins=options.margins, configurations=50, task_configurations=20,
+                margin_configurations=10, lyapunov_configurations=2, lyapunov_rounds=1, lyapunov_steps=0,
+                predict=False)).to_json()
+            for name, arm in problem.arms.items() if name != "nominal"
+        }  # fmt: skip
+        summary_checks = {
+            k: {"certified": v["certified"], "reasons": v["reasons"], "spectral_radius": v["spectral_radius"]["max"]}
+            for k, v in checks.items()
+        }
+        margin = next(x.uniform_K_gain_margin for x in candidates if x.gains is c.gains)
+        chosen = dataclasses.replace(c, uniform_K_gain_margin=margin)
+        if full.certified and all(v["certified"] for v in checks.values()):
+            recommended, certificate, perturbed = chosen, full, summary_checks
+            break
+        if recommended is None:  # keep the best so far, said to be not certified, if none passes
+            recommended, certificate, perturbed = chosen, full, summary_checks
+    front = pareto_front(candidates)
+    statement = _statement(problem.options, recommended, certificate, perturbed, chapter)
+    if limits:
+        statement = " ".join(limits) + " " + statement
+    return TrackingResult(
+        options.case, recommended, certificate, perturbed, tuple(candidates), tuple(front), chapter, problem.options,
+        statement, time.perf_counter() - started, len(problem.history), tuple(limits),
+    )  # fmt: skip
+
+
+def _limit_analysis(problem: Problem, best: Candidate, payload_kg: float) -> str:
+    """Why no candidate met the constraints: the arm and joint of the least-violating candidate's worst mode."""
+    worst_radius, where = 0.0, ("nominal", 0)
+    for name, arm in problem.arms.items():
+        for index, q in enumerate(problem.configurations):
+            loop = linear.frozen_loop(arm, best.gains, problem.task, q, problem.check_options,
+                                      arm=problem.arm_models[name])  # fmt: skip
+            radius = linear.spectral_radius(loop.A)
+            if radius > worst_radius:
+                worst_radius, where = radius, (name, index)
+    name, index = where
+    loop = linear.frozen_loop(problem.arms[name], best.gains, problem.task, problem.configurations[index],
+                              problem.check_options, arm=problem.arm_models[name])  # fmt: skip
+    values, vectors = np.linalg.eig(loop.A)
+    mode = vectors[:, int(np.argmax(np.abs(values)))]
+    joint = int(np.argmax(np.abs(mode[loop.blocks["q"]]) + np.abs(mode[loop.blocks["qdot"]]))) + 1
+    if worst_radius >= 1.0:
+        cause = f"its worst mode, on the {name} arm, is unstable (ρ = {worst_radius:.4g}) and moves joint {joint} most"
+    else:
+        cause = "every arm is stable there but the margins fall short of the requirement"
+    return (
+        f"Out of reach with a {payload_kg:g} kg payload in case {problem.options.case}: after "
+        f"{len(problem.history)} candidates none met the constraints; the least violating ({best.reason or 'margins'})"
+        f" has {cause}."
+    )
+
+
+def _chapter_point(problem: Problem) -> Candidate | None:
+    """The chapter's set of the same case on the trade-off: simulated RMS and uniform gain margin."""
+    gains = load_gains("paper_case_a" if problem.options.case == "A" else "paper_case_b")
+    run_options = SimulationOptions(case=problem.options.case, engine=problem.options.engine)
+    summary = dict(simulate(problem.robot, gains, problem.task, run_options).summary)
+    margin = problem.uniform_margin(gains)
+    violation, radius, reason = problem.constraints(gains)
+    return Candidate(
+        {}, gains, violation == 0 and bool(summary["success"]), violation, math.nan,
+        1e3 * summary["rms_position_error_m"], summary["rms_orientation_error_rad"], radius,
+        reason or ("; ".join(summary["flags"]) or summary["ended"] if not summary["success"] else ""),
+        {k: v for k, v in summary.items() if k not in ("chapter_table_3",)}, margin,
+    )  # fmt: skip
+
+
+def _statement(
+    options: TrackingOptions, recommended: Candidate | None, certificate: linear.LinearCertificate | None,
+    perturbed: dict[str, dict[str, Any]], chapter: Candidate | None,
+) -> str:  # fmt: skip
+    if recommended is None:
+        return (f"No candidate of case {options.case} met the frozen-configuration certificate's constraints and a "
+                "healthy simulated run: nothing to recommend (see the candidates' reasons).")  # fmt: skip
+    certified = certificate is not None and certificate.certified and all(v["certified"] for v in perturbed.values())
+    chapter_text = ""
+    if chapter is not None:
+        chapter_text = (f" The chapter's case {options.case} set: RMS(p̃) = {chapter.rms_position_mm:.3g} mm, "
+                        f"uniform gain margin in K {chapter.uniform_K_gain_margin:.3g}"
+                        + ("" if chapter.feasible else f" ({chapter.reason})") + ".")  # fmt: skip
+    return (
+        f"Recommended case {options.case} set: simulated RMS(p̃) = {recommended.rms_position_mm:.3g} mm, RMS(φ̃) = "
+        f"{recommended.rms_orientation_rad:.3g} rad, uniform gain margin in K {recommended.uniform_K_gain_margin:.3g}; "
+        + ("CERTIFIED by the frozen-configuration certificate on the nominal arm and the perturbed ones."
+           if certified else "NOT certified by the frozen-configuration certificate: "
+           + "; ".join(list(certificate.reasons if certificate else [])
+                       + [f"{k}: {', '.join(v['reasons'])}" for k, v in perturbed.items() if not v["certified"]]) + ".")
+        + chapter_text
+    )  # fmt: skip
+
+
+def format_tracking(result: TrackingResult) -> str:
+    """Plain-text report: the statement, the recommended gains and the Pareto front."""
+    lines = [result.statement, f"  {result.evaluations} candidates in {result.wall_time_s:.0f} s"]
+    if result.recommended is not None:
+        gains = result.recommended.gains
+        lines.append(f"  K [1/s] = {np.round(np.diag(gains.K), 4).tolist()}")
+        if gains.inner_gains_known:
+            lines.append(f"  K_p [N m s/rad] = {np.round(np.asarray(gains.Kp), 4).tolist()}")
+            lines.append(f"  K_i [N m/rad] = {np.round(np.asarray(gains.Ki), 4).tolist()}")
+    lines.append("  Pareto front (RMS(p̃) [mm] against the uniform gain margin in K along the task):")
+    for c in result.pareto:
+        lines.append(f"    {c.rms_position_mm:8.4g} mm   margin {c.uniform_K_gain_margin:6.3g}   K = "
+                     f"{np.round(np.diag(c.gains.K)[:1], 3).tolist()}")  # fmt: skip
+    if result.chapter is not None:
+        c = result.chapter
+        lines.append(f"    chapter's set: {c.rms_position_mm:.4g} mm, margin {c.uniform_K_gain_margin:.3g}"
+                     + ("" if c.feasible else f" (fails: {c.reason})"))  # fmt: skip
+    return "\n".join(lines)
