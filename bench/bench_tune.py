@@ -1,7 +1,14 @@
 """Benchmark of the tune stage on the PA10 default against a bare random search.
 
-    python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60]
+    python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60] [--skip-tracking] [--skip-proposition1]
 
+Tracking synthesis (``--objective tracking``, the default), for each case: the wall time of
+``synthesize_tracking`` (Nelder–Mead on the simulated tracking under the frozen-configuration constraints), then
+a bare random search over the same parameter box (log-uniform, a factor 4 around the simplex's start) scored by
+the same checks (the same :meth:`Problem.evaluate`: constraints, then the simulation), for the same number of
+candidates; the best score each reached and the time ratio.
+
+Proposition 1 synthesis (``--objective ultimate-bound``):
 Prints, from one run: the wall time of ``synthesize`` (SDP bounds, Ipopt programs, re-certification)
 on the PA10-7CE with the default task; then a bare random search that draws implementable gain sets
 (log-uniform inside the same sampled-data limits) and scores each with the same certificate code,
@@ -39,16 +46,52 @@ def quality(certificate: Certificate) -> float:
     return 0.0 if eq39 is None else min(1.0, eq39.rhs / eq39.lhs) * 1e-30
 
 
+def tracking(robot, bounds, task, seed: int) -> None:
+    """The tracking synthesis of each case against a random search with as many candidates."""
+    from pa10_tuning.tracking import Problem, TrackingOptions, synthesize_tracking
+
+    for case in ("A", "B"):
+        started = time.perf_counter()
+        result = synthesize_tracking(robot, bounds, task, TrackingOptions(case=case))
+        toolkit_s = time.perf_counter() - started
+        best = min((c.objective for c in result.candidates), default=math.inf)
+        problem = Problem(robot, bounds, task, TrackingOptions(case=case, payload_kg=result.options.payload_kg))
+        rng = np.random.default_rng(seed)
+        start = problem.start()
+        started = time.perf_counter()
+        random_best = math.inf
+        for _ in range(result.evaluations):
+            random_best = min(
+                random_best, problem.evaluate(start + rng.uniform(-math.log(4), math.log(4), start.size)).objective
+            )
+        baseline_s = time.perf_counter() - started
+        score = lambda v: f"{1e3 * v:.4g} mm" if v < 0.5 else "no feasible candidate"  # noqa: E731
+        print(
+            f"tracking synthesis, case {case} ({result.evaluations} candidates): {toolkit_s:8.1f} s, best {score(best)}"
+        )
+        print(f"bare random search, same box and checks, as many: {baseline_s:8.1f} s, best {score(random_best)}")
+        print(
+            f"ratio baseline time / toolkit time: {baseline_s / toolkit_s:.2f}"
+            " (the toolkit's time includes the full verification of its recommended set)"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=100_000, help="bounds samples (not timed)")
     parser.add_argument("--baseline-budget-s", type=float, default=60.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip-tracking", action="store_true")
+    parser.add_argument("--skip-proposition1", action="store_true")
     args = parser.parse_args()
 
     robot = load_robot("pa10_7ce")
     bounds = compute_model_bounds(robot, options=SamplingOptions(args.samples, seed=args.seed, progress=False))
     task = load_task("paper_line")
+    if not args.skip_tracking:
+        tracking(robot, bounds, task, args.seed)
+    if args.skip_proposition1:
+        return
     options = SynthesisOptions()
 
     started = time.perf_counter()

@@ -54,6 +54,8 @@ class PipelineOptions:
         uncertainty: Uncertainty file of the campaign; default the shipped ``<robot>_default`` when there is one.
         engine: Tick engine of the simulations (``fast`` or ``reference``).
         tracking_evaluations: Candidates of each tracking synthesis (0: no tracking synthesis).
+        verify_configurations: Domain configurations of the frozen-configuration certificates (a quarter as many
+            along the task's path).
     """
 
     robot: str = "pa10_7ce"
@@ -68,6 +70,7 @@ class PipelineOptions:
     uncertainty: str | None = None
     engine: str = "fast"
     tracking_evaluations: int = 60
+    verify_configurations: int = 200
 
     def __post_init__(self) -> None:
         from .simulation import check_engine
@@ -223,7 +226,8 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             if document.get("recommended_gains"):
                 recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
         results["verify"] = stages.run(
-            "verify the chapter's sets", lambda: _verify_chapter(robot, bounds, task, chapter_sets)
+            "verify the chapter's sets",
+            lambda: _verify_chapter(robot, bounds, task, chapter_sets, options.verify_configurations),
         )
         for case in ("A", "B"):
             if results["tracking"][case].get("verify"):
@@ -285,15 +289,20 @@ def _tracking(
     return documents
 
 
-def _verify_chapter(robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet]) -> dict[str, Any]:
+def _verify_chapter(
+    robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet], configurations: int
+) -> dict[str, Any]:
     """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)."""
     from .certificates.linear import VerifyOptions, verify
 
     table = {}
     for name, gains in chapter_sets.items():
         case = "A" if name == "paper_case_a" else "B"
-        options = VerifyOptions(case=case, configurations=200, task_configurations=50, lyapunov_configurations=3,  # type: ignore[arg-type]
-                                lyapunov_rounds=1, lyapunov_steps=0)  # fmt: skip
+        options = VerifyOptions(
+            case=case,  # type: ignore[arg-type]
+            configurations=configurations, task_configurations=max(4, configurations // 4),
+            lyapunov_configurations=3, lyapunov_rounds=1, lyapunov_steps=0,
+        )  # fmt: skip
         table[name] = verify(robot, gains, task, bounds.domain, options).to_json()
     return table
 

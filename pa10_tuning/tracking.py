@@ -257,7 +257,7 @@ class Problem:
     def start(self) -> np.ndarray:
         """The simplex's first vertex (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
         if self.options.case == "A":
-            return np.log([15.0, 60.0, 4.0, 3.0, 3.0])
+            return np.log([20.0, 32.0, 12.0, 2.84, 2.84])
         return np.log([15.0, 20.0])
 
     def gains(self, x: np.ndarray) -> GainSet:
@@ -285,8 +285,8 @@ class Problem:
                 loop = linear.frozen_loop(arm, gains, self.task, q, self.check_options, arm=self.arm_models[name])
                 radius = linear.spectral_radius(loop.A)
                 worst = max(worst, radius)
-                if radius >= 1.0:
-                    violation += radius - 1.0 + 1e-6
+                if radius >= 1.0:  # instability weighs more than any shortfall of margins
+                    violation += 10.0 + 100.0 * (radius - 1.0)
                     if not reasons or not reasons[-1].startswith(f"unstable on the {name}"):
                         reasons.append(f"unstable on the {name} arm (ρ = {radius:.4g})")
                 elif name == "nominal":

@@ -16,17 +16,20 @@ from pa10_tuning.cli import main
 from pa10_tuning.pipeline import PipelineOptions, run_pipeline
 from pa10_tuning.report.document import format_number, lookup
 
-SECTIONS = ("summary", "model", "bounds", "conditions", "synthesis", "simulation", "campaign", "limitations")
+SECTIONS = ("summary", "model", "bounds", "conditions", "synthesis", "frozen", "simulation", "campaign", "limitations")
 #: A short campaign keeps the pipeline tests quick; the default of ``run`` is 200 runs per recommended set.
 CAMPAIGN_RUNS = 6
+#: Few tracking candidates and frozen configurations, for the same reason (defaults: 60 and 200).
+TRACKING_EVALUATIONS = 6
 
 
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("run") / "pa10"
     options = PipelineOptions(
-        out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS
-    )
+        out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS,
+        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
+    )  # fmt: skip
     return run_pipeline(options)
 
 
@@ -105,7 +108,7 @@ def test_same_inputs_give_the_same_numbers(tmp_path, results):
     again = run_pipeline(
         PipelineOptions(
             out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False,
-            campaign_runs=CAMPAIGN_RUNS,
+            campaign_runs=CAMPAIGN_RUNS, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
         )
     )  # fmt: skip
     second = json.loads((again / "results.json").read_text())
@@ -154,6 +157,6 @@ def test_report_includes_a_campaign_folder_given_to_it(run_folder, tmp_path):
 
 def test_a_run_without_campaign_says_so_nowhere_and_skips_it(tmp_path):
     out = run_pipeline(PipelineOptions(out_dir=tmp_path / "r", samples=2000, seed=0, workers=1, duration_s=0.5,
-                                       progress=False, campaign_runs=0))  # fmt: skip
+                                       progress=False, campaign_runs=0, tracking_evaluations=0))  # fmt: skip
     results = json.loads((out / "results.json").read_text())
     assert "campaigns" not in results and not (out / "campaign").exists()

@@ -113,6 +113,74 @@ SET_TITLES = {
 }
 
 
+SUMMARY_TITLES = {
+    "paper_case_a": "chapter Case A",
+    "paper_case_b": "chapter Case B",
+    "recommended_a": "recommended A (tracking)",
+    "recommended_b": "recommended B (tracking)",
+}
+
+
+def _run_text(row: Mapping[str, Any]) -> str:
+    """How a run went, never a plain success when it diverged, saturated or cycled."""
+    if row.get("success"):
+        return "success"
+    if row.get("ended") != "completed":
+        return f"FAILED: {row.get('ended')}"
+    return "NOT healthy: " + "; ".join(row.get("flags") or [])
+
+
+def _set_rows(results: Mapping[str, Any]) -> list[Block]:
+    """The summary's table: one row per gain set (the chapter's A and B, the recommended A and B)."""
+    sets = results.get("sets")
+    if not sets:
+        return []
+    rows = []
+    for label, row in sets.items():
+        base = f"sets.{label}"
+        cycle = (
+            f"yes, {format_number(row['limit_cycle_frequency_Hz'])} Hz" if row.get("limit_cycle") else "no"
+        )
+        verify = "certified" if row.get("verify_certified") else "not certified" if row.get("verify_certified") is not None else "not assessed"
+        prop1 = "certified" if row.get("proposition1_certified") else "not certified"
+        rows.append((
+            SUMMARY_TITLES.get(label, label), row["case"], _run_text(row),
+            _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
+            _num(results, f"{base}.peak_position_error_after_settling_mm", "mm"),
+            _num(results, f"{base}.torque_saturation_share"), cycle,
+            verify, _num(results, f"{base}.verify_spectral_radius"), _num(results, f"{base}.verify_lyapunov_rho"),
+            prop1, _num(results, f"{base}.proposition1_gamma_gap"),
+            _num(results, f"{base}.perturbed_rms_position_error_mm", "mm"),
+        ))  # fmt: skip
+    blocks: list[Block] = [Table(
+        ("gain set", "case", "simulated run", "RMS(p̃)", "RMS(φ̃)", "peak |p̃| after 0.5 s", "share of frames at a torque limit",
+         "limit cycle", "frozen-configuration certificate", "max ρ", "Lyapunov ρ", "Proposition 1", "γ gap (required/available)",
+         "RMS(p̃), perturbed arm"),
+        tuple(rows),
+        "One row per gain set, on the default task. Simulated: the emulated cabinet, no friction. The frozen-configuration "
+        "certificate: the loop as implemented, linearised at sampled configurations (its ρ per RMRC period; the Lyapunov ρ "
+        "over the task path). Perturbed arm: all masses and inertias x1.2 and a 2 kg payload at the flange.",
+    )]  # fmt: skip
+    targets = []
+    a, b, chapter_b = sets.get("recommended_a"), sets.get("recommended_b"), sets.get("paper_case_b")
+    if a:
+        met = a.get("success") and a["rms_position_error_mm"] <= 4.379
+        targets.append(f"Case A target, RMS(p̃) ≤ 4.379 mm (the chapter's measured Case A), a healthy run, aim 2.5 mm: "
+                       f"{'met' if met else 'NOT met'} ({format_number(a['rms_position_error_mm'])} mm).")  # fmt: skip
+    if b and chapter_b:
+        limit = 1.5 * chapter_b["rms_position_error_mm"]
+        met = b.get("success") and b["rms_position_error_mm"] <= limit
+        targets.append(f"Case B target, RMS(p̃) ≤ 1.5 x the chapter's Case B ({format_number(limit)} mm) with the margins: "
+                       f"{'met' if met else 'NOT met'} ({format_number(b['rms_position_error_mm'])} mm).")  # fmt: skip
+    for case in ("A", "B"):
+        document = results.get("tracking", {}).get(case, {})
+        if document:
+            targets.append(f"Tracking synthesis, case {case}: {document['statement']}")
+    if targets:
+        blocks.append(Items(tuple(targets)))
+    return blocks
+
+
 def _summary(results: Mapping[str, Any]) -> Section:
     synthesis = results["synthesis"]
     rows = []
@@ -127,7 +195,8 @@ def _summary(results: Mapping[str, Any]) -> Section:
         ))  # fmt: skip
     recommended = synthesis.get("recommended")
     blocks: list[Block] = [
-        Paragraph(synthesis["statement"], emphasis=True),
+        *_set_rows(results),
+        Paragraph("Proposition 1 (the chapter's certificate): " + synthesis["statement"], emphasis=not results.get("sets")),
         Table(
             (
                 "gain set",
@@ -311,6 +380,54 @@ def _synthesis(results: Mapping[str, Any]) -> Section:
     return Section("synthesis", "Synthesized gains and their sampled-data margins", blocks)
 
 
+def _frozen(results: Mapping[str, Any]) -> Section | None:
+    """The frozen-configuration certificate of every verified set, with its figures and the trade-off."""
+    verified = results.get("verify")
+    if not verified:
+        return None
+    rows = []
+    for label, c in verified.items():
+        base = f"verify.{label}"
+        rows.append((
+            SUMMARY_TITLES.get(label, label), c["case"], "certified" if c["certified"] else "not certified",
+            _num(results, f"{base}.spectral_radius.max"), _num(results, f"{base}.spectral_radius.along_task_max"),
+            "found" if c["common_lyapunov"]["found"] else "not found", _num(results, f"{base}.common_lyapunov.rho"),
+            _num(results, f"{base}.margins.gain_margin_min"), _num(results, f"{base}.margins.phase_margin_deg_min", "°"),
+            _num(results, f"{base}.margins.uniform_K_gain_margin"),
+            f"{c['slowest_mode']['kind']}, {format_number(c['slowest_mode']['decay_time_s'])} s",
+            _num(results, f"{base}.predicted_peak_error.position_m", "m"),
+        ))  # fmt: skip
+    reasons = tuple(f"{SUMMARY_TITLES.get(label, label)}: {'; '.join(c['reasons'])}" for label, c in verified.items() if c["reasons"])
+    first = next(iter(verified.values()))
+    blocks: list[Block] = [
+        Paragraph(
+            "The frozen-configuration sampled-data certificate (pa10-tune verify): the coupled loop as implemented — the "
+            "controller at its period with its one-frame delay, the drives at their 400 µs tick with their PI or torque hold and "
+            "current lag, the ZOH between them, M(q*), ∂g/∂q and the viscous friction — linearised at configurations sampled "
+            "over D_q and along the task's path, and lifted to one matrix per RMRC period. Certified when every sampled loop "
+            "is stable, the margins hold at every breaking point, and one quadratic Lyapunov function decreases at every "
+            "configuration of the task's path."
+        ),
+        Table(
+            ("gain set", "case", "verdict", "max ρ", "max ρ along the task", "Lyapunov function", "its ρ", "gain margin",
+             "phase margin", "uniform gain margin in K", "slowest mode", "predicted peak |p̃| after 0.5 s"),
+            tuple(rows),
+            "ρ per RMRC period (10 ms). Margins loop at a time, the smallest over the breaking points and the checked "
+            "configurations.",
+        ),
+    ]
+    if reasons:
+        blocks.append(Items(reasons))
+    blocks.append(Figure(figures.spectral_radii(results), "Spectral radius of the frozen loops over the sampled configurations.", "spectral_radii"))
+    if results.get("sets"):
+        blocks.append(Figure(figures.predicted_peaks(results), "Predicted bound against the simulated peak position error after the first 0.5 s.", "predicted_peaks"))
+    if results.get("tracking"):
+        blocks.append(Figure(figures.pareto(results), "The trade-off of each tracking synthesis: simulated RMS(p̃) against the uniform gain margin in K, with the chapter's set.", "pareto"))
+    blocks += [Paragraph("What this certificate covers that Proposition 1 does not:"), Items(tuple(first["covers"])),
+               Paragraph("What it does not cover:"), Items(tuple(first["does_not_cover"]))]  # fmt: skip
+    return Section("frozen", "The frozen-configuration certificate", tuple(blocks))
+
+
 def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
     rows = []
     for name, summary in results["simulations"].items():
@@ -459,6 +576,7 @@ def build_report(results: Mapping[str, Any], folder: Path) -> Report:
             _bounds(results),
             _conditions(results),
             _synthesis(results),
+            *([frozen] if (frozen := _frozen(results)) is not None else []),
             _simulation(results, folder),
             *([campaign] if (campaign := _campaigns(results, folder)) is not None else []),
             Section("limitations", "Limitations of the certificate", (Items(LIMITATIONS),)),

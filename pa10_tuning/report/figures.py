@@ -252,3 +252,70 @@ def campaign_worst(log: Mapping[str, np.ndarray], coordinates: list[str], title:
         axis.grid(alpha=0.3)
     figure.suptitle(title, fontsize=10)
     return _png(figure)
+
+
+def spectral_radii(results: Mapping[str, Any]) -> bytes:
+    """The frozen-configuration certificate's spectral radius per RMRC period over the sampled configurations,
+    sorted, for every verified set (domain and task-path configurations together)."""
+    figure, axis = plt.subplots(figsize=(8, 3.4))
+    for label, certificate in results.get("verify", {}).items():
+        radii = np.sort(np.array(certificate.get("per_configuration", {}).get("spectral_radius", []), dtype=float))
+        if radii.size:
+            axis.plot(np.linspace(0, 1, radii.size), radii, lw=1.5, label=label)
+    axis.axhline(1.0, color="#c44e52", lw=1.2, ls="--", label="ρ = 1 (stability limit)")
+    axis.set_yscale("log")
+    axis.set_xlabel("share of the sampled configurations (sorted)")
+    axis.set_ylabel("ρ(A(q*)) per RMRC period")
+    axis.grid(alpha=0.3, which="both")
+    axis.legend(fontsize=8, loc="best")
+    return _png(figure)
+
+
+def predicted_peaks(results: Mapping[str, Any]) -> bytes:
+    """Predicted (frozen-configuration bound) against simulated peak position error after the first 0.5 s."""
+    rows = [(label, row) for label, row in results.get("sets", {}).items()
+            if row.get("predicted_peak_position_mm") is not None]  # fmt: skip
+    figure, axis = plt.subplots(figsize=(8, 3.2))
+    x = np.arange(len(rows))
+    axis.bar(x - 0.2, [r["peak_position_error_after_settling_mm"] or np.nan for _, r in rows], 0.4,
+             label="simulated peak |p̃| after 0.5 s", color="#4c72b0")  # fmt: skip
+    axis.bar(x + 0.2, [r["predicted_peak_position_mm"] for _, r in rows], 0.4,
+             label="predicted bound (frozen configuration)", color="#dd8452")  # fmt: skip
+    axis.set_xticks(x, [label for label, _ in rows], fontsize=9)
+    axis.set_ylabel("peak |p̃| [mm]")
+    axis.legend(fontsize=8, loc="upper left")
+    axis.grid(alpha=0.3, axis="y")
+    return _png(figure)
+
+
+def pareto(results: Mapping[str, Any]) -> bytes:
+    """RMS(p̃) against the uniform gain margin in K over each tracking synthesis's feasible candidates, its Pareto
+    front, the recommended set and the chapter's set of the same case."""
+    tracking = results.get("tracking", {})
+    figure, axes = plt.subplots(1, max(len(tracking), 1), figsize=(5.4 * max(len(tracking), 1), 3.6), squeeze=False)
+    for axis, (case, document) in zip(axes[0], tracking.items(), strict=False):
+        points = [(c["uniform_K_gain_margin"], c["rms_position_mm"]) for c in document.get("candidates", [])
+                  if c["feasible"] and c.get("uniform_K_gain_margin") is not None]  # fmt: skip
+        if points:
+            margins, rms = zip(*points, strict=True)
+            axis.scatter(margins, rms, s=12, color="#8c8c8c", label="feasible candidates")
+        front = [(c["uniform_K_gain_margin"], c["rms_position_mm"]) for c in document.get("pareto", [])]
+        if front:
+            margins, rms = zip(*sorted(front), strict=True)
+            axis.plot(margins, rms, "-o", ms=3, color="#4c72b0", label="Pareto front")
+        recommended = document.get("recommended")
+        if recommended and recommended.get("uniform_K_gain_margin") is not None:
+            axis.scatter([recommended["uniform_K_gain_margin"]], [recommended["rms_position_mm"]], marker="*", s=160,
+                         color="#55a868", zorder=5, label="recommended")  # fmt: skip
+        chapter = document.get("chapter")
+        if chapter and chapter.get("uniform_K_gain_margin") is not None and chapter.get("rms_position_mm"):
+            value = chapter["rms_position_mm"]
+            axis.scatter([chapter["uniform_K_gain_margin"]], [value], marker="D", s=50, color="#c44e52", zorder=5,
+                         label=f"chapter's case {case}" + ("" if chapter["feasible"] else " (fails the constraints)"))  # fmt: skip
+        axis.set_xlabel("uniform gain margin in K along the task")
+        axis.set_ylabel("simulated RMS(p̃) [mm]")
+        axis.set_yscale("log")
+        axis.set_title(f"case {case}", fontsize=10)
+        axis.grid(alpha=0.3, which="both")
+        axis.legend(fontsize=7, loc="upper right")
+    return _png(figure)
