@@ -243,7 +243,9 @@ def write_tracking_gain_files(
             "success": summary.get("success"),
             "flags": summary.get("flags"),
         },
-        "frozen_configuration_certificate": None if certificate is None else {
+        "frozen_configuration_certificate": None
+        if certificate is None
+        else {
             "certified": certificate.certified,
             "reasons": list(certificate.reasons),
             "spectral_radius_max": certificate.spectral_radius["max"],

@@ -56,6 +56,7 @@ class PipelineOptions:
         tracking_evaluations: Candidates of each tracking synthesis (0: no tracking synthesis).
         verify_configurations: Domain configurations of the frozen-configuration certificates (a quarter as many
             along the task's path).
+        verify_lyapunov: Search their common Lyapunov functions (seconds to minutes each; without, none certifies).
     """
 
     robot: str = "pa10_7ce"
@@ -71,6 +72,7 @@ class PipelineOptions:
     engine: str = "fast"
     tracking_evaluations: int = 60
     verify_configurations: int = 200
+    verify_lyapunov: bool = True
 
     def __post_init__(self) -> None:
         from .simulation import check_engine
@@ -227,7 +229,9 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
                 recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
         results["verify"] = stages.run(
             "verify the chapter's sets",
-            lambda: _verify_chapter(robot, bounds, task, chapter_sets, options.verify_configurations),
+            lambda: _verify_chapter(
+                robot, bounds, task, chapter_sets, options.verify_configurations, options.verify_lyapunov
+            ),
         )
         for case in ("A", "B"):
             if results["tracking"][case].get("verify"):
@@ -272,8 +276,12 @@ def _tracking(
     documents = {}
     for case in ("A", "B"):
         result = synthesize_tracking(
-            robot, bounds, task, TrackingOptions(case=case, evaluations=options.tracking_evaluations,  # type: ignore[arg-type]
-                                                 engine=options.engine, seed=options.seed),
+            robot, bounds, task,
+            TrackingOptions(
+                case=case,  # type: ignore[arg-type]
+                evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
+                verify_configurations=options.verify_configurations, verify_lyapunov=options.verify_lyapunov,
+            ),
         )  # fmt: skip
         document = result.to_json()
         if result.recommended is not None:
@@ -290,8 +298,9 @@ def _tracking(
 
 
 def _verify_chapter(
-    robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet], configurations: int
-) -> dict[str, Any]:
+    robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet], configurations: int,
+    lyapunov: bool = True,
+) -> dict[str, Any]:  # fmt: skip
     """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)."""
     from .certificates.linear import VerifyOptions, verify
 
@@ -301,7 +310,7 @@ def _verify_chapter(
         options = VerifyOptions(
             case=case,  # type: ignore[arg-type]
             configurations=configurations, task_configurations=max(4, configurations // 4),
-            lyapunov_configurations=3, lyapunov_rounds=1, lyapunov_steps=0,
+            lyapunov_configurations=3, lyapunov_rounds=1, lyapunov_steps=0, lyapunov=lyapunov,
         )  # fmt: skip
         table[name] = verify(robot, gains, task, bounds.domain, options).to_json()
     return table

@@ -80,6 +80,8 @@ class TrackingOptions:
         engine: Tick engine of the simulations.
         seed: Seed of the domain check configurations.
         final_candidates: Best feasible candidates verified in full before one is recommended.
+        verify_configurations: Domain configurations of that full verification (a quarter as many on the path).
+        verify_lyapunov: Search the Lyapunov function in it (without, nothing is certified).
     """
 
     case: Case = "A"
@@ -96,6 +98,8 @@ class TrackingOptions:
     seed: int = 0
     final_candidates: int = 1
     payload_kg: float = 2.0
+    verify_configurations: int = 200
+    verify_lyapunov: bool = True
 
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
@@ -401,14 +405,28 @@ def synthesize_tracking(
     chapter = _chapter_point(problem)
     recommended, certificate, perturbed = None, None, {}
     for c in feasible[: options.final_candidates]:
-        full = linear.verify(robot, c.gains, task, bounds.domain, linear.VerifyOptions(
-            case=options.case, margins=options.margins, configurations=200, task_configurations=50,
-            lyapunov_configurations=3, lyapunov_rounds=2, lyapunov_steps=0))  # fmt: skip
+        count = options.verify_configurations
+        full = linear.verify(
+            robot,
+            c.gains,
+            task,
+            bounds.domain,
+            linear.VerifyOptions(
+                case=options.case,
+                margins=options.margins,
+                configurations=count,
+                task_configurations=max(4, count // 4),
+                lyapunov_configurations=3,
+                lyapunov_rounds=2,
+                lyapunov_steps=0,
+                lyapunov=options.verify_lyapunov,
+            ),
+        )
         checks = {
             name: linear.verify(arm, c.gains, task, bounds.domain, linear.VerifyOptions(
-                case=options.case, margins=options.margins, configurations=50, task_configurations=20,
-                margin_configurations=10, lyapunov_configurations=2, lyapunov_rounds=1, lyapunov_steps=0,
-                predict=False)).to_json()
+                case=options.case, margins=options.margins, configurations=max(4, count // 4),
+                task_configurations=max(4, count // 10), margin_configurations=10, lyapunov_configurations=2,
+                lyapunov_rounds=1, lyapunov_steps=0, predict=False, lyapunov=options.verify_lyapunov)).to_json()
             for name, arm in problem.arms.items() if name != "nominal"
         }  # fmt: skip
         summary_checks = {

@@ -28,7 +28,7 @@ def run_folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("run") / "pa10"
     options = PipelineOptions(
         out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS,
-        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
+        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8, verify_lyapunov=False,
     )  # fmt: skip
     return run_pipeline(options)
 
@@ -108,7 +108,7 @@ def test_same_inputs_give_the_same_numbers(tmp_path, results):
     again = run_pipeline(
         PipelineOptions(
             out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False,
-            campaign_runs=CAMPAIGN_RUNS, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
+            campaign_runs=CAMPAIGN_RUNS, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8, verify_lyapunov=False,
         )
     )  # fmt: skip
     second = json.loads((again / "results.json").read_text())

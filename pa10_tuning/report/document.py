@@ -138,10 +138,14 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
     rows = []
     for label, row in sets.items():
         base = f"sets.{label}"
-        cycle = (
-            f"yes, {format_number(row['limit_cycle_frequency_Hz'])} Hz" if row.get("limit_cycle") else "no"
+        cycle = f"yes, {format_number(row['limit_cycle_frequency_Hz'])} Hz" if row.get("limit_cycle") else "no"
+        verify = (
+            "certified"
+            if row.get("verify_certified")
+            else "not certified"
+            if row.get("verify_certified") is not None
+            else "not assessed"
         )
-        verify = "certified" if row.get("verify_certified") else "not certified" if row.get("verify_certified") is not None else "not assessed"
         prop1 = "certified" if row.get("proposition1_certified") else "not certified"
         rows.append((
             SUMMARY_TITLES.get(label, label), row["case"], _run_text(row),
@@ -196,7 +200,9 @@ def _summary(results: Mapping[str, Any]) -> Section:
     recommended = synthesis.get("recommended")
     blocks: list[Block] = [
         *_set_rows(results),
-        Paragraph("Proposition 1 (the chapter's certificate): " + synthesis["statement"], emphasis=not results.get("sets")),
+        Paragraph(
+            "Proposition 1 (the chapter's certificate): " + synthesis["statement"], emphasis=not results.get("sets")
+        ),
         Table(
             (
                 "gain set",
@@ -397,7 +403,11 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
             f"{c['slowest_mode']['kind']}, {format_number(c['slowest_mode']['decay_time_s'])} s",
             _num(results, f"{base}.predicted_peak_error.position_m", "m"),
         ))  # fmt: skip
-    reasons = tuple(f"{SUMMARY_TITLES.get(label, label)}: {'; '.join(c['reasons'])}" for label, c in verified.items() if c["reasons"])
+    reasons = tuple(
+        f"{SUMMARY_TITLES.get(label, label)}: {'; '.join(c['reasons'])}"
+        for label, c in verified.items()
+        if c["reasons"]
+    )
     first = next(iter(verified.values()))
     blocks: list[Block] = [
         Paragraph(
@@ -409,8 +419,20 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
             "configuration of the task's path."
         ),
         Table(
-            ("gain set", "case", "verdict", "max ρ", "max ρ along the task", "Lyapunov function", "its ρ", "gain margin",
-             "phase margin", "uniform gain margin in K", "slowest mode", "predicted peak |p̃| after 0.5 s"),
+            (
+                "gain set",
+                "case",
+                "verdict",
+                "max ρ",
+                "max ρ along the task",
+                "Lyapunov function",
+                "its ρ",
+                "gain margin",
+                "phase margin",
+                "uniform gain margin in K",
+                "slowest mode",
+                "predicted peak |p̃| after 0.5 s",
+            ),
             tuple(rows),
             "ρ per RMRC period (10 ms). Margins loop at a time, the smallest over the breaking points and the checked "
             "configurations.",
@@ -418,11 +440,29 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
     ]
     if reasons:
         blocks.append(Items(reasons))
-    blocks.append(Figure(figures.spectral_radii(results), "Spectral radius of the frozen loops over the sampled configurations.", "spectral_radii"))
+    blocks.append(
+        Figure(
+            figures.spectral_radii(results),
+            "Spectral radius of the frozen loops over the sampled configurations.",
+            "spectral_radii",
+        )
+    )
     if results.get("sets"):
-        blocks.append(Figure(figures.predicted_peaks(results), "Predicted bound against the simulated peak position error after the first 0.5 s.", "predicted_peaks"))
+        blocks.append(
+            Figure(
+                figures.predicted_peaks(results),
+                "Predicted bound against the simulated peak position error after the first 0.5 s.",
+                "predicted_peaks",
+            )
+        )
     if results.get("tracking"):
-        blocks.append(Figure(figures.pareto(results), "The trade-off of each tracking synthesis: simulated RMS(p̃) against the uniform gain margin in K, with the chapter's set.", "pareto"))
+        blocks.append(
+            Figure(
+                figures.pareto(results),
+                "The trade-off of each tracking synthesis: simulated RMS(p̃) against the uniform gain margin in K, with the chapter's set.",
+                "pareto",
+            )
+        )
     blocks += [Paragraph("What this certificate covers that Proposition 1 does not:"), Items(tuple(first["covers"])),
                Paragraph("What it does not cover:"), Items(tuple(first["does_not_cover"]))]  # fmt: skip
     return Section("frozen", "The frozen-configuration certificate", tuple(blocks))

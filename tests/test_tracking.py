@@ -1,0 +1,79 @@
+"""Tracking-driven synthesis: the problem's pieces, the Pareto front, and a short synthesis end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from pa10_tuning.bounds import SamplingOptions, compute_model_bounds
+from pa10_tuning.gainfiles import write_tracking_gain_files
+from pa10_tuning.gains import load_gains
+from pa10_tuning.task import load_task
+from pa10_tuning.tracking import Candidate, Problem, TrackingOptions, pareto_front, perturbed_arms, synthesize_tracking
+
+
+@pytest.fixture(scope="module")
+def bounds(pa10):
+    return compute_model_bounds(pa10, options=SamplingOptions(samples=800, seed=0, workers=1, refine_starts=1))
+
+
+def test_perturbed_arms_scale_the_inertia_and_add_the_payload(pa10):
+    arms = perturbed_arms(pa10, payload_kg=2.0)
+    q = np.array([0.1, 0.6, 0.0, 1.0, 0.0, 0.5, 0.0])
+    nominal = pin.crba(pa10.model, pa10.model.createData(), q)
+    armature = np.diag(pa10.model.armature)
+    heavier = pin.crba(arms["masses and inertias x1.2"].model, arms["masses and inertias x1.2"].model.createData(), q)
+    np.testing.assert_allclose(heavier - armature, 1.2 * (nominal - armature), rtol=1e-10, atol=1e-12)
+    loaded = arms["2 kg payload at the flange"].model
+    assert sum(i.mass for i in loaded.inertias) == pytest.approx(sum(i.mass for i in pa10.model.inertias) + 2.0)
+    assert set(perturbed_arms(pa10, payload_kg=0.0)) == {"masses and inertias x0.8", "masses and inertias x1.2"}
+
+
+def test_the_pareto_front_keeps_the_undominated_feasible_candidates():
+    gains = load_gains("paper_case_b")
+
+    def candidate(rms: float, margin: float, feasible: bool = True) -> Candidate:
+        return Candidate({}, gains, feasible, 0.0, rms, rms, 0.0, 0.9, "", {}, margin)
+
+    points = [candidate(1.0, 2.0), candidate(0.8, 1.5), candidate(1.2, 1.9), candidate(0.5, 1.2),
+              candidate(0.4, 3.0, feasible=False)]  # fmt: skip
+    front = pareto_front(points)
+    assert [(c.rms_position_mm, c.uniform_K_gain_margin) for c in front] == [(0.5, 1.2), (0.8, 1.5), (1.0, 2.0)]
+
+
+def test_case_a_parameters_map_to_per_joint_gains_through_the_inertia(pa10, bounds):
+    problem = Problem(pa10, bounds, load_task("paper_line"), TrackingOptions(case="A", path_configurations=2,
+                                                                            domain_configurations=2, robust=False))  # fmt: skip
+    gains = problem.gains(np.log([10.0, 30.0, 5.0, 3.0, 2.0]))
+    reference = problem.inertia_reference
+    np.testing.assert_allclose(gains.Kp[:4], 10.0 * reference[:4])
+    np.testing.assert_allclose(gains.Kp[4:], 30.0 * reference[4:])
+    np.testing.assert_allclose(gains.Ki, 5.0 * gains.Kp)
+    np.testing.assert_allclose(np.diag(gains.K), [3.0, 3.0, 3.0, 2.0, 2.0, 2.0])
+    assert gains.location == "controller" and gains.null_space_gain == 2.5
+
+
+@pytest.mark.slow
+def test_a_short_case_b_synthesis_recommends_a_healthy_set_and_writes_its_files(pa10, bounds, tmp_path):
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", evaluations=8, path_configurations=3, domain_configurations=3,
+                              verify_configurations=8, verify_lyapunov=False)  # fmt: skip
+    result = synthesize_tracking(pa10, bounds, task, options)
+    assert result.recommended is not None and result.recommended.feasible
+    summary = result.recommended.summary
+    assert summary["success"] and summary["rms_position_error_mm"] < 2.0
+    assert result.chapter is not None and result.chapter.rms_position_mm == pytest.approx(0.433, abs=0.01)
+    assert "NOT certified" in result.statement and "not searched" in result.statement  # Lyapunov off here
+    written = write_tracking_gain_files(result, bounds, task, tmp_path, None, {"rigorous": {"certified": False}})
+    names = sorted(p.name for p in written)
+    assert names == ["gains.json", "gains.ros2_control.yaml", "gains.yaml"]
+    back = load_gains(tmp_path / "gains.yaml")
+    np.testing.assert_allclose(back.K, result.recommended.gains.K)
+    assert back.location == "drives" and not back.inner_gains_known
+    provenance = yaml.safe_load((tmp_path / "gains.yaml").read_text())["provenance"]
+    for key in ("frozen_configuration_certificate", "simulation", "perturbed_arms", "proposition1", "case"):
+        assert key in provenance, key
+    ros2 = yaml.safe_load((tmp_path / "gains.ros2_control.yaml").read_text())
+    assert ros2["pa10_rmrc"]["ros__parameters"]["command_interface"] == "velocity"
