@@ -1,6 +1,6 @@
 """Stage 1: bounds on the model constants that Proposition 1 needs (chapter §2.1 and §3).
 
-Over a configuration domain D_q (theory.md §7): the joint-limit box (or a user box) for the inertia,
+Over a configuration domain D_q (docs/theory.md §7): the joint-limit box (or a user box) for the inertia,
 Coriolis and gravity constants, restricted for the Jacobian constants to
 ``sigma_min(J_A) >= s_min`` and ``|cos beta| >= c_min``. Every constant is
 
@@ -11,7 +11,7 @@ Coriolis and gravity constants, restricted for the Jacobian constants to
 3. inflated by a safety factor (sup-constants times the factor, inf-constants divided by it).
 
 The result is a sampled estimate, not a proof: a sampled supremum can only underestimate the true
-one (theory.md W4). The tensor constants k_C, k_H and k'_dJp are bounded per sample by a rigorous
+one (docs/theory.md W4). The tensor constants k_C, k_H and k'_dJp are bounded per sample by a rigorous
 over-bound of their bilinear norm, and a lower estimate is reported beside them.
 """
 
@@ -65,9 +65,14 @@ MEASURES: tuple[ConstantSpec, ...] = (
     ConstantSpec("k_g", "k_g", "N m", "sup", "box", "|g(q)| <= k_g, Eq. (12)"),
     ConstantSpec("k_J", "k_J", "SI (m/rad, rad/rad)", "sup", "D_q", "|J(q)| <= k_J, Eq. (5)"),
     ConstantSpec("k_Jp", "k_Jp", "SI (rad/m, rad/rad)", "sup", "D_q", "|J†(q)| <= k_Jp = 1/inf σmin(J), Eq. (6)"),
-    ConstantSpec("k_H", "k_H", "SI per rad", "sup", "D_q", "|Σ u_i ∂J/∂q_i| <= k_H |u|, theory.md (D13)"),
+    ConstantSpec("k_H", "k_H", "SI per rad", "sup", "D_q", "|Σ u_i ∂J/∂q_i| <= k_H |u|, docs/theory.md (D13)"),
     ConstantSpec(
-        "k_dJp_rate", "k'_dJp", "SI s (per rad/s)", "sup", "D_q", "|dJ†/dt| <= k'_dJp |q̇|, Eq. (7'), theory.md §6.4"
+        "k_dJp_rate",
+        "k'_dJp",
+        "SI s (per rad/s)",
+        "sup",
+        "D_q",
+        "|dJ†/dt| <= k'_dJp |q̇|, Eq. (7'), docs/theory.md §6.4",
     ),
 )
 #: Constants derived from the measures without sampling of their own.
@@ -94,7 +99,7 @@ HISTOGRAM_MEASURES = ("lambda_min_M", "lambda_max_M", "sigma_min_J")
 
 @dataclass(frozen=True, eq=False)
 class ConfigurationDomain:
-    """The configuration domain D_q (theory.md §7).
+    """The configuration domain D_q (docs/theory.md §7).
 
     Attributes:
         lower_rad, upper_rad: The box [rad], (n,).
@@ -148,7 +153,7 @@ class ConfigurationDomain:
 
         Args:
             robot: The robot.
-            s_min, c_min: Thresholds of theory.md §7 (defaults 0.1 and 0.5: beta within ±60 deg).
+            s_min, c_min: Thresholds of docs/theory.md §7 (defaults 0.1 and 0.5: beta within ±60 deg).
             joint_speed_bound_rad_s: V̄; defaults to the norm of the robot's joint speed limits.
             box: ``(lower, upper)`` [rad] replacing the joint limits.
             operating_limits: Use the sidecar's symmetric operating limits as the box.
@@ -185,7 +190,7 @@ class ConfigurationDomain:
             "jacobian_constants_over": "D_q = {q in the box : sigma_min(J_A(q)) >= s_min and |cos beta(q)| >= c_min}",
             "statement": (
                 "Certificates built on these constants hold only while q(t) stays in D_q; "
-                "the analysis does not keep q(t) there (theory.md §7)."
+                "the analysis does not keep q(t) there (docs/theory.md §7)."
             ),
         }
 
@@ -329,7 +334,7 @@ class ModelBounds:
             "schema_version": BOUNDS_SCHEMA_VERSION,
             "statement": (
                 "Sampled bounds: extremes over random configurations, refined by local optimisation and "
-                "inflated by a safety factor. They are estimates, not proofs (theory.md W4)."
+                "inflated by a safety factor. They are estimates, not proofs (docs/theory.md W4)."
             ),
             "robot": dict(self.robot),
             "domain": self.domain.describe(),

@@ -294,15 +294,12 @@ def _manifest(inputs: CampaignInputs) -> dict[str, Any]:
         "robot": {
             "name": inputs.robot.name,
             "model_hash": inputs.robot.model_hash,
-            "source": str(inputs.robot.sidecar_path or inputs.robot.urdf_path),
             "tip_frame": inputs.robot.tip_frame,
         },
-        "gains": inputs.gains.name,
-        "gains_source": inputs.gains.source,
-        "gains_K": np.asarray(inputs.gains.K).tolist(),
-        "task": inputs.task.name,
-        "task_source": inputs.task.source,
-        "uncertainty": inputs.uncertainty.to_json(),
+        # the gains' numbers, not where the file is nor its provenance: a moved or re-derived file is the same campaign
+        "gains": {k: v for k, v in inputs.gains.to_dict().items() if k not in ("description", "notes", "provenance")},
+        "task": inputs.task.describe() | {"source": None},
+        "uncertainty": inputs.uncertainty.to_json() | {"source": None},
     }
     digest = hashlib.sha256(json.dumps(jsonable(identity), sort_keys=True).encode()).hexdigest()[:16]
     return {
@@ -311,6 +308,10 @@ def _manifest(inputs: CampaignInputs) -> dict[str, Any]:
         "campaign_id": digest,
         "pa10_tuning": __version__,
         **identity,
+        "robot_source": str(inputs.robot.sidecar_path or inputs.robot.urdf_path),
+        "gains_source": inputs.gains.source,
+        "task_source": inputs.task.source,
+        "uncertainty_document": inputs.uncertainty.to_json(),
         "chunks": len(inputs.spec.chunks),
         "determinism": "run i draws from numpy.random.SeedSequence([seed, i]); chunks are fixed by chunk_size",
     }
@@ -541,8 +542,8 @@ def summarise_campaign(table: Mapping[str, np.ndarray], manifest: Mapping[str, A
         "case": spec["case"],
         "duration_s": spec["duration_s"],
         "seed": spec["seed"],
-        "gains": manifest["gains"],
-        "task": manifest["task"],
+        "gains": manifest["gains"]["name"],
+        "task": manifest["task"]["name"],
         "uncertainty": manifest["uncertainty"]["name"],
         "successes": k,
         "success_rate": k / n,
@@ -656,13 +657,13 @@ def load_campaign(folder: str | Path) -> tuple[CampaignInputs, dict[str, np.ndar
     if manifest.get("schema") != CAMPAIGN_SCHEMA:
         raise InputError("campaign", str(folder), f"a folder written by 'pa10-tune campaign' ({CAMPAIGN_SCHEMA})")
     robot_info = manifest["robot"]
-    robot = load_robot(robot_info["source"], tip_frame=robot_info.get("tip_frame"))
+    robot = load_robot(manifest["robot_source"], tip_frame=robot_info.get("tip_frame"))
     spec = CampaignSpec(**manifest["spec"])
     inputs = CampaignInputs(
         robot,
         load_gains(manifest["gains_source"]),
         load_task(manifest["task_source"]),
-        uncertainty_from_dict(manifest["uncertainty"], source=manifest["uncertainty"].get("source")),
+        uncertainty_from_dict(manifest["uncertainty_document"], source=manifest["uncertainty_document"].get("source")),
         spec,
     )
     if _manifest(inputs)["campaign_id"] != manifest["campaign_id"]:

@@ -99,9 +99,9 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--bounds", required=True, help="bounds JSON written by 'bounds'")
     tune.add_argument("--task", required=True, help="task file (YAML) or shipped task name")
     tune.add_argument(
-        "--objective", choices=("tracking", "ultimate-bound", "gamma"), default="tracking",
-        help="tracking (default: the best simulated tracking under the frozen-configuration certificate), or "
-        "Proposition 1's ultimate bound or γ",
+        "--objective", choices=("tracking", "ultimate-bound", "gamma"), default=None,
+        help="tracking (default for a 7-axis arm: the best simulated tracking under the frozen-configuration "
+        "certificate), or Proposition 1's ultimate bound (default for other arms) or γ",
     )  # fmt: skip
     tune.add_argument("--case", choices=("A", "B"), default="A", help="tracking: A torque mode, B velocity mode")
     tune.add_argument("--evaluations", type=int, default=60, help="tracking: candidates the simplex may try (60)")
@@ -276,9 +276,15 @@ def _run_verify(args: argparse.Namespace) -> int:
 
 
 def _run_tune(args: argparse.Namespace) -> int:
+    from .bounds import ModelBounds
+
+    if args.objective is None:  # tracking is scored on the emulated 7-axis PA10 cabinet
+        n_joints = int(ModelBounds.load(args.bounds).robot["n_joints"])
+        args.objective = "tracking" if n_joints == 7 else "ultimate-bound"
+        if n_joints != 7:
+            print(f"objective: ultimate-bound (tracking needs the 7-axis PA10 cabinet; this arm has {n_joints} joints)")
     if args.objective == "tracking":
         return _run_tune_tracking(args)
-    from .bounds import ModelBounds
     from .certificates.per_axis import MarginRequirement
     from .certificates.proposition1 import check_same_robot
     from .fileio import write_json_atomic

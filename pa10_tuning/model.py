@@ -3,7 +3,7 @@
 Rigid-body quantities come from Pinocchio. The operational coordinates are those of chapter section
 4.2: ``x = [p; alpha, beta, gamma]`` with the position p [m] of the tip frame in the base frame and
 its ZYX Euler angles [rad] (R = Rz(alpha) Ry(beta) Rx(gamma)). The analytic Jacobian is
-``J_A = diag(I, T^-1) J_G`` (theory.md erratum E14), where ``omega = T(phi) phi_dot``.
+``J_A = diag(I, T^-1) J_G`` (docs/theory.md erratum E14), where ``omega = T(phi) phi_dot``.
 
 The array helpers below work on stacked arrays (leading batch axes), so that the bounds stage can
 evaluate thousands of configurations with one call; :class:`ArmModel` wraps them for one
@@ -86,7 +86,7 @@ def _euler_rate_matrix_inverse_partials(phi: np.ndarray) -> tuple[np.ndarray, np
 
 
 def analytic_jacobian(geometric: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Full 6-row analytic Jacobian ``J_A = diag(I, T^-1) J_G`` (theory.md E14).
+    """Full 6-row analytic Jacobian ``J_A = diag(I, T^-1) J_G`` (docs/theory.md E14).
 
     Args:
         geometric: (..., 6, n) geometric Jacobian ``[v; omega]`` in the base frame orientation.
@@ -139,7 +139,7 @@ def pseudo_inverse(jacobian: np.ndarray) -> np.ndarray:
 
 
 def pseudo_inverse_partials(jacobian: np.ndarray, jacobian_partials: np.ndarray) -> np.ndarray:
-    """Derivatives of ``J^dagger`` along given Jacobian derivatives, theory.md (D12).
+    """Derivatives of ``J^dagger`` along given Jacobian derivatives, docs/theory.md (D12).
 
     ``d(J^dagger) = -J^dagger dJ J^dagger + (I - J^dagger J) dJ^T (J J^T)^-1``.
 
@@ -233,7 +233,7 @@ class ArmModel:
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Task pose h(q) (m,) and task Jacobian (m, n) with one kinematics pass (the controller's hot path).
 
-        The same formulas as :func:`euler_zyx` and :func:`analytic_jacobian` (theory.md E14), written for
+        The same formulas as :func:`euler_zyx` and :func:`analytic_jacobian` (docs/theory.md E14), written for
         one configuration with scalar arithmetic: the batched helpers' stacking costs more than the math.
         """
         geometric = pin.computeFrameJacobian(self.model, self.data, q, self.tip, pin.LOCAL_WORLD_ALIGNED)
@@ -254,7 +254,7 @@ class ArmModel:
         return pose[self.rows], analytic[self.rows]
 
     def analytic_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Task Jacobian J(q) = dh/dq, the task rows of J_A, (m, n), theory.md E14."""
+        """Task Jacobian J(q) = dh/dq, the task rows of J_A, (m, n), docs/theory.md E14."""
         geometric = self.geometric_jacobian(q)
         return analytic_jacobian(geometric, self.full_pose(q)[3:])[self.rows]
 
@@ -271,7 +271,7 @@ class ArmModel:
         return np.tensordot(qdot, self.analytic_jacobian_partials(q), axes=1)
 
     def pseudo_inverse_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """d(J^dagger)/dt along q̇, (n, m), theory.md (D12)."""
+        """d(J^dagger)/dt along q̇, (n, m), docs/theory.md (D12)."""
         _, analytic, partials = self.kinematics(q)
         jacobian = analytic[self.rows]
         rate = np.tensordot(qdot, partials[:, self.rows, :], axes=1)

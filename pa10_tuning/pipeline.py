@@ -35,7 +35,7 @@ from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
 from .task import load_task
 
 RESULTS_SCHEMA = "pa10_tuning.run"
-#: Viscous friction placeholders of HuMAnS (pa10_parameters.md §3.5), for the damped Case A run.
+#: Viscous friction placeholders of HuMAnS (docs/model.md §3.5), for the damped Case A run.
 PLACEHOLDER_VISCOUS_NM_S_PER_RAD = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)
 
 
@@ -238,13 +238,16 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
                 results["verify"][f"recommended_{case.lower()}"] = results["tracking"][case]["verify"]
 
         def certify_recommended() -> dict[str, Any]:
-            return {
-                label: {
-                    mode: certify(bounds, task, gains, CertificateOptions(mode=mode), robot).to_json()
-                    for mode in ("rigorous", "paper")
-                }
-                for label, (gains, _) in recommended.items()
-            }
+            table: dict[str, Any] = {}
+            for label, (gains, _) in recommended.items():
+                table[label] = {}
+                for mode in ("rigorous", "paper"):
+                    document = certify(bounds, task, gains, CertificateOptions(mode=mode), robot).to_json()
+                    source = document["provenance"].get("gains_source")
+                    if source and Path(source).resolve().is_relative_to(out.resolve()):  # the folder moves whole
+                        document["provenance"]["gains_source"] = str(Path(source).resolve().relative_to(out.resolve()))
+                    table[label][mode] = document
+            return table
 
         results["certificates"].update(stages.run("certify the recommended sets (Proposition 1)", certify_recommended))
         results["simulations"].update(

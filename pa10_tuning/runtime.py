@@ -149,7 +149,7 @@ class TwoLoopController:
         return ControlCommand.from_arrays(self._next_sequence(), np.full(7, status, dtype=np.int64))
 
     def state_from_reply(self, reply: ControlReply) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles [rad] and speeds [rad/s] decoded from a 'C' reply's counts (arcnet_pa10.md §2.8)."""
+        """Joint angles [rad] and speeds [rad/s] decoded from a 'C' reply's counts (docs/arcnet.md §2.8)."""
         n = self.robot.n_joints
         axes = reply.axes[:n]
         angles = self.scaling.counts_to_angle(np.array([a.angle_counts for a in axes], dtype=float))
@@ -220,7 +220,7 @@ class TwoLoopController:
 
 
 def reply_alarm(reply: ControlReply) -> str | None:
-    """A reason to stop when the reply reports an alarm or an uncontrollable arm (arcnet_pa10.md §2.7)."""
+    """A reason to stop when the reply reports an alarm or an uncontrollable arm (docs/arcnet.md §2.7)."""
     if not (reply.master_status & UNCONTROLLABLE) and not any(a.status & _ALARM_BITS for a in reply.axes):
         return None  # the common case, checked in one pass
     for j, axis in enumerate(reply.axes):

@@ -2,9 +2,9 @@
 
 Decision variables: the outer gain K (diagonal, m entries), the analysis split of the PI gains
 (nominal p_j, ratio α_j = K_i,jj/K_p,jj, a common excess γ, so K_p,jj = p_j + γ; strategy S2 of
-theory.md §8.1) and θ. Three problems share one formulation:
+docs/theory.md §8.1) and θ. Three problems share one formulation:
 
-* ``recommended``: certified (theory.md §10 conditions with a margin) *and* implementable (PI torque
+* ``recommended``: certified (docs/theory.md §10 conditions with a margin) *and* implementable (PI torque
   within the effort limits at the certified σ; every loop passing the sampled-data check at its
   period); objective: the smallest certified ultimate bound κη̄, or the smallest γ for a target
   ultimate bound;
@@ -215,7 +215,7 @@ def sdp_decay_bound(constants: ModelConstants, alpha: np.ndarray, k_max: float, 
 def sdp_kappa_bound(
     constants: ModelConstants, alpha: np.ndarray, p_min_floor: float, p_max: np.ndarray
 ) -> dict[str, Any]:
-    """Smallest κ = sqrt(λ2/λ1) of the per-joint blocks B_j^-, B_j^+ (theory.md §8.1) over p_j.
+    """Smallest κ = sqrt(λ2/λ1) of the per-joint blocks B_j^-, B_j^+ (docs/theory.md §8.1) over p_j.
 
     For fixed α and t, ``B_j^- >= λ1 I``, ``B_j^+ <= t λ1 I``, ``1/2 >= λ1``, ``t λ1 >= 1/2`` are LMIs
     in (p, λ1) (the constant 1/2 entry of V is included); κ^2 is the smallest feasible t, found by
@@ -321,7 +321,7 @@ def build_problem(
     require("p_min <= p_j", lpmin <= lp)
     require("α_max >= α_j", la <= lamax)
     if settings.lyapunov == "printed" and not relax_39:
-        # Paper mode: λ1 = λmin of the printed P1, generalised per joint (theory.md §8.1), which needs (33).
+        # Paper mode: λ1 = λmin of the printed P1, generalised per joint (docs/theory.md §8.1), which needs (33).
         # (With (39) out of reach the relaxed problem keeps P1* only to size the effort radius κ r0.)
         lamin, lap = opti.variable(), opti.variable()
         require("α_min <= α_j", lamin <= la)
@@ -332,7 +332,7 @@ def build_problem(
         require("(33) with margin", block_p * 0.5 * lm >= (1 + mu) * block_r**2)
         require("λ1 <= λmin(P1)", ca.exp(l1) * _block_max(block_p, block_r, 0.5 * lm) <= printed_det)
     else:
-        # λ1 <= λmin(B_j^-) = det / λmax with det = λm α_j p_j / 2 (theory.md (D2), §8.1).
+        # λ1 <= λmin(B_j^-) = det / λmax with det = λm α_j p_j / 2 (docs/theory.md (D2), §8.1).
         minus_max = _block_max(a * p + 0.5 * lm * a**2, 0.5 * lm * a, 0.5 * lm)
         require("λ1 <= λmin(B_j^-)", l1 <= ca.log(0.5 * lm * a * p) - ca.log(minus_max))
     require("λ1 <= 1/2", l1 <= math.log(0.5))

@@ -2,7 +2,7 @@
 
 A task says what the arm must do: move some task coordinates along cycloids from the pose of a start
 configuration, keep the joints near their centres with the null-space term of Eq. (55), starting
-with an initial error ``|z(t0)| <= r0``. From it come B_v and B_a (theory.md §6.5) and, with the
+with an initial error ``|z(t0)| <= r0``. From it come B_v and B_a (docs/theory.md §6.5) and, with the
 null-space gain λ of the gain file, the E1 constants c0 and h0.
 """
 
@@ -68,7 +68,7 @@ class SecondaryTask:
         return -gain * 2.0 * (q - self.joint_center_rad) / self.joint_range_rad**2
 
     def e1_constants(self, gain: float) -> tuple[float, float]:
-        """E1 constants ``(c0, h0)`` of theory.md §6.5 for λ = ``gain``, with q inside its limits.
+        """E1 constants ``(c0, h0)`` of docs/theory.md §6.5 for λ = ``gain``, with q inside its limits.
 
         ``c0 = λ (sum_i range_i^-2)^(1/2)`` [rad/s] bounds |q̇0|; ``h0 = 2 λ / min_i range_i^2`` [1/s]
         bounds |dq̇0/dq|.
@@ -88,7 +88,7 @@ class Task:
         duration_s: T of Eq. (54) [s]; also the RMS window of the chapter's Table 3.
         start_configuration_rad: q0 [rad], (n,); the trajectory starts at the pose h(q0).
         displacement: ``s_f - s_i`` per moving task coordinate [m or rad]; the others stay constant.
-        initial_error_bound: r0 >= |z(t0)| (SI, mixed m, rad, rad/s; theory.md §5.5).
+        initial_error_bound: r0 >= |z(t0)| (SI, mixed m, rad, rad/s; docs/theory.md §5.5).
         secondary: The secondary task, or None.
         assumptions: Stated choices (for example, values chosen because Table 1 was lost).
     """
@@ -117,12 +117,12 @@ class Task:
 
     @property
     def velocity_bound(self) -> float:
-        """B_v = sup |ẋ_d| = 2 |Δ| / T, theory.md §6.5."""
+        """B_v = sup |ẋ_d| = 2 |Δ| / T, docs/theory.md §6.5."""
         return 2.0 * self._norm / self.duration_s
 
     @property
     def acceleration_bound(self) -> float:
-        """B_a = sup |ẍ_d| = 2 π |Δ| / T^2, theory.md §6.5."""
+        """B_a = sup |ẍ_d| = 2 π |Δ| / T^2, docs/theory.md §6.5."""
         return 2.0 * math.pi * self._norm / self.duration_s**2
 
     @property

@@ -1,11 +1,11 @@
-"""Norms of the bilinear maps the model constants bound (k_C, k_H, k'_dJp; theory.md §1, §6.4).
+"""Norms of the bilinear maps the model constants bound (k_C, k_H, k'_dJp; docs/theory.md §1, §6.4).
 
 A 3-tensor ``T[i, j, k]`` defines the bilinear map ``(y, w) -> sum_jk T[:, j, k] y_j w_k``; its norm
 ``sup_{|y| = |w| = 1} |T(y, w)|`` is the tensor's spectral norm, invariant under permuting the modes.
 Computing it exactly is hard in general, so two cheap numbers bracket it:
 
 * a rigorous over-bound: the smallest spectral norm of the three unfoldings (each is at least the
-  tensor norm, and at most the Frobenius norm ``(sum T_ijk^2)^(1/2)`` that theory.md §1 names);
+  tensor norm, and at most the Frobenius norm ``(sum T_ijk^2)^(1/2)`` that docs/theory.md §1 names);
 * a lower estimate: the value ``T(x, y, w)`` at unit vectors found by the alternating (higher-order)
   power method, which never exceeds the norm.
 

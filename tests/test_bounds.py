@@ -75,14 +75,14 @@ def test_refinement_never_loses_and_values_carry_the_safety_factor(pa10_bounds):
 
 def test_derived_constants_and_brackets(pa10_bounds):
     c = pa10_bounds.constants
-    assert c["k_M"].value == c["lambda_max_M"].value  # Eq. (10): k_M = λmax{M} exactly (theory.md W11)
+    assert c["k_M"].value == c["lambda_max_M"].value  # Eq. (10): k_M = λmax{M} exactly (docs/theory.md W11)
     speed = pa10_bounds.domain.joint_speed_bound_rad_s
     assert speed == pytest.approx(np.linalg.norm([0.995, 0.995, 1.99, 1.99, 6.2832, 6.2832, 6.2832]))
     assert c["k_dJp"].value == pytest.approx(c["k_dJp_rate"].value * speed)
     for name in ("k_C", "k_H", "k_dJp_rate"):
         assert 0 < c[name].lower_estimate <= c[name].refined
-    assert c["k_Jp"].refined <= 1 / pa10_bounds.domain.s_min + 1e-12  # theory.md §7: k_Jp <= 1/s_min
-    assert pa10_bounds.checks["k_dJp_rate_within_D13"]  # theory.md (D13), c_n = sqrt(2) for n > m
+    assert c["k_Jp"].refined <= 1 / pa10_bounds.domain.s_min + 1e-12  # docs/theory.md §7: k_Jp <= 1/s_min
+    assert pa10_bounds.checks["k_dJp_rate_within_D13"]  # docs/theory.md (D13), c_n = sqrt(2) for n > m
 
 
 def test_values_bound_fresh_configurations(pa10, pa10_bounds):

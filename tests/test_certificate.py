@@ -1,4 +1,4 @@
-"""Proposition 1 pinned to theory.md §11 (Examples 1 and 2), properties, files and the certify CLI."""
+"""Proposition 1 pinned to docs/theory.md §11 (Examples 1 and 2), properties, files and the certify CLI."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from pa10_tuning.task import load_task
 RTOL = 1e-9
 PLANAR = Path(__file__).parent / "data" / "planar_2r"
 
-# theory.md §11, Example 1 (made-up constants, SI).
+# docs/theory.md §11, Example 1 (made-up constants, SI).
 EXAMPLE_CONSTANTS = ModelConstants(
     lambda_min_M=0.05, lambda_max_M=3, k_M=3, k_C=0.5, k_g=20, k_J=1.5, k_Jp=3, k_dJp=2, k_dJp_rate=4, k_H=2
 )
@@ -120,7 +120,7 @@ def test_example1_every_mode_and_variant(settings_, expected):
     optimum = a.optimal_theta()
     close(optimum.gamma_required, expected["gamma_min"])
     # θ_opt sits at a flat minimum: γ_req there is pinned to 1e-9 above, but θ itself is determined only
-    # to ~sqrt(machine epsilon) by γ values, which is what theory.md's reference calculator resolved. We
+    # to ~sqrt(machine epsilon) by γ values, which is what docs/theory.md's reference calculator resolved. We
     # find θ_opt as the root of the analytic derivative; it agrees with the reference to 1e-7 and gives
     # a γ_req no larger than the reference θ does.
     close(optimum.theta, expected["theta_opt"], rtol=1e-7)
@@ -141,7 +141,7 @@ def test_example1_every_mode_and_variant(settings_, expected):
 
 
 def test_example1_reaching_time():
-    # theory.md §11: variant A, paper mode, r0 = 5, θ = 0.5, η̄' = 1.1 η̄.
+    # docs/theory.md §11: variant A, paper mode, r0 = 5, θ = 0.5, η̄' = 1.1 η̄.
     a = example1(PAPER_A, r0=5.0)
     point = a.at(0.5)
     close(point.sigma, 202.6938566)
@@ -153,7 +153,7 @@ def test_example1_reaching_time():
 
 
 def test_example1_e1_constants_of_the_secondary_task():
-    # theory.md §11: λ = 2.5 and the Table 2 ranges (in deg, range = 2 x limit).
+    # docs/theory.md §11: λ = 2.5 and the Table 2 ranges (in deg, range = 2 x limit).
     task = load_task("paper_line")
     c0, h0 = task.secondary.e1_constants(2.5)
     close(c0, 1.188133888)
@@ -174,7 +174,7 @@ TASK2 = TaskConstants(B_v=0.2, B_a=0.5, r0=0.05)
 
 
 def test_example2_experimental_diagonal_gains():
-    # theory.md §11 Example 2: per-joint blocks for λ1, λ2, variant A, c = 1, split S2 with γ̂ = 2.5.
+    # docs/theory.md §11 Example 2: per-joint blocks for λ1, λ2, variant A, c = 1, split S2 with γ̂ = 2.5.
     split = Split.from_gains(KP_EXPERIMENT, KI_EXPERIMENT, "S2", 2.5)
     a = analyse(EXAMPLE_CONSTANTS, TASK2, K2, split, AnalysisSettings("improved", 1.0, "A", False))
     np.testing.assert_allclose(split.alpha, [0.45, 5 / 12, 0.6, 5 / 12, 2, 1.25, 2 / 3], rtol=RTOL)
@@ -215,7 +215,7 @@ def test_example2_experimental_diagonal_gains():
     ],
 )
 def test_example2_split_search_table(settings_, expected):
-    # theory.md §11: best min γ_req / γ_min over S1 and S2 is S2 near 2.5 (table given to 3 digits).
+    # docs/theory.md §11: best min γ_req / γ_min over S1 and S2 is S2 near 2.5 (table given to 3 digits).
     best, per_strategy = search_split(EXAMPLE_CONSTANTS, TASK2, K2, KP_EXPERIMENT, KI_EXPERIMENT, settings_)
     assert best.analysis.split.strategy == "S2"
     assert best.ratio == pytest.approx(expected, rel=5e-3)
@@ -250,7 +250,7 @@ def test_uniform_diagonal_gains_give_the_scalar_numbers(line_task):
 
 
 def test_diagonal_with_equal_alpha_and_split_reduces_to_scalar():
-    # theory.md §8.1: with α_j = α and p_j = k_p, every quantity reduces to the scalar formulas.
+    # docs/theory.md §8.1: with α_j = α and p_j = k_p, every quantity reduces to the scalar formulas.
     diagonal = Split(np.full(7, 0.2), np.full(7, 20.0), np.full(7, 1e7), "S1", 20.0)
     for settings_ in (PAPER_A, IMPROVED_B):
         a = analyse(EXAMPLE_CONSTANTS, TaskConstants(0.2, 0.5, 0.1), K1, diagonal, settings_)
@@ -307,7 +307,7 @@ def test_condition_39_boundary(lambda_min_K, k_J):
 
 
 def test_one_dof_counterexample_to_smallest_entries():
-    # theory.md §8.2: J = 1, M = m, C = g = 0 is linear with characteristic polynomial
+    # docs/theory.md §8.2: J = 1, M = m, C = g = 0 is linear with characteristic polynomial
     # μ^3 + (k_p/m) μ^2 + ((k_i + k k_p)/m) μ + k k_i / m; Hurwitz iff k_i (k m - k_p) < k k_p^2.
     m, k, k_p = 1.0, 12.0, 5.0
 
@@ -339,7 +339,7 @@ def test_paper_case_a_in_both_modes(pa10, line_task):
     rigorous = certify(bounds, line_task, gains)
     paper = certify(bounds, line_task, gains, CertificateOptions(mode="paper"))
     assert not rigorous.certified and not paper.certified
-    assert rigorous.gap > 1e6  # theory.md key finding 6: many orders of magnitude
+    assert rigorous.gap > 1e6  # docs/theory.md key finding 6: many orders of magnitude
     assert not paper.conditions["eq33"].holds and paper.conditions["eq33"].required
     assert not rigorous.conditions["eq33"].required
     for certificate in (rigorous, paper):

@@ -1,6 +1,6 @@
 """The cabinet: state machine, watchdog, alarms, replies, drives and rejection of malformed input.
 
-Expected values come from arcnet_pa10.md §2.7 (status bits, alarm codes), §2.11 (watchdog), §5.7/§5.8 (mode
+Expected values come from docs/arcnet.md §2.7 (status bits, alarm codes), §2.11 (watchdog), §5.7/§5.8 (mode
 bits and states) and, for the drives, from closed forms: counts x (rated x gear / 4096) in torque mode and
 ``1 - exp(-k dt / T_c)`` for the current-lag step response.
 """

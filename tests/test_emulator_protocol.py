@@ -1,6 +1,6 @@
 """The PA10 ARCNET codec: hand-written byte vectors, round trips, scaling, malformed input.
 
-The byte vectors are written out from the byte maps of arcnet_pa10.md §1.1 (page), §1.5 (raw), §2.3 ('C'
+The byte vectors are written out from the byte maps of docs/arcnet.md §1.1 (page), §1.5 (raw), §2.3 ('C'
 command) and §2.6 ('C' reply), independently of the encoder.
 """
 

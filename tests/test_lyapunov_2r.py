@@ -3,9 +3,9 @@
 Along a simulated closed loop (27) (RMRC (13) + PI (14)-(15), continuous time), with the constants
 the bounds stage computed for this arm:
 
-* λ1 |z|^2 <= V <= λ2 |z|^2 (Eqs. (30)-(31), with the improved P1* of theory.md (D2));
-* |d| <= ς2 |z|^2 + ς1 |z| + ς0 (Eq. (26), variant B of theory.md (D11));
-* V̇ <= -λ3 |z|^2 - γ |s|^2 + |s| ρ(|z|) (theory.md (D4)), V̇ by central differences in time.
+* λ1 |z|^2 <= V <= λ2 |z|^2 (Eqs. (30)-(31), with the improved P1* of docs/theory.md (D2));
+* |d| <= ς2 |z|^2 + ς1 |z| + ς0 (Eq. (26), variant B of docs/theory.md (D11));
+* V̇ <= -λ3 |z|^2 - γ |s|^2 + |s| ρ(|z|) (docs/theory.md (D4)), V̇ by central differences in time.
 """
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ def chapter_position(q: np.ndarray, d3: float = D3, d5: float = D5, d7: float = 
 
 
 def dh_rotation(q: np.ndarray) -> np.ndarray:
-    """Rotation of standard-DH frame 7 from the table of pa10_parameters.md §1.1 (independent of the URDF)."""
+    """Rotation of standard-DH frame 7 from the table of docs/model.md §1.1 (independent of the URDF)."""
     twists = [np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, 0.0]
     rotation = np.eye(3)
     for theta, alpha in zip(q, twists, strict=True):
@@ -55,7 +55,7 @@ def test_position_matches_chapter_closed_form(pa10, pa10_arm):
 
 
 def test_chapter_fk_term_with_d5_d7_zero(pa10):
-    # pa10_parameters.md §5: at q = (0.3, 0.7, 0, ...) with d5 = d7 = 0, x = -0.27695 m.
+    # docs/model.md §5: at q = (0.3, 0.7, 0, ...) with d5 = d7 = 0, x = -0.27695 m.
     model = pin.Model(pa10.model)
     model.jointPlacements[5].translation = np.zeros(3)
     model.jointPlacements[7].translation = np.zeros(3)
@@ -82,7 +82,7 @@ def test_euler_rate_matrix_inverse_and_determinant():
     phi = rng.uniform(-1.4, 1.4, (200, 3))
     t, t_inv = euler_rate_matrix(phi), euler_rate_matrix_inverse(phi)
     np.testing.assert_allclose(t @ t_inv, np.broadcast_to(np.eye(3), t.shape), atol=1e-12)
-    np.testing.assert_allclose(np.linalg.det(t), -np.cos(phi[:, 1]), atol=1e-12)  # theory.md E14
+    np.testing.assert_allclose(np.linalg.det(t), -np.cos(phi[:, 1]), atol=1e-12)  # docs/theory.md E14
 
 
 def test_euler_rate_matrix_maps_angle_rates_to_angular_velocity():
@@ -156,7 +156,7 @@ def test_pseudo_inverse_is_a_right_inverse(pa10, pa10_arm):
 
 
 def test_pseudo_inverse_rate_matches_finite_differences_along_a_motion(pa10_arm):
-    # theory.md (D12) along q(t) = q0 + a sin(w t): d(J†)/dt against central differences in time.
+    # docs/theory.md (D12) along q(t) = q0 + a sin(w t): d(J†)/dt against central differences in time.
     q0 = np.array([0.3, 0.6, -0.4, 1.2, 0.5, -0.7, 0.2])
     amplitude = np.array([0.4, 0.2, 0.5, -0.3, 0.6, 0.4, -0.5])
     omega, h = 1.3, 1e-6

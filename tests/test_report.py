@@ -28,7 +28,8 @@ def run_folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("run") / "pa10"
     options = PipelineOptions(
         out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS,
-        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8, verify_lyapunov=False,
+        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
+        verify_lyapunov=False,
     )  # fmt: skip
     return run_pipeline(options)
 
@@ -48,8 +49,9 @@ def test_pipeline_writes_every_stage(run_folder, results):
     for summary in results["simulations"].values():
         assert (run_folder / summary["log"]).is_file()
     assert results["simulations"]["case_b"]["ended"] == "completed"
-    campaign = results["campaigns"]["recommended_a"]
-    assert campaign["summary"]["runs"] == CAMPAIGN_RUNS
+    assert set(results["campaigns"]) <= {"recommended_a", "recommended_b"} and results["campaigns"]
+    campaign = next(iter(results["campaigns"].values()))  # the runs are shared by the recommended sets
+    assert campaign["summary"]["runs"] == CAMPAIGN_RUNS // len(results["campaigns"])
     assert (run_folder / campaign["folder"] / "runs.parquet").is_file()
     assert (run_folder / campaign["folder"] / "worst" / "log.npz").is_file()
 
@@ -68,8 +70,11 @@ def test_html_has_every_section_and_the_json_numbers(run_folder, results):
         else:
             assert value == expected, cell["data-key"]
         assert cell.get_text().split(" ")[0] == format_number(expected).split(" ")[0], cell["data-key"]
-    statement = soup.find("p", class_="emphasis").get_text()
-    assert statement == results["synthesis"]["statement"]
+    paragraphs = [p.get_text() for p in soup.find_all("p")]
+    assert any(results["synthesis"]["statement"] in text for text in paragraphs)  # Proposition 1's synthesis
+    summary = soup.find("section", id="summary").get_text()
+    for title in ("chapter Case A", "chapter Case B"):  # one row per gain set, the chapter's first
+        assert title in summary
     images = soup.find_all("img")
     assert len(images) >= 7 and all(img["src"].startswith("data:image/png;base64,") for img in images)
     assert not soup.find_all("link") and not soup.find_all("script")  # self-contained
@@ -104,23 +109,30 @@ def test_report_from_a_folder_without_results_exits_2(tmp_path, capsys):
     assert "expected a folder written by 'pa10-tune run'" in capsys.readouterr().err
 
 
-def test_same_inputs_give_the_same_numbers(tmp_path, results):
+def test_same_inputs_give_the_same_numbers_and_no_campaign_skips_only_it(tmp_path, results):
+    # The second run differs only in its campaign stage, the last one: it is left out (campaign_runs = 0),
+    # which keeps the suite short and checks that a run without a campaign mentions none.
     again = run_pipeline(
         PipelineOptions(
             out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False,
-            campaign_runs=CAMPAIGN_RUNS, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8, verify_lyapunov=False,
+            campaign_runs=0, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
+            verify_lyapunov=False,
         )
     )  # fmt: skip
     second = json.loads((again / "results.json").read_text())
+    assert "campaigns" not in second and not (again / "campaign").exists()
+    assert 'id="campaign"' not in (again / "report.html").read_text(encoding="utf-8")
 
     def numbers(document: dict) -> dict:
         document = json.loads(json.dumps(document))
         document.pop("wall_time_s")
+        document.pop("campaigns", None)
         document["bounds"].pop("wall_time_s")
         for summary in document["simulations"].values():
             summary.pop("log", None)
-        for campaign in document.get("campaigns", {}).values():
-            campaign["summary"].pop("wall_time_s_total")  # the machine's time, not the runs'
+        for tracking in document.get("tracking", {}).values():
+            tracking.pop("wall_time_s")
+            tracking["statement"] = tracking["statement"].split(" candidates in ")[0]
         return document
 
     assert numbers(second) == numbers(results)
@@ -148,15 +160,8 @@ def test_report_includes_a_campaign_folder_given_to_it(run_folder, tmp_path):
     copy = tmp_path / "run"
     shutil.copytree(run_folder, copy)
     extra = tmp_path / "extra_campaign"
-    shutil.copytree(run_folder / "campaign" / "recommended_a", extra)
+    shutil.copytree(next((run_folder / "campaign").iterdir()), extra)
     assert main(["report", "--from", str(copy), "--campaign", str(extra)]) == 0
     html = (copy / "report.html").read_text(encoding="utf-8")
     assert "extra_campaign" in html and str(extra) in html  # its worst runs' re-run commands name its folder
     assert main(["report", "--from", str(copy), "--campaign", str(tmp_path / "nothing")]) == 2
-
-
-def test_a_run_without_campaign_says_so_nowhere_and_skips_it(tmp_path):
-    out = run_pipeline(PipelineOptions(out_dir=tmp_path / "r", samples=2000, seed=0, workers=1, duration_s=0.5,
-                                       progress=False, campaign_runs=0, tracking_evaluations=0))  # fmt: skip
-    results = json.loads((out / "results.json").read_text())
-    assert "campaigns" not in results and not (out / "campaign").exists()

@@ -15,7 +15,7 @@ from pa10_tuning.robot import load_robot, robot_params_dir
 
 
 def test_pa10_default_model_matches_parameter_note(pa10):
-    # pa10_parameters.md §5: chapter limits, HuMAnS speed and effort limits, MHI armature.
+    # docs/model.md §5: chapter limits, HuMAnS speed and effort limits, MHI armature.
     assert pa10.name == "pa10_7ce"
     assert pa10.n_joints == 7 and pa10.task_dim == 6
     np.testing.assert_allclose(np.rad2deg(pa10.upper_limit_rad), [180, 97, 180, 143, 270, 180, 270])
@@ -30,14 +30,14 @@ def test_pa10_default_model_matches_parameter_note(pa10):
 
 
 def test_flange_at_zero_configuration(pa10_arm):
-    # pa10_parameters.md §5: at q = 0 the arm points straight up, flange at (0, 0, 1.317) m.
+    # docs/model.md §5: at q = 0 the arm points straight up, flange at (0, 0, 1.317) m.
     np.testing.assert_allclose(pa10_arm.full_pose(np.zeros(7))[:3], [0, 0, 1.317], atol=1e-12)
 
 
 @pytest.mark.parametrize(
     ("q", "expected"),
     [
-        # pa10_parameters.md §5, "With CE lengths": -79.69, -20.29 and +0.33 N m.
+        # docs/model.md §5, "With CE lengths": -79.69, -20.29 and +0.33 N m.
         ([0, np.pi / 2, 0, 0, 0, 0, 0], [0, -79.69, 0, -20.29, 0, 0.33, 0]),
         ([0, 0, 0, np.pi / 2, 0, 0, 0], [0, -20.29, 0, -20.29, 0, 0.33, 0]),
     ],
@@ -47,7 +47,7 @@ def test_gravity_vector_ce_lengths(pa10_arm, q, expected):
 
 
 def test_gravity_vector_7c_lengths_reproduces_siconos_formula(pa10):
-    # pa10_parameters.md §5: a 7C-length model (0.315/0.45/0.50/0.08 m) with the MHI masses reproduces
+    # docs/model.md §5: a 7C-length model (0.315/0.45/0.50/0.08 m) with the MHI masses reproduces
     # siconos pa10-old/gravite.c: g = (0, -80.72, 0, -21.33, 0, 0.31, 0) N m at q2 = 90 deg.
     model = pin.Model(pa10.model)
     model.jointPlacements[1].translation = np.array([0, 0, 0.315])
@@ -64,7 +64,7 @@ def test_gravity_vector_7c_lengths_reproduces_siconos_formula(pa10):
 def test_humans_variant_differs_as_documented():
     humans = ArmModel(load_robot("pa10_7ce_humans"))
     total = sum(inertia.mass for inertia in humans.model.inertias[1:])
-    assert total == pytest.approx(27.14, abs=1e-9)  # pa10_parameters.md §2.3
+    assert total == pytest.approx(27.14, abs=1e-9)  # docs/model.md §2.3
     # §2.5: gravity torque at J2 with the arm horizontal is -94.3 N m, at J6 -1.08 N m (opposite sign).
     g = humans.gravity(np.array([0, np.pi / 2, 0, 0, 0, 0, 0]))
     assert g[1] == pytest.approx(-94.3, abs=0.1)

@@ -18,7 +18,7 @@ from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, simulate
 from pa10_tuning.task import load_task
 
 PLANAR = Path(__file__).parent / "data" / "planar_2r"
-HUMANS_VISCOUS = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)  # pa10_parameters.md §3.5 placeholders
+HUMANS_VISCOUS = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)  # docs/model.md §3.5 placeholders
 
 
 @pytest.fixture(scope="module")

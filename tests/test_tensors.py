@@ -1,4 +1,4 @@
-"""Bracketing of bilinear tensor norms (k_C, k_H, k'_dJp; theory.md §1 and §6.4)."""
+"""Bracketing of bilinear tensor norms (k_C, k_H, k'_dJp; docs/theory.md §1 and §6.4)."""
 
 from __future__ import annotations
 

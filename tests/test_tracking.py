@@ -44,8 +44,8 @@ def test_the_pareto_front_keeps_the_undominated_feasible_candidates():
 
 
 def test_case_a_parameters_map_to_per_joint_gains_through_the_inertia(pa10, bounds):
-    problem = Problem(pa10, bounds, load_task("paper_line"), TrackingOptions(case="A", path_configurations=2,
-                                                                            domain_configurations=2, robust=False))  # fmt: skip
+    options = TrackingOptions(case="A", path_configurations=2, domain_configurations=2, robust=False)
+    problem = Problem(pa10, bounds, load_task("paper_line"), options)
     gains = problem.gains(np.log([10.0, 30.0, 5.0, 3.0, 2.0]))
     reference = problem.inertia_reference
     np.testing.assert_allclose(gains.Kp[:4], 10.0 * reference[:4])

@@ -78,7 +78,7 @@ def test_shipped_file_loads_by_name_and_path_and_fits_the_pa10(shipped, pa10):
 
 
 def test_shipped_mass_and_inertia_ranges_cover_the_public_sets(shipped, pa10):
-    # The two public 7-DOF sets (pa10_parameters.md §2.1, §2.3): MHI in pa10_7ce, HuMAnS in pa10_7ce_humans;
+    # The two public 7-DOF sets (docs/model.md §2.1, §2.3): MHI in pa10_7ce, HuMAnS in pa10_7ce_humans;
     # the default tensors are the HuMAnS tensors times m_MHI/m_HuMAnS, so the HuMAnS tensors are the default
     # times the same ratio. OpenRAVE's link 5 (4.01 kg) and OpenHRP3's link 3 (3.52 kg) are the other values.
     humans = load_robot("pa10_7ce_humans")
@@ -95,7 +95,7 @@ def test_shipped_mass_and_inertia_ranges_cover_the_public_sets(shipped, pa10):
 
 
 def test_shipped_box_reaches_the_humans_gravity_torques(shipped, pa10):
-    # pa10_parameters.md §2.5: with the arm horizontal the sets disagree on S2 (-79.7 against -94.3 N m), E1
+    # docs/model.md §2.5: with the arm horizontal the sets disagree on S2 (-79.7 against -94.3 N m), E1
     # and the sign of the W1 torque (+0.33 against -1.08 N m). g(q) is a sum of per-link terms, each bilinear
     # in that link's mass factor and centre-of-mass offset, so the box's extremes are sums of per-link corners.
     humans = _gravity(load_robot("pa10_7ce_humans"), Q_HORIZONTAL)
@@ -119,7 +119,7 @@ def test_shipped_box_reaches_the_humans_gravity_torques(shipped, pa10):
 
 
 def test_shipped_friction_sensing_timing_and_start_ranges(shipped):
-    # HuMAnS placeholder viscous friction (README, pa10_parameters.md §3.5) is the upper end, zero the lower.
+    # HuMAnS placeholder viscous friction (README, docs/model.md §3.5) is the upper end, zero the lower.
     np.testing.assert_array_equal(np.array(shipped.viscous_Nm_s_per_rad)[:, 1], [10, 10, 5, 5, 2, 2, 2])
     np.testing.assert_array_equal(np.array(shipped.viscous_Nm_s_per_rad)[:, 0], 0.0)
     coulomb = np.array(shipped.coulomb_Nm)

@@ -1,4 +1,4 @@
-"""Emulator of the Mitsubishi PA10 servo-driver cabinet on its ARCNET link (arcnet_pa10.md §5).
+"""Emulator of the Mitsubishi PA10 servo-driver cabinet on its ARCNET link (docs/arcnet.md §5).
 
 Self-contained: it imports only the standard library and numpy, and knows nothing about gain tuning, so a
 runtime controller can use it alone.

@@ -1,4 +1,4 @@
-"""The PA10 servo-driver cabinet: the state machine, the watchdog, the replies (arcnet_pa10.md §2, §5).
+"""The PA10 servo-driver cabinet: the state machine, the watchdog, the replies (docs/arcnet.md §2, §5).
 
 A :class:`Cabinet` owns a simulation clock, seven drives (:class:`~.drives.DriveBank`) and a plant
 (:class:`~.plant.Plant`). Two calls move it:

@@ -4,7 +4,7 @@ Each drive runs at its own sampling period ``velocity_period_s`` (400 µs by def
 cabinet calls :meth:`DriveBank.compute_torque` with the measured joint velocities; the torque it returns is
 held over the tick (zero-order hold) while the plant integrates.
 
-Per axis, the latest 'C' status word (arcnet_pa10.md §2.4) selects:
+Per axis, the latest 'C' status word (docs/arcnet.md §2.4) selects:
 
 * brake bit 0x0001 set: the joint is held by its brake and the command is ignored (§5.7), torque 0;
 * servo bit 0x0002 clear: servo power off, torque 0 (§5.7);
@@ -47,7 +47,7 @@ DEFAULT_VELOCITY_KI_NM_PER_RAD = tuple(20.0 * kp for kp in DEFAULT_VELOCITY_KP_N
 class DriveSettings:
     """Settings of the seven servo drives.
 
-    The gains of the PA10 drives' internal velocity loop are not public (nothing in arcnet_pa10.md §0's
+    The gains of the PA10 drives' internal velocity loop are not public (nothing in docs/arcnet.md §0's
     sources gives them). The defaults are **this emulator's choice, not MHI data**: plausible values picked
     so that the sampled loop is stable and well damped over the PA10's joint inertias, about 0.0058 kg m²
     (axis 7) to about 7 kg m² (axis 1, arm stretched). With ``J`` the joint inertia, the loop crosses over

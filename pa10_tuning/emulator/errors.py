@@ -17,7 +17,7 @@ class EmulatorError(Exception):
 
 
 class ProtocolError(EmulatorError):
-    """A byte image or a message does not follow the PA10 ARCNET protocol (arcnet_pa10.md §1, §2).
+    """A byte image or a message does not follow the PA10 ARCNET protocol (docs/arcnet.md §1, §2).
 
     Attributes:
         reason: Short machine name of the failure (``"wrong_length"``, ``"long_packet"``, ...), used as a

@@ -1,6 +1,6 @@
 """The mechanics the cabinet drives: the :class:`Plant` protocol and a decoupled-inertia implementation.
 
-The cabinet reads the joint state for its replies (arcnet_pa10.md §2.6) and, once per drive tick, hands the
+The cabinet reads the joint state for its replies (docs/arcnet.md §2.6) and, once per drive tick, hands the
 drives' torques to :meth:`Plant.step`. Any object with this interface will do: the project's rigid-body
 plant (Pinocchio) implements it elsewhere; :class:`InertiaPlant` is the small one for tests and demos.
 """

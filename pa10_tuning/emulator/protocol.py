@@ -5,7 +5,7 @@ Three layers, each a pure function of its input:
 1. **Byte forms of one packet** (:class:`Packet` = SID, DID and the N data bytes):
 
    * the 256-byte COM20020 page image, ``[SID][DID][COUNT = 256 - N] ... data at COUNT..255``
-     (arcnet_pa10.md §1.1, §1.3): :func:`encode_page`, :func:`decode_page`;
+     (docs/arcnet.md §1.1, §1.3): :func:`encode_page`, :func:`decode_page`;
    * the Linux raw ``archdr`` image, ``[source][dest][offset[0] = 256 - N][offset[1]] + data`` (§1.5):
      :func:`encode_raw`, :func:`decode_raw`;
    * the compact datagram used on UDP, ``[SID][DID] + data``: :func:`encode_compact`, :func:`decode_compact`.

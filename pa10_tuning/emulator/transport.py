@@ -1,7 +1,7 @@
 """Transports between a controller and a :class:`~.cabinet.Cabinet`: in-process lockstep, and UDP in real time.
 
 Both sides see one interface, :class:`Link`: ``exchange(packet) -> reply or None``, one request and at most one
-reply, as on the real link (arcnet_pa10.md §2.10).
+reply, as on the real link (docs/arcnet.md §2.10).
 
 * :class:`LockstepLink`: deterministic and in-process. The packet is encoded to bytes (compact, page or raw
   form, §1), handed to :meth:`Cabinet.handle_frame`, and the reply decoded. Simulated time moves only with

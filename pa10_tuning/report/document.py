@@ -600,7 +600,7 @@ LIMITATIONS = (
     "Harmonic-drive compliance, measurement noise and velocity estimation are not modelled.",
     "Nothing in the proof keeps the arm away from kinematic or representation singularities: the certificate holds only while q(t) stays in the domain D_q of the bounds.",
     "The result is semi-global: it holds for initial errors up to r0 only, and its numbers depend on mixing metres, radians and radians per second in one norm.",
-    "A failed certificate is not a finding of instability: the bounds are conservative by many orders of magnitude (theory.md §8.3).",
+    "A failed certificate is not a finding of instability: the bounds are conservative by many orders of magnitude (docs/theory.md §8.3).",
 )
 
 

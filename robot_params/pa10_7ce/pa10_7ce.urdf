@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Mitsubishi PA10-7CE, toolkit default model (pa10_parameters.md section 5).
+<!-- Mitsubishi PA10-7CE, toolkit default model (docs/model.md §5).
   Kinematics: the chapter's standard-DH lengths d1=0.317, d3=0.450, d5=0.480, d7=0.070 m, twists +,-,+,-,+,-,0.
   Masses and centres of mass: MHI set (PA10-7C data reused on 7CE lengths, assumption A1); link 1 from OpenHRP3.
   Inertia tensors about the CoM: HuMAnS radii of gyration scaled to the MHI masses, Iyy/Izz swapped on links

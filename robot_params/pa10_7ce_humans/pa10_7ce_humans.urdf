@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Mitsubishi PA10-7CE with the HuMAnS (INRIA 2005) parameter set, for comparison (pa10_parameters.md section 2.3).
+<!-- Mitsubishi PA10-7CE with the HuMAnS (INRIA 2005) parameter set, for comparison (docs/model.md §2.3).
   Kinematics as pa10_7ce. Masses, CoMs and diagonal tensors verbatim from HuMAnS DynamicData.maple, the tensors
   read as inertia about the CoM (the only physically valid reading; HuMAnS itself uses them about the frame origin). -->
 <robot name="pa10_7ce_humans">

@@ -18,21 +18,21 @@ operating_limits_deg: [177, 94, 174, 137, 255, 165, 255]
 
 drives:
   # Chapter section 4.1: velocity loop at 400 us and current loop at 100 us inside the servo drives
-  # (not confirmed by any public source we could read, pa10_parameters.md section 3.6).
+  # (not confirmed by any public source we could read, docs/model.md §3.6).
   velocity_loop_period_s: 0.0004
   current_loop_time_constant_s: 0.0001
   # Public driver documentation (orca-robotics MhiPA10Arcnet): the arm stops after 6 ms without a command.
   watchdog_public_doc_s: 0.006
 
 friction:
-  # No identified public data exists (pa10_parameters.md section 3.5): zero by default.
+  # No identified public data exists (docs/model.md §3.5): zero by default.
   viscous_Nm_s_per_rad: [0, 0, 0, 0, 0, 0, 0]
   coulomb_Nm: [0, 0, 0, 0, 0, 0, 0]
 
 sources: >-
   Kinematics: as pa10_7ce (Campa et al. 2010 section 4.2). Masses, centres of mass and diagonal
   inertia tensors verbatim from siconos examples/Robotics/HuMAns_pa10/MapleCodeGeneration/DynamicData.maple
-  (00664d31, "Mitsubishi PA10-7CE", INRIA 2005), converted to the URDF link frames (pa10_parameters.md
+  (00664d31, "Mitsubishi PA10-7CE", INRIA 2005), converted to the URDF link frames (docs/model.md
   section 2.3). Rotor inertias: the MHI motor constants (HuMAnS gives none). Limits as pa10_7ce.
 
 assumptions:

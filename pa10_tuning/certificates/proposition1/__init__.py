@@ -1,14 +1,14 @@
-"""Stage 2: what Proposition 1 certifies for given model bounds, task and gains (theory.md §3-§6, §8, §10).
+"""Stage 2: what Proposition 1 certifies for given model bounds, task and gains (docs/theory.md §3-§6, §8, §10).
 
 Two modes:
 
 * ``paper``: the chapter as printed: P1 of (31) (so Eq. (33) is required), γ >= ρ(σ)/ε of Eq. (48),
-  ς variant A (a constant k_dJp), no null-space term (Proposition 1 excludes it, theory.md E17).
+  ς variant A (a constant k_dJp), no null-space term (Proposition 1 excludes it, docs/theory.md E17).
 * ``rigorous`` (default): the improved bound P1* of (D2) (Eq. (33) reported, not required), the
   factor 4 of (D6), ς variant B (k'_dJp |q̇|, D11) and the null-space extension E1 when the task
   has a secondary task.
 
-Diagonal gains with a per-joint α_j = K_i,jj / K_p,jj follow theory.md §8.1; the actual gains are
+Diagonal gains with a per-joint α_j = K_i,jj / K_p,jj follow docs/theory.md §8.1; the actual gains are
 split into a nominal part and an excess γ_j by strategy S1 (common nominal gain) or S2 (common
 margin), searched over. Scalar gains are the special case, computed by the same code.
 

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 class Analysis(ThetaParametrisation):
     """The θ-independent part of the certificate for one split; methods evaluate θ-dependent numbers.
 
-    Every attribute is an intermediate of theory.md §10's algorithm, steps 2-7.
+    Every attribute is an intermediate of docs/theory.md §10's algorithm, steps 2-7.
     """
 
     settings: AnalysisSettings
@@ -58,7 +58,7 @@ def analyse(
     split: Split,
     settings: AnalysisSettings,
 ) -> Analysis:
-    """Steps 2-7 of theory.md §10 for one split of the gains.
+    """Steps 2-7 of docs/theory.md §10 for one split of the gains.
 
     Args:
         constants: Model constants.

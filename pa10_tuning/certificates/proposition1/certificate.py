@@ -16,7 +16,7 @@ from .theta import ThetaPoint
 
 @dataclass(frozen=True, eq=False)
 class Certificate:
-    """What Proposition 1 certifies for a gain set, with every intermediate (theory.md §10).
+    """What Proposition 1 certifies for a gain set, with every intermediate (docs/theory.md §10).
 
     ``certified`` is True only when every required condition holds and the available excess gain
     γ_min is at least the required γ; False otherwise, including when the inner gains are unknown

@@ -35,7 +35,7 @@ class CertificateOptions:
         strategies: Split strategies to search (``S1``, ``S2``); uniform gains use ``scalar``.
         split_parameter: Fix the split parameter instead of searching it.
         reaching_factor: η̄' / η̄ for the reaching time T of (D7).
-        settings: Override the mode's :class:`AnalysisSettings` (for reproducing theory.md tables).
+        settings: Override the mode's :class:`AnalysisSettings` (for reproducing docs/theory.md tables).
     """
 
     mode: Mode = "rigorous"
@@ -69,13 +69,13 @@ def _assumptions(
         lines.append(
             f"q(t) stays in D_q for all t: the {domain.get('box_source', 'joint-limit')} box with "
             f"sigma_min(J) >= {domain['s_min']:g} and |cos beta| >= {domain['c_min']:g}; the analysis does "
-            "not ensure this (theory.md §7)."
+            "not ensure this (docs/theory.md §7)."
         )
     else:
-        lines.append("q(t) stays in the domain over which the model constants hold (theory.md §7).")
+        lines.append("q(t) stays in the domain over which the model constants hold (docs/theory.md §7).")
     lines.append(
         f"Continuous time: the implementation samples the RMRC at {gains.controller_period_s:g} s and the PI at "
-        f"{gains.inner_period_s:g} s; sampled-data effects are not covered (theory.md §8.3)."
+        f"{gains.inner_period_s:g} s; sampled-data effects are not covered (docs/theory.md §8.3)."
     )
     lines.append(
         "No friction, no torque saturation, no integrator wind-up; rigid links and joints (no harmonic-drive "
@@ -84,25 +84,25 @@ def _assumptions(
     if sampled is not None:
         lines.append(
             f"The model constants are sampled bounds ({sampled['samples']} configurations, seed {sampled['seed']}, "
-            "refined locally, with safety factors): estimates, not proofs (theory.md W4)."
+            "refined locally, with safety factors): estimates, not proofs (docs/theory.md W4)."
         )
     if task.nominal_initial_error > 0:
         lines.append(
-            f"Initial error |z(t0)| <= r0 = {task.r0:.4g} (semi-global result, theory.md §5.5): the task's bound on"
-            f" the deviation from the start state plus |z(t0)| = {task.nominal_initial_error:.4g} at rest on h(q0),"
+            f"Initial error |z(t0)| <= r0 = {task.r0:.4g} (semi-global result, docs/theory.md §5.5): the task's bound"
+            f" on the deviation from the start state plus |z(t0)| = {task.nominal_initial_error:.4g} at rest on h(q0),"
             " where the null-space term already asks for a joint velocity."
         )
     else:
-        lines.append(f"Initial error |z(t0)| <= r0 = {task.r0:g} (semi-global result, theory.md §5.5).")
+        lines.append(f"Initial error |z(t0)| <= r0 = {task.r0:g} (semi-global result, docs/theory.md §5.5).")
     if gains.null_space_gain > 0:
         if settings.null_space and task.has_null_space:
             lines.append(
-                f"The null-space term (λ = {gains.null_space_gain:g}) is covered by extension E1 (theory.md §6.5)."
+                f"The null-space term (λ = {gains.null_space_gain:g}) is covered by extension E1 (docs/theory.md §6.5)."
             )
         else:
             lines.append(
                 f"The null-space term (λ = {gains.null_space_gain:g}) used by the controller is NOT covered: "
-                "the chapter's Proposition 1 excludes it (theory.md E17)."
+                "the chapter's Proposition 1 excludes it (docs/theory.md E17)."
             )
     if settings.variant == "A" and analysis is not None and point is not None and domain is not None:
         speed = float(domain["joint_speed_bound_rad_s"])
@@ -110,9 +110,9 @@ def _assumptions(
         verdict = "holds" if needed <= speed else "FAILS"
         lines.append(
             f"Variant A treats |dJ†/dt| <= k_dJp as a constant, valid for |q̇| <= V̄ = {speed:.4g} rad/s;"
-            f" the a-posteriori check a_N + (b+1) σ = {needed:.4g} <= V̄ {verdict} (theory.md W1)."
+            f" the a-posteriori check a_N + (b+1) σ = {needed:.4g} <= V̄ {verdict} (docs/theory.md W1)."
         )
-    lines.append("|z| mixes m, rad and rad/s (SI); σ and the ultimate bound depend on that choice (theory.md W9).")
+    lines.append("|z| mixes m, rad and rad/s (SI); σ and the ultimate bound depend on that choice (docs/theory.md W9).")
     return tuple(lines)
 
 
@@ -178,7 +178,7 @@ def certify(
     options: CertificateOptions | None = None,
     robot: Robot | None = None,
 ) -> Certificate:
-    """Assess a gain set with Proposition 1 (theory.md §10).
+    """Assess a gain set with Proposition 1 (docs/theory.md §10).
 
     Args:
         bounds: The model bounds (or bare constants).

@@ -22,7 +22,7 @@ from ...task import Task
 
 @dataclass(frozen=True)
 class ModelConstants:
-    """The model constants of theory.md §1 (SI).
+    """The model constants of docs/theory.md §1 (SI).
 
     Attributes:
         lambda_min_M, lambda_max_M: λm, λM [kg m^2].
@@ -31,7 +31,7 @@ class ModelConstants:
         k_J, k_Jp: Eqs. (5), (6).
         k_dJp: Eq. (7), variant A (valid for |q̇| <= V̄) [1/s].
         k_dJp_rate: k'_dJp of (7'), variant B [s].
-        k_H: theory.md (D13), needed by E1.
+        k_H: docs/theory.md (D13), needed by E1.
     """
 
     lambda_min_M: float
@@ -46,7 +46,7 @@ class ModelConstants:
     k_H: float = 0.0
 
     def __post_init__(self) -> None:
-        # theory.md §10, step 1.
+        # docs/theory.md §10, step 1.
         for name in ("lambda_min_M", "lambda_max_M", "k_M", "k_J", "k_Jp"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -58,7 +58,7 @@ class ModelConstants:
         if self.lambda_max_M < self.lambda_min_M:
             raise InputError("constants.lambda_max_M", self.lambda_max_M, f">= lambda_min_M = {self.lambda_min_M}")
         if self.k_M < self.lambda_max_M:
-            raise InputError("constants.k_M", self.k_M, f">= lambda_max_M = {self.lambda_max_M} (theory.md W11)")
+            raise InputError("constants.k_M", self.k_M, f">= lambda_max_M = {self.lambda_max_M} (docs/theory.md W11)")
 
     @classmethod
     def from_bounds(cls, bounds: ModelBounds) -> ModelConstants:
@@ -71,9 +71,9 @@ class TaskConstants:
     """What the certificate needs of the task and the secondary task.
 
     Attributes:
-        B_v, B_a: sup |ẋ_d| [SI/s], sup |ẍ_d| [SI/s^2] (theory.md §6.5).
+        B_v, B_a: sup |ẋ_d| [SI/s], sup |ẍ_d| [SI/s^2] (docs/theory.md §6.5).
         r0: Bound on |z(t0)| (SI).
-        c0, h0: E1 constants (theory.md §6.5), zero without a null-space term.
+        c0, h0: E1 constants (docs/theory.md §6.5), zero without a null-space term.
         nominal_initial_error: The part of r0 that is |z(t0)| at rest on h(q0) (0 when not computed).
     """
 
@@ -96,7 +96,7 @@ class TaskConstants:
 
 
 def nominal_initial_error(robot: Robot, task: Task, gains: GainSet) -> float:
-    """|z(t0)| at rest on the start pose h(q0) (theory.md §5.5).
+    """|z(t0)| at rest on the start pose h(q0) (docs/theory.md §5.5).
 
     x̃(t0) = 0 and ξ(t0) = 0, but ṽ(t0) = v_d(t0) = J†(q0) ẋ_d(0) + (I - J†J) q̇0(q0): the cycloid starts at
     rest, the null-space term of Eq. (55) does not, so z(t0) is not zero when λ > 0.

@@ -11,12 +11,12 @@ from .settings import AnalysisSettings
 def disturbance_coefficients(
     constants: ModelConstants, task: TaskConstants, k_K: Any, alpha_max: Any, settings: AnalysisSettings
 ) -> dict[str, Any]:
-    """ς0, ς1, ς2 of Eq. (26) by theory.md (D14); variant A reduces to (D10), B to (D11) without E1.
+    """ς0, ς1, ς2 of Eq. (26) by docs/theory.md (D14); variant A reduces to (D10), B to (D11) without E1.
 
     They bound the disturbance d of Eq. (25): |d| <= ς2 |z|^2 + ς1 |z| + ς0.
 
     ``a = k_Jp B_v``, ``b = k_Jp k_K``; with E1, ``a_N = a + c0`` and
-    ``c1 = c0 (k'_dJp k_J + k_Jp k_H) + h0``. α is α_max for per-joint gains (theory.md §8.1).
+    ``c1 = c0 (k'_dJp k_J + k_Jp k_H) + h0``. α is α_max for per-joint gains (docs/theory.md §8.1).
     Plain arithmetic only, so k_K and α_max may be floats or casadi expressions (the synthesis NLP).
     """
     c = constants

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 
 def _block_eigenvalues(p: np.ndarray, r: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues (min, max) of symmetric 2x2 blocks [[p, r], [r, t]], closed form (theory.md §3)."""
+    """Eigenvalues (min, max) of symmetric 2x2 blocks [[p, r], [r, t]], closed form (docs/theory.md §3)."""
     root = np.sqrt((p - t) ** 2 + 4 * r**2)
     high = 0.5 * (p + t + root)
     # λmin = det / λmax avoids the cancellation of (p + t - root) when λmin << λmax.
@@ -27,11 +27,11 @@ def _block_eigenvalues(p: np.ndarray, r: np.ndarray, t: np.ndarray) -> tuple[np.
 
 
 def lyapunov_bounds(lambda_m: float, lambda_M: float, split: Split) -> dict[str, Any]:
-    """λ1 and λ2 of Eq. (30) and Eq. (31), printed and improved, with the matrices (theory.md §3, §8.1).
+    """λ1 and λ2 of Eq. (30) and Eq. (31), printed and improved, with the matrices (docs/theory.md §3, §8.1).
 
     Lyapunov function Eq. (29) regrouped as (D1); λ1 <= V/|z|^2 <= λ2.
 
-    The printed P1 is the chapter's, generalised to per-joint α as in theory.md §8.1:
+    The printed P1 is the chapter's, generalised to per-joint α as in docs/theory.md §8.1:
     ``[[1/2, 0, 0], [0, min_j α_j p_j + α_min^2 λm / 2, -α_max λM / 2], [0, ., λm / 2]]``.
     The improved bound takes the per-joint blocks ``B_j^-`` of (D2); λ2 the blocks ``B_j^+``.
 
@@ -69,7 +69,7 @@ def lyapunov_bounds(lambda_m: float, lambda_M: float, split: Split) -> dict[str,
 
 
 def condition_33(lambda_m: float, lambda_M: float, split: Split, required: bool) -> Condition:
-    """Eq. (33), strict: the printed P1 > 0 (theory.md §3, E8), generalised to per-joint α (§8.1).
+    """Eq. (33), strict: the printed P1 > 0 (docs/theory.md §3, E8), generalised to per-joint α (§8.1).
 
     Scalar gains: ``k_i < 2 k_p^2 λm / (λM^2 - λm^2)``. Per joint:
     ``(α_max^2 λM^2 - α_min^2 λm^2) / 2 < λm min_j α_j p_j``; the two agree for uniform gains.
@@ -90,7 +90,7 @@ def nominal_decay(
     """λ3 = λmin(Q) of Eq. (36)-(38) in closed form (D3), and condition Eq. (39).
 
     ``Q = [[λmin(K), 0, -k_J/2], [0, α k_i, 0], [-k_J/2, 0, k_p]]`` with ``k_p -> min_j p_j`` and
-    ``α k_i -> min_j α_j^2 p_j`` (theory.md §8.1). (39), ``λmin(K) k_p > k_J^2 / 4``, is necessary and
+    ``α k_i -> min_j α_j^2 p_j`` (docs/theory.md §8.1). (39), ``λmin(K) k_p > k_J^2 / 4``, is necessary and
     sufficient for Q > 0.
     """
     p_min, q_xi = split.p_min, split.q_xi

@@ -13,7 +13,7 @@ MODES: tuple[Mode, ...] = ("paper", "rigorous")
 
 @dataclass(frozen=True)
 class AnalysisSettings:
-    """Which bounds the analysis uses (theory.md §10, suggested modes).
+    """Which bounds the analysis uses (docs/theory.md §10, suggested modes).
 
     Attributes:
         lyapunov: ``printed`` (P1 of (31), needs (33)) or ``improved`` (P1* of (D2), per-joint blocks).

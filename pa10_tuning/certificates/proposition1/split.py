@@ -20,7 +20,7 @@ SPLIT_FRACTIONS = np.linspace(0.01, 0.99, 99)
 
 @dataclass(frozen=True, eq=False)
 class Split:
-    """An analysis split of the actual PI gains: ``K_p = P + Γ``, ``K_i = A K_p`` (theory.md §8.1).
+    """An analysis split of the actual PI gains: ``K_p = P + Γ``, ``K_i = A K_p`` (docs/theory.md §8.1).
 
     Attributes:
         alpha: α_j = K_i,jj / K_p,jj [1/s], (n,).
@@ -56,7 +56,7 @@ class Split:
 
     @classmethod
     def from_gains(cls, Kp: np.ndarray, Ki: np.ndarray, strategy: str, parameter: float) -> Split:
-        """Split the actual gains: S1 ``p_j = parameter``; S2 ``γ_j = parameter`` (theory.md §8.1)."""
+        """Split the actual gains: S1 ``p_j = parameter``; S2 ``γ_j = parameter`` (docs/theory.md §8.1)."""
         alpha = Ki / Kp
         if strategy in ("S1", "scalar"):
             nominal = np.full_like(Kp, parameter)
@@ -142,7 +142,7 @@ def search_split(
     strategies: tuple[str, ...] = ("S1", "S2"),
     theta: float | None = None,
 ) -> tuple[SplitOutcome, dict[str, SplitOutcome]]:
-    """Search the split parameter in (0, min_j K_p,jj) for each strategy (theory.md §5.6, §8.1).
+    """Search the split parameter in (0, min_j K_p,jj) for each strategy (docs/theory.md §5.6, §8.1).
 
     The grid is over the smallest nominal gain p_min that the split leaves (S1: the common p; S2:
     min K_p - γ̂): 99 values from 1 % to 99 % of min K_p, plus 40 log-spaced values from the (39)

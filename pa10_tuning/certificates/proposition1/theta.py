@@ -18,7 +18,7 @@ from .settings import AnalysisSettings
 
 @dataclass(frozen=True)
 class ThetaPoint:
-    """Proposition 1's numbers at one θ = ε ς2 / λ3 in (0, 1) (theory.md §5.4).
+    """Proposition 1's numbers at one θ = ε ς2 / λ3 in (0, 1) (docs/theory.md §5.4).
 
     Attributes:
         theta, epsilon: θ and ε = θ λ3 / ς2 (49).
@@ -133,7 +133,7 @@ class ThetaParametrisation:
         return optimize.brentq(lambda t: self.eta_bar(t) - self.r0, low, high, xtol=1e-300, rtol=1e-15, maxiter=500)
 
     def optimal_theta(self) -> ThetaPoint:
-        """The θ minimising γ_req(θ) and the numbers there (theory.md §5.4).
+        """The θ minimising γ_req(θ) and the numbers there (docs/theory.md §5.4).
 
         For η̄(θ) <= r0, σ is constant and γ_req decreases; beyond, the minimum is where the slope
         numerator vanishes (bracketed on a log grid, then Brent's root finder to machine precision),
@@ -153,7 +153,7 @@ class ThetaParametrisation:
         return self.at(previous)
 
     def smallest_feasible_theta(self, gamma: float) -> ThetaPoint | None:
-        """The smallest θ with γ_req(θ) <= γ (best ultimate bound for this γ), or None (theory.md §5.4)."""
+        """The smallest θ with γ_req(θ) <= γ (best ultimate bound for this γ), or None (docs/theory.md §5.4)."""
         best = self.optimal_theta()
         if best.gamma_required > gamma:
             return None
