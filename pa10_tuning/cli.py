@@ -32,6 +32,29 @@ def _angles(text: str) -> np.ndarray:
         raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of angles [rad]") from exc
 
 
+def _angles_deg(text: str) -> np.ndarray:
+    try:
+        values = np.deg2rad(np.array([float(v) for v in text.split(",")], dtype=float))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of angles [deg]") from exc
+    if not np.all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected finite angles [deg]")
+    return values
+
+
+def _displacement(text: str) -> dict[str, float]:
+    moves: dict[str, float] = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        try:
+            moves[key.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not np.isfinite(moves.get(key.strip(), np.nan)):
+            raise argparse.ArgumentTypeError(f"{item!r}: expected coordinate=value, e.g. y=0.2 [m] or alpha=0.26 [rad]")
+    return moves
+
+
 def _add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default="pa10_7ce", help="shipped robot name or path to a URDF/robot folder")
     parser.add_argument(
@@ -182,7 +205,10 @@ def _build_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="the whole pipeline: bounds, certify, tune, simulate, gain files, report")
     _add_robot_arguments(run)
-    run.add_argument("--task", default="paper_line", help="task file or shipped task name (default paper_line)")
+    run.add_argument(
+        "--task", default=None,
+        help="task file or shipped task name (default: paper_line on the PA10, else one written by 'task' for the arm)",
+    )  # fmt: skip
     run.add_argument("--out", type=Path, default=None, help="output folder (default reports/<robot>/)")
     run.add_argument("--samples", type=int, default=100_000, help="bounds samples (default 100000)")
     run.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
@@ -192,6 +218,22 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=int, default=None, help="processes for bounds and campaign (default: all)")
     _add_engine_argument(run)
     run.set_defaults(handler=_run_pipeline)
+
+    task = commands.add_parser("task", help="write a checked cycloid task file for any arm")
+    _add_robot_arguments(task)
+    task.add_argument(
+        "--from-configuration", type=_angles_deg, default=None,
+        help="start configuration [deg, comma-separated, as in task files] (default: searched, see README)",
+    )  # fmt: skip
+    task.add_argument(
+        "--displacement", type=_displacement, default=None,
+        help="moves as coordinate=value pairs [m or rad], e.g. y=0.2,alpha=0.26 (default y=0.2 and alpha=15 deg)",
+    )  # fmt: skip
+    task.add_argument("--duration-s", type=float, default=20.0, help="duration of the cycloid [s] (default 20)")
+    task.add_argument("--name", default=None, help="task name (default <robot>_cycloid)")
+    task.add_argument("--seed", type=int, default=0, help="seed of the start-configuration search (default 0)")
+    task.add_argument("--out", type=Path, required=True, help="task file to write (YAML)")
+    task.set_defaults(handler=_run_task)
 
     report = commands.add_parser("report", help="re-render the report of a run folder from its saved results")
     report.add_argument("--from", dest="source", type=Path, required=True, help="folder written by 'run'")
@@ -258,10 +300,14 @@ def _run_verify(args: argparse.Namespace) -> int:
 
     bounds = ModelBounds.load(args.bounds)
     gains, task = load_gains(args.gains), load_task(args.task)
-    robot = check_same_robot(bounds, task.robot, "the task", task.source)
-    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source) or robot or robot_of_bounds(bounds)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source, task.fits)
+    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source, gains.fits) or robot
+    robot = robot or robot_of_bounds(bounds)
     if robot is None:
         raise InputError("--bounds", args.bounds, "a bounds file whose robot files are still where it says")
+    from .taskfit import check_fits
+
+    check_fits(robot, task, gains, s_min=bounds.domain.s_min, c_min=bounds.domain.c_min)
     options = VerifyOptions(
         case=_default_case(gains, args.case),  # type: ignore[arg-type]
         configurations=args.configurations, task_configurations=args.task_configurations, seed=args.seed,
@@ -303,7 +349,7 @@ def _run_tune(args: argparse.Namespace) -> int:
     )
     bounds = ModelBounds.load(args.bounds)
     task = load_task(args.task)
-    check_same_robot(bounds, task.robot, "the task", task.source)
+    check_same_robot(bounds, task.robot, "the task", task.source, task.fits)
     result = synthesize(bounds, task, options)
     print(format_synthesis(result))
     out_dir = args.out_dir if args.out_dir is not None else Path("reports") / str(bounds.robot["name"]) / "gains"
@@ -326,9 +372,12 @@ def _run_tune_tracking(args: argparse.Namespace) -> int:
 
     bounds = ModelBounds.load(args.bounds)
     task = load_task(args.task)
-    robot = check_same_robot(bounds, task.robot, "the task", task.source) or robot_of_bounds(bounds)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source, task.fits) or robot_of_bounds(bounds)
     if robot is None:
         raise InputError("--bounds", args.bounds, "a bounds file whose robot files are still where it says")
+    from .taskfit import check_fits
+
+    check_fits(robot, task, s_min=bounds.domain.s_min, c_min=bounds.domain.c_min)
     options = TrackingOptions(
         case=args.case, orientation_weight_m=args.orientation_weight_m,
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
@@ -367,6 +416,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     from .robot import load_robot
     from .simulation import SimulationOptions, format_summary, simulate
     from .task import load_task
+    from .taskfit import check_fits
 
     if args.campaign is not None or args.campaign_row is not None:
         return _rerun_campaign_row(args)
@@ -375,6 +425,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
             raise InputError(name, None, "a gain file and a task file (or --campaign DIR --campaign-row K)")
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
+    check_fits(robot, task, gains)
     case = _default_case(gains, args.case)
     n = robot.n_joints
     for name, values in (("--viscous", args.viscous), ("--coulomb", args.coulomb), ("--offset-deg", args.offset_deg)):
@@ -421,11 +472,13 @@ def _run_campaign(args: argparse.Namespace) -> int:
     from .gains import load_gains
     from .robot import load_robot
     from .task import load_task
+    from .taskfit import check_fits
     from .uncertainty import load_uncertainty
 
     gains, task = load_gains(args.gains), load_task(args.task)
     uncertainty = load_uncertainty(args.uncertainty)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
+    check_fits(robot, task, gains)
     uncertainty.check_robot(robot)
     spec = CampaignSpec(
         runs=args.runs, case=_default_case(gains, args.case), duration_s=args.duration_s, seed=args.seed,
@@ -523,12 +576,9 @@ def _run_control(args: argparse.Namespace) -> int:
 def _run_pipeline(args: argparse.Namespace) -> int:
     from .pipeline import PipelineOptions, run_pipeline
 
-    if args.tip_frame is not None:
-        raise InputError(
-            "--tip-frame", args.tip_frame, "no tip-frame override for 'run' (put tip_frame in the robot's sidecar)"
-        )
     options = PipelineOptions(
         robot=args.robot,
+        tip_frame=args.tip_frame,
         task=args.task,
         out_dir=args.out,
         samples=args.samples,
@@ -541,6 +591,25 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     )
     out = run_pipeline(options)
     print(f"report: {out / 'report.html'} and {out / 'report.pdf'}")
+    return 0
+
+
+def _run_task(args: argparse.Namespace) -> int:
+    import yaml
+
+    from .fileio import write_atomic
+    from .robot import load_robot
+    from .taskfit import make_task
+
+    robot = load_robot(args.robot, tip_frame=args.tip_frame)
+    document, fit = make_task(
+        robot, start_configuration_rad=args.from_configuration, displacement=args.displacement,
+        duration_s=args.duration_s, name=args.name, seed=args.seed,
+    )  # fmt: skip
+    header = f"# Written by 'pa10-tune task --robot {robot.spec}'. Schema: pa10_tuning task, version 1 (README).\n"
+    write_atomic(args.out, header + yaml.safe_dump(document, sort_keys=False, allow_unicode=True, width=110))
+    print(f"task {document['name']} for {robot.name}: {fit.describe()}")
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -36,6 +36,7 @@ import yaml
 
 from .errors import SchemaError
 from .fileio import yaml_number
+from .task import is_robot_name, robot_names
 
 GAINS_SCHEMA = "pa10_tuning.gains"
 GAINS_SCHEMA_VERSION = 1
@@ -71,6 +72,12 @@ class GainSet:
     source: str = ""
     notes: tuple[str, ...] = field(default=())
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    robots: tuple[str, ...] = field(default=())
+
+    @property
+    def fits(self) -> tuple[str, ...]:
+        """Names of the robots these gains are written for (``robots``, else the robot's own name)."""
+        return self.robots or ((self.robot,) if is_robot_name(self.robot) else ())  # a path names no model
 
     @property
     def inner_gains_known(self) -> bool:
@@ -114,6 +121,7 @@ class GainSet:
             "schema_version": GAINS_SCHEMA_VERSION,
             "name": self.name,
             "robot": self.robot,
+            **({"robots": list(self.robots)} if self.robots else {}),
             "description": self.description,
             "outer_loop": {"K_per_s": [float(v) for v in np.diag(self.K)] if diagonal else self.K.tolist()},
             "inner_loop": {
@@ -237,6 +245,7 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         controller_period_s=controller_period,
         null_space_gain=float(gain),
         robot=str(data.get("robot") or ""),
+        robots=robot_names(data.get("robots"), f"{source}: robots"),
         description=str(data.get("description") or ""),
         source=source,
         notes=tuple(str(n).strip() for n in notes),

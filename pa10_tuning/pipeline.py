@@ -26,13 +26,14 @@ from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_m
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
 from .errors import InputError
-from .fileio import jsonable, package_versions, write_json_atomic
+from .fileio import jsonable, package_versions, write_atomic, write_json_atomic
 from .gainfiles import write_gain_files
 from .gains import GainSet, load_gains
 from .robot import Robot, load_robot
 from .simulation import SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
-from .task import load_task
+from .task import Task, load_task
+from .taskfit import check_fits, make_task
 
 RESULTS_SCHEMA = "pa10_tuning.run"
 #: Viscous friction placeholders of HuMAnS (docs/model.md §3.5), for the damped Case A run.
@@ -45,7 +46,9 @@ class PipelineOptions:
 
     Attributes:
         robot: Robot name or path (default the PA10-7CE).
-        task: Task file or shipped name (default ``paper_line``).
+        tip_frame: Controlled frame, overriding the sidecar's (None: the sidecar's or the URDF's last).
+        task: Task file or shipped name; None: ``paper_line`` when it fits the robot, else a task written
+            for the robot by :func:`pa10_tuning.taskfit.make_task` (saved as ``task.yaml`` in the output).
         out_dir: Output folder; default ``reports/<robot>/``.
         samples, seed, workers: Bounds sampling.
         duration_s: Simulated time; default the task's duration.
@@ -60,7 +63,8 @@ class PipelineOptions:
     """
 
     robot: str = "pa10_7ce"
-    task: str = "paper_line"
+    tip_frame: str | None = None
+    task: str | None = None
     out_dir: str | Path | None = None
     samples: int = 100_000
     seed: int = 0
@@ -105,15 +109,30 @@ def _is_pa10(robot: Robot) -> bool:
     return robot.name.startswith("pa10") and robot.n_joints == 7 and robot.task_dim == 6
 
 
+def _task_for(robot: Robot, task: str | None, out: Path) -> Task:
+    """The task file given, else ``paper_line`` when it fits the robot, else one written for the robot."""
+    if task is not None:
+        return load_task(task)
+    default = load_task("paper_line")
+    if robot.name in default.fits:
+        return default
+    import yaml
+
+    document, _ = make_task(robot)
+    path = write_atomic(out / "task.yaml", yaml.safe_dump(document, sort_keys=False, allow_unicode=True, width=110))
+    return load_task(path)
+
+
 def run_pipeline(options: PipelineOptions | None = None) -> Path:
     """Run every stage; return the output folder (which holds ``results.json`` and the report)."""
     from .report import render_report
 
     options = options or PipelineOptions()
     started = time.perf_counter()
-    robot = load_robot(options.robot)
-    task = load_task(options.task)
+    robot = load_robot(options.robot, tip_frame=options.tip_frame)
     out = Path(options.out_dir) if options.out_dir is not None else Path("reports") / robot.name
+    task = _task_for(robot, options.task, out)
+    task_fit = check_fits(robot, task)  # before any work: a task for another arm is refused here
     tracking_stages = 4 if (_is_pa10(robot) and options.tracking_evaluations) else 0
     stages = _Stages((8 if options.campaign_runs else 7) + tracking_stages, options.progress)
     results: dict[str, Any] = {
@@ -121,7 +140,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         "schema_version": 1,
         "inputs": {
             "robot": robot.provenance() | {"sources": robot.sources, "assumptions": dict(robot.assumptions)},
-            "task": task.describe(),
+            "task": task.describe() | {"fit": task_fit.to_json()},
             "samples": options.samples,
             "seed": options.seed,
         },

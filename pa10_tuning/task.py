@@ -9,6 +9,7 @@ null-space gain λ of the gain file, the E1 constants c0 and h0.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,7 +85,8 @@ class Task:
 
     Attributes:
         name: Task name.
-        robot: Name of the robot the task is written for.
+        robot: Name (or path) of the robot the task is written for.
+        robots: Names of the robot models the task fits (the same kinematic chain; default ``(robot,)``).
         duration_s: T of Eq. (54) [s]; also the RMS window of the chapter's Table 3.
         start_configuration_rad: q0 [rad], (n,); the trajectory starts at the pose h(q0).
         displacement: ``s_f - s_i`` per moving task coordinate [m or rad]; the others stay constant.
@@ -103,6 +105,12 @@ class Task:
     description: str = ""
     assumptions: tuple[str, ...] = field(default=())
     source: str = ""
+    robots: tuple[str, ...] = field(default=())
+
+    @property
+    def fits(self) -> tuple[str, ...]:
+        """Names of the robots this task is written for (``robots``, else the robot's own name)."""
+        return self.robots or ((self.robot,) if is_robot_name(self.robot) else ())  # a path names no model
 
     def displacement_vector(self, task_coordinates: tuple[str, ...]) -> np.ndarray:
         """Δ = s_f - s_i in the order of ``task_coordinates``, (m,)."""
@@ -140,6 +148,7 @@ class Task:
         return {
             "name": self.name,
             "robot": self.robot,
+            "robots": list(self.fits),
             "source": self.source,
             "duration_s": self.duration_s,
             "displacement": dict(self.displacement),
@@ -226,6 +235,7 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
     assumptions = data.get("assumptions") or []
     if not isinstance(assumptions, list):
         raise SchemaError(f"{where}assumptions", assumptions, "a list of sentences")
+    robots = robot_names(data.get("robots"), f"{where}robots")
     return Task(
         name=str(data.get("name", Path(source).stem)),
         robot=str(data.get("robot", "")),
@@ -237,7 +247,25 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
         description=str(data.get("description", "")),
         assumptions=tuple(str(a).strip() for a in assumptions),
         source=source,
+        robots=robots,
     )
+
+
+def is_robot_name(text: str) -> bool:
+    """True for a plain robot name (``pa10_7ce``), False for a path (``.``, ``../arm/robot.yaml``) or nothing."""
+    return bool(re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_-]*", text or ""))
+
+
+def robot_names(value: Any, where: str) -> tuple[str, ...]:
+    """The ``robots`` list of a task or gain file: plain robot names (letters, digits, ``_``, ``-``, ``.``)."""
+    if value is None:
+        return ()
+    if not isinstance(value, list) or not value:
+        raise SchemaError(where, value, "a non-empty list of robot names (for example [pa10_7ce])")
+    for name in value:
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", name):
+            raise SchemaError(where, name, "a plain robot name: letters, digits, '_', '-' or '.'")
+    return tuple(value)
 
 
 def load_task(path: str | Path) -> Task:

@@ -74,8 +74,8 @@ def test_every_cited_label_exists():
 def test_no_citation_names_a_document_outside_the_repository():
     stale = []
     for path in _citing_files():
-        if path.parent.name == "docs" and path.parent.parent == ROOT:
-            continue
+        if (path.parent.name == "docs" and path.parent.parent == ROOT) or path == Path(__file__).resolve():
+            continue  # the documents themselves, and this test's own patterns
         for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
             if OLD_NAMES.search(line) or "shared/reference" in line:
                 stale.append(f"{path.relative_to(ROOT)}:{number}")

@@ -3,6 +3,7 @@ schema: pa10_tuning.gains
 schema_version: 1
 name: paper_case_a
 robot: pa10_7ce
+robots: [pa10_7ce, pa10_7ce_humans]   # the models it fits: one kinematic chain, two inertial parameter sets
 description: The chapter's experimental gains for Case A (both loops in the control computer, 10 ms).
 outer_loop:
   K_per_s: [40, 50, 40, 12, 12, 12]           # K = diag{40, 50, 40, 12, 12, 12}

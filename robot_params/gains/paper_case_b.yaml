@@ -3,6 +3,7 @@ schema: pa10_tuning.gains
 schema_version: 1
 name: paper_case_b
 robot: pa10_7ce
+robots: [pa10_7ce, pa10_7ce_humans]   # the models it fits: one kinematic chain, two inertial parameter sets
 description: The chapter's experimental gains for Case B (RMRC at 10 ms, velocity PI inside the drives).
 outer_loop:
   K_per_s: [24, 24, 24, 8, 8, 8]              # K = diag{24, 24, 24, 8, 8, 8}

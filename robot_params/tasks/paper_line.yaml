@@ -4,6 +4,7 @@ schema: pa10_tuning.task
 schema_version: 1
 name: paper_line
 robot: pa10_7ce
+robots: [pa10_7ce, pa10_7ce_humans]   # the models it fits: one kinematic chain, two inertial parameter sets
 description: >-
   The end effector moves along the base Y axis while turning about the base Z axis: y and alpha follow
   the cycloid of Eq. (54); x, z, beta and gamma stay constant. The secondary task keeps the joints near

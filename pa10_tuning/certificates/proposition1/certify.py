@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -287,18 +287,29 @@ def robot_of_bounds(bounds: ModelBounds) -> Robot | None:
     return robot if robot.model_hash == bounds.model_hash else None
 
 
-def check_same_robot(bounds: ModelBounds, robot_spec: str, field_name: str, relative_to: str = "") -> Robot | None:
+def check_same_robot(
+    bounds: ModelBounds, robot_spec: str, field_name: str, relative_to: str = "", fits: Sequence[str] = ()
+) -> Robot | None:
     """Raise :class:`InputError` if ``robot_spec`` (a name or path) is not the robot of ``bounds``.
 
+    A task or gain file that lists the bounds' robot among the models it fits (``fits``, its ``robots``
+    key) is accepted for it: one kinematic chain, other inertial parameters.
+
     Returns:
-        The robot loaded from ``robot_spec`` (None when no robot is named).
+        The robot of the bounds when ``fits`` names it, else the robot loaded from ``robot_spec`` (None
+        when no robot is named).
     """
     from pathlib import Path
 
     from ...robot import load_robot
 
+    name = str(bounds.robot.get("name") or "")
+    if name and name in fits:
+        return robot_of_bounds(bounds)
     if not robot_spec:
         return None
+    if fits and name and "/" not in robot_spec and not robot_spec.endswith((".urdf", ".yaml")):
+        raise InputError(f"{field_name}: robots", list(fits), f"a file written for robot '{name}' (the bounds' robot)")
     spec = robot_spec
     if relative_to and not Path(spec).is_absolute() and (Path(relative_to).parent / spec).exists():
         spec = str(Path(relative_to).parent / spec)
@@ -326,10 +337,14 @@ def certify_files(
     bounds = ModelBounds.load(bounds_path)
     gains = load_gains(gains_path)
     task = load_task(task_path)
-    robot = check_same_robot(bounds, task.robot, "the task", task.source)
-    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source) or robot
+    robot = check_same_robot(bounds, task.robot, "the task", task.source, task.fits)
+    robot = check_same_robot(bounds, gains.robot, "the gains", gains.source, gains.fits) or robot
     n, m = int(bounds.robot["n_joints"]), len(bounds.robot["task_coordinates"])
     gains.check_dimensions(n, m)
+    if robot is not None:  # the task's path on this arm: inside the limits, away from singularities
+        from ...taskfit import check_fits
+
+        check_fits(robot, task, gains, s_min=bounds.domain.s_min, c_min=bounds.domain.c_min, check_names_too=False)
     if task.start_configuration_rad.size != n:
         raise InputError(f"{task.source}: start_configuration_deg", task.start_configuration_rad.size, f"{n} angles")
     task.displacement_vector(tuple(bounds.robot["task_coordinates"]))
