@@ -14,6 +14,11 @@ Per period k, with the state q_k, q̇_k decoded from the cabinet's reply:
 
 The command computed from the reply of period k is sent at period k + 1: one period of computation
 delay, as the sampled-data check assumes.
+
+A session (:func:`run_session`, docs/arcnet.md §2.10): optionally 'A' for every axis, then 'S'; optionally a
+'C' with brakes on and servo off that only reads where the arm is, refused (:class:`StartPoseError`) when it
+is not at the task's q0; then one 'C' per period, every reply checked for alarms, an uncontrollable arm and
+servos switched off (§2.7); finally 'E'.
 """
 
 from __future__ import annotations
@@ -27,10 +32,13 @@ import numpy as np
 from scipy.linalg import lapack
 
 from .emulator import (
+    BRAKE,
+    POWER_OFF,
     SERVO_COMM_TIMEOUT,
     SERVO_ON,
     TORQUE_MODE,
     UNCONTROLLABLE,
+    ClearAlarm,
     ControlCommand,
     ControlReply,
     EmulatorError,
@@ -50,6 +58,11 @@ from .task import Task, cycloid
 
 Case = Literal["A", "B"]
 _ALARM_BITS = ALARM_CODE_MASK | UNCONTROLLABLE
+_STOP_BITS = _ALARM_BITS | POWER_OFF
+#: The shipped task whose start configuration is the arm's home configuration (:func:`home_configuration`).
+HOME_TASK = "paper_line"
+#: Default largest joint deviation from the task's q0 at which a session may start [rad] (:func:`run_session`).
+DEFAULT_START_TOLERANCE_RAD = 0.01
 _cholesky_solve = lapack.dposv  # (J Jᵀ) y = r by Cholesky: a direct LAPACK call, no numpy.linalg wrapper
 
 
@@ -59,6 +72,40 @@ class LinkError(ToolkitError):
 
 class LostReply(LinkError):
     """No reply came to a 'C' command (lost on the way there or back, or the cabinet dropped it)."""
+
+
+class StartPoseError(InputError):
+    """The arm is not at the task's start configuration q0: the first command would be a step (§2.10)."""
+
+
+def home_configuration(robot: Robot, s_min: float = 0.1) -> np.ndarray:
+    """The arm's home configuration [rad], (n,): where ``pa10-tune emulate`` starts the arm without a task.
+
+    It is the start configuration q0 of the shipped task :data:`HOME_TASK` (paper_line:
+    (-45, -45, 25, -90, -50, 85, -70) deg), the toolkit's choice (MHI's own home pose is not public): inside
+    the joint limits and away from singularities, so that the RMRC of Eq. (13) is defined there, unlike q = 0,
+    the stretched arm, where J loses rank.
+
+    Args:
+        robot: The arm.
+        s_min: Smallest admissible σ_min(J) at home (the bounds' default).
+
+    Raises:
+        InputError: That configuration does not fit this robot (other joint count, outside its limits, or
+            σ_min(J) < ``s_min``): give the start configuration explicitly (a task).
+    """
+    from .task import load_task
+
+    q = load_task(HOME_TASK).start_configuration_rad.copy()
+    where = f"the home configuration (q0 of {HOME_TASK}) of robot {robot.name}"
+    if q.shape != (robot.n_joints,) or not np.all((robot.lower_limit_rad <= q) & (q <= robot.upper_limit_rad)):
+        raise InputError("--task", None, f"a task whose q0 to start at: {where} is not within its joint limits")
+    sigma_min = float(np.linalg.svd(ArmModel(robot).analytic_jacobian(q), compute_uv=False)[-1])
+    if sigma_min < s_min:
+        raise InputError(
+            "--task", None, f"a task whose q0 to start at: {where} is singular (σ_min(J) = {sigma_min:.3g})"
+        )
+    return q
 
 
 def wrap_angles(error: np.ndarray, angle_rows: np.ndarray) -> np.ndarray:
@@ -143,6 +190,14 @@ class TwoLoopController:
         """The 'E' packet that ends control mode (brakes on)."""
         return command_packet(SimpleCommand(self._next_sequence(), "E"))
 
+    def clear_alarm_packets(self) -> list[Packet]:
+        """One 'A' per axis, 1..7 (the production driver's numbering, docs/arcnet.md §2.2)."""
+        return [command_packet(ClearAlarm(self._next_sequence(), axis)) for axis in range(1, 8)]
+
+    def brake_command(self) -> ControlCommand:
+        """Brakes on, servo off, zero command: a 'C' that moves nothing and reads the arm's state (§2.10)."""
+        return ControlCommand.from_arrays(self._next_sequence(), np.full(7, BRAKE, dtype=np.int64))
+
     def hold_command(self) -> ControlCommand:
         """Servo on, brakes released, zero command: the first 'C' before a reply is known."""
         status = SERVO_ON | (TORQUE_MODE if self.case == "A" else 0)
@@ -219,9 +274,11 @@ class TwoLoopController:
         return reply
 
 
-def reply_alarm(reply: ControlReply) -> str | None:
-    """A reason to stop when the reply reports an alarm or an uncontrollable arm (docs/arcnet.md §2.7)."""
-    if not (reply.master_status & UNCONTROLLABLE) and not any(a.status & _ALARM_BITS for a in reply.axes):
+def reply_alarm(reply: ControlReply, servo_expected: bool = True) -> str | None:
+    """A reason to stop when the reply reports an alarm code, an uncontrollable arm, or (``servo_expected``) an
+    axis whose servo power is off: the cabinet left control mode ('E', a stop) (docs/arcnet.md §2.7)."""
+    mask = _STOP_BITS if servo_expected else _ALARM_BITS
+    if not (reply.master_status & UNCONTROLLABLE) and not any(a.status & mask for a in reply.axes):
         return None  # the common case, checked in one pass
     for j, axis in enumerate(reply.axes):
         code = alarm_code(axis.status)
@@ -230,20 +287,36 @@ def reply_alarm(reply: ControlReply) -> str | None:
             return f"cabinet alarm on axis {j + 1} (status 0x{axis.status:04X}, code 0x{code:02X}{meaning})"
     if reply.master_status & UNCONTROLLABLE:
         return f"cabinet reports the arm uncontrollable (master status 0x{reply.master_status:04X})"
+    if servo_expected:
+        for j, axis in enumerate(reply.axes):
+            if axis.status & POWER_OFF:
+                return (
+                    f"servo power off on axis {j + 1} (status 0x{axis.status:04X}): the cabinet left control mode"
+                    " (an 'E' or a stop)"
+                )
     return None
 
 
 @dataclass
 class SessionLog:
-    """Per-period records of a control session (lists, stacked by :meth:`arrays`)."""
+    """Per-period records of a control session (lists, stacked by :meth:`arrays`).
+
+    Attributes:
+        ended: ``"completed"``, or why the session ended early.
+        started: The cabinet answered 'S' (False: the session never ran).
+        periods: Periods whose reply was accepted and answered with a command.
+        start_deviation_rad: Largest |q - q0| measured before the first command, when checked [rad].
+    """
 
     records: dict[str, list[Any]] = field(
         default_factory=lambda: {k: [] for k in ("t", "x_error", "xi", "v_error", "z_norm", "tau", "q", "qdot")}
     )
     ended: str = "completed"
+    started: bool = False
     periods: int = 0
     overruns: int = 0
     lost_replies: int = 0
+    start_deviation_rad: float | None = None
 
     def add(self, step: ControlStep, xi: np.ndarray, torque: np.ndarray) -> None:
         z_norm = math.sqrt(float(step.x_error @ step.x_error) + float(xi @ xi) + float(step.v_error @ step.v_error))
@@ -269,8 +342,15 @@ def run_session(
     reply_length: int = 74,
     measure: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     tolerate_lost_replies: bool = False,
+    clear_alarms: bool = False,
+    start_tolerance_rad: float | None = None,
 ) -> SessionLog:
-    """Run S, one 'C' per period for ``duration_s``, then E; never raises on a failing link or alarm.
+    """Run [A x 7,] S, [a braked 'C' to read the start,] one 'C' per period for ``duration_s``, then E
+    (docs/arcnet.md §2.10).
+
+    Every 'C' reply is checked (:func:`reply_alarm`): an alarm code, an uncontrollable arm or an axis whose servo
+    is off ends the session before another command is sent. Never raises on a failing link, an alarm or a
+    singular configuration: :attr:`SessionLog.ended` says why the session ended.
 
     Args:
         controller: The controller.
@@ -286,11 +366,29 @@ def run_session(
         measure: Turns the decoded (q, q̇) into what the controller sees (sensor models of a campaign).
         tolerate_lost_replies: When a 'C' gets no reply, count it, keep the last command for the next period
             and go on (the cabinet's watchdog decides when too many are lost); otherwise stop with a link error.
+        clear_alarms: Send 'A' for every axis before 'S', which clears latched alarms (a watchdog trip of an
+            earlier session) and returns an alarmed cabinet to STOP (§5.8).
+        start_tolerance_rad: When given, after 'S' send one 'C' with brakes on and servo off, read the measured
+            configuration q and refuse to start unless max_j |q_j - q0_j| <= this tolerance [rad].
+
+    Raises:
+        StartPoseError: The measured start configuration is beyond ``start_tolerance_rad`` from the task's q0
+            ('E' has been sent; no command that moves the arm was).
     """
     log = SessionLog()
     n = controller.robot.n_joints
     period = controller.period_s
     log_every = log_every * controller.frames_per_rmrc  # log at RMRC periods, where x̃ is fresh
+    if clear_alarms:
+        for axis, packet in enumerate(controller.clear_alarm_packets(), start=1):
+            try:
+                answered = link.exchange(packet) is not None
+            except EmulatorError as exc:
+                log.ended = f"link error on 'A' for axis {axis}: {exc}"
+                return log
+            if not answered:
+                log.ended = f"the cabinet did not answer 'A' for axis {axis}"
+                return log
     try:
         if link.exchange(controller.start_packet()) is None:
             log.ended = "the cabinet did not answer 'S'"
@@ -298,6 +396,14 @@ def run_session(
     except EmulatorError as exc:
         log.ended = f"link error on 'S': {exc}"
         return log
+    log.started = True
+    if start_tolerance_rad is not None:
+        refusal = _check_start(controller, link, reply_length, start_tolerance_rad, log)
+        if refusal is not None or log.ended != "completed":
+            _end_session(controller, link)
+            if refusal is not None:
+                raise refusal
+            return log
     command = controller.hold_command()
     steps = round(duration_s / period)
     for k in range(steps + 1):
@@ -318,21 +424,62 @@ def run_session(
         q, qdot = controller.state_from_reply(reply)
         if measure is not None:
             q, qdot = measure(q, qdot)
-        reason = reply_alarm(reply) if k > 0 else None
+        reason = reply_alarm(reply)
         if reason is None and check is not None:
             reason = check(reply, q, qdot)
         if reason is not None:
             log.ended = f"stopped at t = {time_s:.3f} s: {reason}"
             break
-        command, step = controller.compute(time_s, q, qdot)
+        try:
+            command, step = controller.compute(time_s, q, qdot)
+        except np.linalg.LinAlgError as exc:
+            log.ended = f"stopped at t = {time_s:.3f} s: singular configuration, no RMRC reference: {exc}"
+            break
         log.periods += 1
         if k % log_every == 0:
             torque = applied(step) if applied is not None else (step.torque if step.torque is not None else np.zeros(n))
             log.add(step, integral(step) if integral is not None else step.xi, torque)
         if not between(k):
             log.overruns += 1
+    _end_session(controller, link)
+    return log
+
+
+def _end_session(controller: TwoLoopController, link: Link) -> None:
+    """Send 'E' (brakes on); a failing link changes nothing of how the session ended."""
     try:
         link.exchange(controller.end_packet())
     except EmulatorError:
         pass
-    return log
+
+
+def _check_start(
+    controller: TwoLoopController, link: Link, reply_length: int, tolerance_rad: float, log: SessionLog
+) -> StartPoseError | None:
+    """Read the arm's configuration with a braked 'C' and compare it with the task's q0 (§2.10).
+
+    Returns the refusal when the arm is too far; sets ``log.ended`` when the reply is missing or reports an
+    alarm (a cabinet that ignored 'S').
+    """
+    try:
+        reply = controller.exchange(link, controller.brake_command(), reply_length)
+    except (LinkError, EmulatorError) as exc:
+        log.ended = f"link error before the first command: {exc}"
+        return None
+    reason = reply_alarm(reply, servo_expected=False)
+    if reason is not None:
+        log.ended = f"stopped before the first command: {reason}"
+        return None
+    q, _ = controller.state_from_reply(reply)
+    q0 = controller.task.start_configuration_rad
+    deviation = np.abs(q - q0)
+    joint = int(np.argmax(deviation))
+    log.start_deviation_rad = float(deviation[joint])
+    if log.start_deviation_rad <= tolerance_rad:
+        return None
+    return StartPoseError(
+        f"measured start configuration: max |q - q0| [rad] (joint {joint + 1} at {math.degrees(q[joint]):.2f} deg,"
+        f" q0 {math.degrees(q0[joint]):.2f} deg)",
+        round(log.start_deviation_rad, 6),
+        f"at most {tolerance_rad:g} rad: the first command would be a step; move the arm to the task's q0 first",
+    )

@@ -116,13 +116,10 @@ def test_udp_reply_latency_and_stale_replies() -> None:
     with UdpCabinetServer(cabinet) as server, UdpLink(server.address, timeout_s=0.005) as link:
         assert link.exchange(command_packet(SimpleCommand(1, "S"))) is None  # the reply comes after 30 ms
         time.sleep(0.06)
-        slow = UdpLink(server.address, timeout_s=1.0)
-        with slow:
-            assert slow.exchange(command_packet(SimpleCommand(2, "E"))) == Packet(0xFE, 0xFF, b"\x02E")
         # The late 'S' reply is discarded, not paired with the next request.
         assert link.exchange(command_packet(SimpleCommand(3, "E")), timeout_s=1.0) == Packet(0xFE, 0xFF, b"\x03E")
         assert link.stale_replies == 1 and link.timeouts == 1
-    assert cabinet.stats.commands == {"S": 1, "E": 2} and cabinet.state is CabinetState.STOP
+    assert cabinet.stats.commands == {"S": 1, "E": 1} and cabinet.state is CabinetState.STOP
 
 
 def test_serve_for_runs_in_the_calling_thread() -> None:

@@ -15,7 +15,9 @@ States (§2.2, §2.11, §5.8)::
 
 Packets that do not fit (wrong DID, undecodable) are dropped, counted by reason and logged; the cabinet never
 raises on input. Commands that are valid but mean nothing in the current state (an 'S' in ALARM, a 'C' in
-STOP) are answered and counted as ignored.
+STOP) are answered and counted as ignored. A transport that knows where a packet came from passes it as
+``source``: the source whose 'S' started CONTROL then holds the cabinet, and packets from any other source are
+dropped (``other_session``) until 'E', a watchdog trip or another alarm ends CONTROL (§5.8).
 """
 
 from __future__ import annotations
@@ -156,7 +158,8 @@ class CabinetStats:
         replies_sent: Replies returned.
         commands: Decoded commands addressed to the cabinet, by type letter.
         rejected: Dropped input by reason (the :attr:`ProtocolError.reason` names: ``"wrong_node"``,
-            ``"broadcast"``, ``"wrong_length"``, ``"unknown_type"``, ``"truncated"``, ``"long_packet"``, ...).
+            ``"broadcast"``, ``"wrong_length"``, ``"unknown_type"``, ``"truncated"``, ``"long_packet"``, ...;
+            ``"other_session"`` for packets from another source while a session holds CONTROL, §5.8).
         ignored: Valid commands answered without effect, by reason (``"C_in_alarm"``, ``"S_in_control"``,
             ``"unsupported_M"``, ``"axis_out_of_range"``, ...).
         watchdog_trips: Communication-timeout alarms.
@@ -224,6 +227,7 @@ class Cabinet:
         self._master_code = 0
         self._general = 0
         self._ignored_c_logged = False
+        self._owner: object = None
         self._frames = 0
         self._replies = 0
         self._commands: Counter[str] = Counter()
@@ -288,6 +292,11 @@ class Cabinet:
         return self._general
 
     @property
+    def owner(self) -> object:
+        """The source (a transport address) whose 'S' started the current CONTROL session, or None (§5.8)."""
+        return self._owner
+
+    @property
     def events(self) -> list[CabinetEvent]:
         """The most recent log lines, oldest first (a copy)."""
         return list(self._events)
@@ -312,24 +321,37 @@ class Cabinet:
 
     # --- Input ----------------------------------------------------------------------------------------------------
 
-    def handle(self, packet: Packet) -> Packet | None:
+    def handle(self, packet: Packet, source: object = None) -> Packet | None:
         """Process one packet at the current time; the reply (0xFE to ``packet.sid``) or None when dropped.
 
         Packets whose DID is not 0xFE are dropped (§5.2); undecodable data blocks are dropped. Both are counted
         in ``stats.rejected`` by reason and logged. Never raises on input (an error of the plant itself, when
         it reports its state for a reply, propagates).
+
+        Args:
+            packet: The packet.
+            source: Where it came from (the UDP server passes the sender's address), or None when the
+                transport has no notion of it (the lockstep link). An 'S' from a source makes that source the
+                session's owner: while the cabinet is in CONTROL, packets from any other source are dropped and
+                counted as ``other_session`` (§5.8). None never owns a session and is never refused.
         """
         self._frames += 1
-        return self._dispatch(packet)
+        if self._owner is not None and source != self._owner:
+            self._reject_other_session(source)
+            return None
+        return self._dispatch(packet, source)
 
-    def handle_frame(self, frame: bytes, form: str = "compact") -> bytes | None:
+    def handle_frame(self, frame: bytes, form: str = "compact", source: object = None) -> bytes | None:
         """Process one byte image (``"compact"``, ``"page"`` or ``"raw"``, see :mod:`.protocol`); the reply image
-        in the same form, or None when dropped.
+        in the same form, or None when dropped. ``source`` as in :meth:`handle`.
 
         Never raises on input; only an unknown ``form`` name (a caller's error) raises :class:`SettingsError`.
         """
         check_form(form)
         self._frames += 1
+        if self._owner is not None and source != self._owner:
+            self._reject_other_session(source)
+            return None
         if not isinstance(frame, bytes | bytearray | memoryview):
             self._reject("not_bytes", f"frame of type {type(frame).__name__} dropped")
             return None
@@ -338,7 +360,7 @@ class Cabinet:
         except ProtocolError as error:
             self._reject(error.reason, f"{form} frame dropped: {error}")
             return None
-        reply = self._dispatch(packet)
+        reply = self._dispatch(packet, source)
         return None if reply is None else encode_form(reply, form)
 
     def raise_alarm(self, servo_code: int, axes: tuple[int, ...] | None = None, master_code: int = 0) -> None:
@@ -405,7 +427,7 @@ class Cabinet:
 
     # --- Commands ---------------------------------------------------------------------------------------------------
 
-    def _dispatch(self, packet: Packet) -> Packet | None:
+    def _dispatch(self, packet: Packet, source: object) -> Packet | None:
         if not isinstance(packet, Packet):
             self._reject("not_a_packet", f"input of type {type(packet).__name__} dropped")
             return None
@@ -418,16 +440,16 @@ class Cabinet:
             self._reject(error.reason, f"packet from 0x{packet.sid:02X} dropped: {error}")
             return None
         self._commands[_kind(command)] += 1
-        reply = self._execute(command)
+        reply = self._execute(command, source)
         self._replies += 1
         return reply_packet(reply, did=packet.sid)
 
-    def _execute(self, command: Command) -> Reply:
+    def _execute(self, command: Command, source: object) -> Reply:
         if isinstance(command, ControlCommand):
             self._on_control(command)
             return self._control_reply(command.seq)
         if isinstance(command, SimpleCommand):
-            self._on_simple(command.kind)
+            self._on_simple(command.kind, source)
         elif isinstance(command, ClearAlarm):
             self._on_clear_alarm(command.axis)
         elif isinstance(command, UnsupportedCommand):
@@ -452,12 +474,13 @@ class Cabinet:
             self._log(f"general word 0x{self._general:04X} -> 0x{command.general:04X}")
             self._general = command.general
 
-    def _on_simple(self, kind: str) -> None:
+    def _on_simple(self, kind: str, source: object) -> None:
         state = self._state
         if kind == START and state is CabinetState.STOP:
             self._hold()
             self._last_command_tick = self._tick
-            self._enter(CabinetState.CONTROL, "'S'")
+            self._enter(CabinetState.CONTROL, "'S'" if source is None else f"'S' from {source!r}, which holds it")
+            self._owner = source
         elif kind == END and state in (CabinetState.CONTROL, CabinetState.BRAKE_RELEASE):
             self._hold()
             self._enter(CabinetState.STOP, "'E'")
@@ -523,9 +546,16 @@ class Cabinet:
         if state is self._state:
             return
         self._log(f"{self._state.name} -> {state.name} ({why})")
+        self._owner = None  # a session holds CONTROL only: 'E', a watchdog trip or an alarm ends it (§5.8)
         self._state = state
         self._state_changes += 1
         self._ignored_c_logged = False
+
+    def _reject_other_session(self, source: object) -> None:
+        self._reject(
+            "other_session",
+            f"packet from {source!r} dropped: {self._owner!r} holds CONTROL (until its 'E' or a watchdog trip)",
+        )
 
     def _reject(self, reason: str, text: str) -> None:
         self._rejected[reason] += 1

@@ -8,18 +8,25 @@ reply, as on the real link (docs/arcnet.md §2.10).
   :meth:`LockstepLink.advance`: a simulation calls ``exchange`` once per controller period and
   ``advance(period)`` between exchanges.
 * :class:`UdpCabinetServer` and :class:`UdpLink`: the cabinet served over UDP (compact datagrams
-  ``[SID][DID] + data``), paced by the wall clock, for controllers that run as separate programs.
+  ``[SID][DID] + data``), paced by the wall clock, for controllers that run as separate programs. The server
+  binds the loopback interface unless told otherwise (:func:`is_loopback_host`): anyone who can send it a
+  datagram can command the arm.
 """
 
 from __future__ import annotations
 
+import contextlib
 import heapq
+import ipaddress
 import itertools
 import math
 import select
 import socket
+import struct
+import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from types import TracebackType
 from typing import Protocol
 
@@ -29,6 +36,26 @@ from .protocol import Packet, check_form, decode_compact, decode_form, encode_co
 
 Address = tuple[str, int]
 _MAX_DATAGRAM = 65535
+#: Datagrams handled in one pass before the server loop looks at its stop flag, its deadline and the replies
+#: due again: a flood of datagrams cannot keep it from stopping (it also checks the flag before every datagram).
+_DRAIN_BATCH = 64
+#: SO_TIMESTAMPNS (kernel receive time of each datagram, struct timespec in CLOCK_REALTIME): 35 on Linux's
+#: generic socket ABI; Python's socket module does not name it before 3.13 on every build.
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
+_TIMESPEC_FORMATS = {16: "qq", 8: "ii"}  # 64-bit and 32-bit struct timespec
+
+
+def is_loopback_host(host: str) -> bool:
+    """True when ``host`` (an IPv4 address or a name) resolves to the loopback network 127.0.0.0/8.
+
+    Raises:
+        SettingsError: The name does not resolve to an IPv4 address.
+    """
+    try:
+        address = socket.gethostbyname(host)
+    except (OSError, UnicodeError) as exc:
+        raise SettingsError("host", host, f"an IPv4 address or a resolvable host name ({exc})") from exc
+    return ipaddress.ip_address(address).is_loopback
 
 
 class Link(Protocol):
@@ -84,9 +111,14 @@ class UdpCabinetServer:
     """Serves a cabinet over UDP, paced by the wall clock.
 
     While serving, a loop (a background thread after :meth:`start`, or the caller's thread in
-    :meth:`serve_for`) advances the cabinet by the wall-clock time elapsed since serving began, in whole drive
-    ticks, receives compact datagrams, lets the cabinet handle each one at the time it arrived, and sends the
-    reply to the address it came from after ``cabinet.settings.reply_latency_s``.
+    :meth:`serve_for`) receives compact datagrams, advances the cabinet in whole drive ticks to the time each
+    one *arrived* (the kernel's receive timestamp where the platform gives one, :attr:`kernel_timestamps`; else
+    the time it was read), lets the cabinet handle it there, and sends the reply to the address it came from
+    after ``cabinet.settings.reply_latency_s``. The cabinet's clock advances to "now" only once the socket has
+    been found empty, so a stall of the server itself (a paused or late-scheduled process) does not look like a
+    silent controller to the watchdog: the 'C' datagrams queued meanwhile are judged on their arrival times
+    (docs/arcnet.md §2.11, §6.4). Each datagram is handled with its sender's address as ``source``, so the
+    client whose 'S' started CONTROL holds the cabinet until its 'E' or a watchdog trip (§5.8).
 
     The cabinet must not be used by anyone else while it is served; read its counters through
     :meth:`stats_snapshot`, or directly after :meth:`stop`.
@@ -115,6 +147,7 @@ class UdpCabinetServer:
             self._socket.close()
             raise SettingsError("address", (host, port), f"a free local UDP address ({exc.strerror})") from exc
         self._socket.setblocking(False)
+        self._timestamps = _enable_timestamps(self._socket)
         self._lock = threading.Lock()
         self._stop_requested = threading.Event()
         self._thread: threading.Thread | None = None
@@ -123,6 +156,7 @@ class UdpCabinetServer:
         self._order = itertools.count()
         self._datagrams = 0
         self._send_errors = 0
+        self._receive_errors = 0
 
     @property
     def address(self) -> Address:
@@ -149,6 +183,23 @@ class UdpCabinetServer:
     def send_errors(self) -> int:
         """Replies the socket refused to send."""
         return self._send_errors
+
+    @property
+    def receive_errors(self) -> int:
+        """Errors the socket reported instead of a datagram."""
+        return self._receive_errors
+
+    @property
+    def kernel_timestamps(self) -> bool:
+        """True when datagrams carry the kernel's receive time (SO_TIMESTAMPNS); else their read time is used."""
+        return self._timestamps
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[Cabinet]:
+        """The cabinet, held from the serving loop for the duration of a ``with`` block (to inject an alarm, for
+        example); keep the block short: the loop waits meanwhile."""
+        with self._lock:
+            yield self._cabinet
 
     def stats_snapshot(self) -> CabinetStats:
         """The cabinet's counters, read safely while serving."""
@@ -204,14 +255,13 @@ class UdpCabinetServer:
 
     def _serve(self, deadline: float | None) -> None:
         period_s = self._cabinet.drives.settings.velocity_period_s
-        latency_s = self._cabinet.settings.reply_latency_s
         origin_s = time.perf_counter()
         with self._lock:
             origin_tick = self._cabinet.tick
 
-        def catch_up(now: float) -> None:
+        def catch_up(until: float) -> None:
             with self._lock:
-                due = math.floor((now - origin_s) / period_s) - (self._cabinet.tick - origin_tick)
+                due = math.floor((until - origin_s) / period_s) - (self._cabinet.tick - origin_tick)
                 if due > 0:
                     self._cabinet.advance_ticks(due)
 
@@ -219,36 +269,58 @@ class UdpCabinetServer:
             now = time.perf_counter()
             if deadline is not None and now >= deadline:
                 break
-            catch_up(now)
             self._send_due(now)
             timeout = self._poll_interval_s
             if self._pending:
                 timeout = min(timeout, self._pending[0][0] - now)
             if deadline is not None:
                 timeout = min(timeout, deadline - now)
-            readable, _, _ = select.select([self._socket], [], [], max(timeout, 0.0))
-            if not readable:
-                continue
-            while True:
-                try:
-                    frame, sender = self._socket.recvfrom(_MAX_DATAGRAM)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:
-                    self._send_errors += 1
-                    break
-                self._datagrams += 1
-                arrival = time.perf_counter()
-                catch_up(arrival)
-                with self._lock:
-                    reply = self._cabinet.handle_frame(frame, "compact")
-                if reply is None:
-                    continue
-                if latency_s > 0:
-                    heapq.heappush(self._pending, (arrival + latency_s, next(self._order), reply, sender))
-                else:
-                    self._send(reply, sender)
+            select.select([self._socket], [], [], max(timeout, 0.0))
+            self._drain(catch_up, deadline)
         self._send_due(math.inf)
+
+    def _drain(self, catch_up: Callable[[float], None], deadline: float | None) -> None:
+        """Handle up to :data:`_DRAIN_BATCH` queued datagrams, each at its arrival time; when the socket is found
+        empty, advance the cabinet to the time just before that finding (no unread datagram arrived earlier)."""
+        latency_s = self._cabinet.settings.reply_latency_s
+        for _ in range(_DRAIN_BATCH):
+            checked = time.perf_counter()
+            if self._stop_requested.is_set() or (deadline is not None and checked >= deadline):
+                return
+            try:
+                frame, sender, arrival = self._receive()
+            except (BlockingIOError, InterruptedError):
+                catch_up(checked)
+                return
+            except OSError:
+                self._receive_errors += 1  # a pending socket error, consumed by the read: go on with the queue
+                continue
+            self._datagrams += 1
+            catch_up(arrival)
+            with self._lock:
+                reply = self._cabinet.handle_frame(frame, "compact", sender)
+            if reply is None:
+                continue
+            if latency_s > 0:
+                heapq.heappush(self._pending, (arrival + latency_s, next(self._order), reply, sender))
+            else:
+                self._send(reply, sender)
+
+    def _receive(self) -> tuple[bytes, Address, float]:
+        """One datagram, its sender and its arrival time [s, perf_counter]: the kernel's receive timestamp
+        when available, else now."""
+        if not self._timestamps:
+            frame, sender = self._socket.recvfrom(_MAX_DATAGRAM)
+            return frame, sender, time.perf_counter()
+        frame, ancillary, _, sender = self._socket.recvmsg(_MAX_DATAGRAM, socket.CMSG_SPACE(16))
+        read_s, wall_s = time.perf_counter(), time.time()
+        for level, kind, data in ancillary:
+            form = _TIMESPEC_FORMATS.get(len(data))
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and form is not None:
+                seconds, nanoseconds = struct.unpack(form, data)
+                age_s = wall_s - (seconds + nanoseconds * 1e-9)
+                return frame, sender, read_s - max(0.0, age_s)  # a wall clock stepped back gives age 0
+        return frame, sender, read_s
 
     def _send_due(self, now: float) -> None:
         while self._pending and self._pending[0][0] <= now:
@@ -262,6 +334,17 @@ class UdpCabinetServer:
             self._send_errors += 1
 
 
+def _enable_timestamps(sock: socket.socket) -> bool:
+    """Ask for the kernel's receive timestamp on every datagram (SO_TIMESTAMPNS); False where unsupported."""
+    if _SO_TIMESTAMPNS is None or not hasattr(sock, "recvmsg"):
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
 class UdpLink:
     """The controller's end of :class:`UdpCabinetServer`: one compact datagram out, at most one back.
 
@@ -271,7 +354,8 @@ class UdpLink:
 
     Replies pair with requests by the echoed sequence byte and type letter (§2.10): a reply that arrives after
     its exchange timed out, or whose seq and type differ from the request's, is discarded (counted in
-    :attr:`stale_replies`).
+    :attr:`stale_replies`). An exchange the host refused (ICMP port unreachable: nothing listens at the address)
+    counts as a timeout and in :attr:`refusals`.
     """
 
     def __init__(self, address: Address, timeout_s: float = 0.05) -> None:
@@ -287,6 +371,7 @@ class UdpLink:
         self._socket.setblocking(False)
         self._stale = 0
         self._timeouts = 0
+        self._refusals = 0
 
     @property
     def timeout_s(self) -> float:
@@ -302,6 +387,11 @@ class UdpLink:
     def timeouts(self) -> int:
         """Exchanges that got no reply."""
         return self._timeouts
+
+    @property
+    def refusals(self) -> int:
+        """Exchanges refused by the host: nothing listened at the address (also counted in :attr:`timeouts`)."""
+        return self._refusals
 
     def exchange(self, packet: Packet, timeout_s: float | None = None) -> Packet | None:
         """Send ``packet`` as a compact datagram; the decoded reply, or None after the timeout.
@@ -321,7 +411,7 @@ class UdpLink:
         try:
             self._socket.send(frame)
         except ConnectionRefusedError:
-            return self._timed_out()
+            return self._refused()
         deadline = time.perf_counter() + wait_s
         while True:
             remaining = deadline - time.perf_counter()
@@ -335,7 +425,7 @@ class UdpLink:
             except (BlockingIOError, InterruptedError):
                 continue
             except ConnectionRefusedError:
-                return self._timed_out()
+                return self._refused()
             reply = decode_compact(frame)
             if reply.data[:2] != packet.data[:2]:
                 self._stale += 1  # A late answer to an earlier request: its seq or type differs (§2.10).
@@ -365,3 +455,7 @@ class UdpLink:
     def _timed_out(self) -> Packet | None:
         self._timeouts += 1
         return None
+
+    def _refused(self) -> Packet | None:
+        self._refusals += 1
+        return self._timed_out()
