@@ -1,14 +1,16 @@
 """Command-line interface: argument parsing and dispatch only; every number comes from a stage module.
 
 ``pa10-tune <command> ...`` (or ``python cli.py <command> ...`` from a checkout). Exit codes: 0 success,
-1 a negative verdict where a command defines one, 2 bad input (one line on stderr).
+1 a negative verdict where a command defines one, 2 bad input (one line on stderr), 141 stdout closed before
+the output was written (``| head``; see :func:`main`).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -159,24 +161,46 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_engine_argument(campaign)
     campaign.set_defaults(handler=_run_campaign)
 
-    emulate = commands.add_parser("emulate", help="serve the emulated PA10 cabinet over UDP")
-    emulate.add_argument("--port", type=int, default=50000, help="UDP port (default 50000; 0 picks one)")
-    emulate.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    emulate = commands.add_parser(
+        "emulate", help="serve the emulated PA10 cabinet over UDP (loopback unless --allow-remote)"
+    )
+    emulate.add_argument(
+        "--port", type=_udp_port(allow_zero=True), default=50000, help="UDP port 1..65535 (default 50000; 0 picks one)"
+    )
+    emulate.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback)")
+    emulate.add_argument(
+        "--allow-remote", action="store_true",
+        help="accept a --host that is not loopback: every host that reaches it can command the arm",
+    )  # fmt: skip
     emulate.add_argument("--robot", default="pa10_7ce", help="the arm behind the cabinet")
-    emulate.add_argument("--task", default=None, help="start the arm at this task's q0 (default: q = 0)")
+    emulate.add_argument(
+        "--task", default=None, help="start the arm at this task's q0 (default: the home configuration)"
+    )
     emulate.add_argument("--watchdog-s", type=float, default=None, help="watchdog limit (default 0.030 s)")
-    emulate.add_argument("--duration-s", type=float, default=None, help="serve this long (default: until Ctrl-C)")
+    emulate.add_argument(
+        "--duration-s", type=_duration, default=None, help="serve this long [s] (default: until Ctrl-C)"
+    )
     _add_engine_argument(emulate)
     emulate.set_defaults(handler=_run_emulate)
 
-    control = commands.add_parser("control", help="run the runtime controller against a cabinet over UDP")
+    control = commands.add_parser(
+        "control", help="run the runtime controller against a cabinet over UDP (exit 1: stopped or never ran)"
+    )
     control.add_argument("--gains", required=True, help="gain file or shipped set name")
     control.add_argument("--task", required=True, help="task file or shipped task name")
-    control.add_argument("--port", type=int, default=50000, help="cabinet UDP port (default 50000)")
+    control.add_argument("--port", type=_udp_port(), default=50000, help="cabinet UDP port 1..65535 (default 50000)")
     control.add_argument("--host", default="127.0.0.1", help="cabinet address (default 127.0.0.1)")
     control.add_argument("--case", choices=("A", "B"), default=None, help="default: from the gains")
-    control.add_argument("--duration-s", type=float, default=None, help="session length (default: the task's)")
+    control.add_argument("--duration-s", type=_duration, default=None, help="session length [s] (default: the task's)")
     control.add_argument("--robot", default=None, help="robot (default: the task's)")
+    control.add_argument(
+        "--start-tolerance-rad", type=_duration, default=0.01,
+        help="refuse to start (exit 2) when a joint is farther than this from the task's q0 [rad] (default 0.01)",
+    )  # fmt: skip
+    control.add_argument(
+        "--clear-alarms", action="store_true",
+        help="send 'A' for every axis before 'S' (clears a latched alarm, such as an earlier watchdog trip)",
+    )  # fmt: skip
     control.add_argument("--out", type=Path, default=None, help="write log.npz and summary.json here")
     control.set_defaults(handler=_run_control)
 
@@ -442,18 +466,61 @@ def _run_campaign(args: argparse.Namespace) -> int:
     return 0 if summary["successes"] == summary["runs"] else 1
 
 
+def _udp_port(allow_zero: bool = False) -> Callable[[str], int]:
+    """An argparse type: a UDP port 1..65535 (0 too when ``allow_zero``: the system picks a free one)."""
+    lowest = 0 if allow_zero else 1
+
+    def port(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not lowest <= value <= 65535:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a UDP port: expected a whole number {lowest}..65535")
+        return value
+
+    return port
+
+
+def _duration(text: str) -> float:
+    """An argparse type: a positive, finite number (a time [s] or a tolerance)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive, finite number")
+    return value
+
+
 def _run_emulate(args: argparse.Namespace) -> int:
     import time
 
     from .emulator import Cabinet, CabinetSettings, UdpCabinetServer
+    from .emulator.transport import is_loopback_host
     from .robot import load_robot
+    from .runtime import HOME_TASK, home_configuration
     from .simulation import RigidBodyPlant, make_engine
     from .task import load_task
 
+    if not is_loopback_host(args.host):
+        if not args.allow_remote:
+            raise InputError(
+                "--host", args.host, "a loopback address (127.0.0.1, the default); any other address lets every host"
+                " that reaches it command the arm (no authentication): add --allow-remote to accept that"
+            )  # fmt: skip
+        print(
+            f"pa10-tune emulate: warning: serving on {args.host}, not loopback: any host that can reach this"
+            " address can start, move and stop the emulated arm (the cabinet has no authentication)",
+            file=sys.stderr,
+        )
     robot = load_robot(args.robot)
     if robot.n_joints != 7:
         raise InputError("--robot", args.robot, "a 7-axis arm (the PA10 cabinet has 7 axes)")
-    q0 = load_task(args.task).start_configuration_rad if args.task else np.zeros(7)
+    if args.task:
+        q0, where = load_task(args.task).start_configuration_rad, f"task {args.task}'s q0"
+    else:
+        q0, where = home_configuration(robot), f"the home configuration, q0 of {HOME_TASK}"
     settings = CabinetSettings(
         watchdog_s=args.watchdog_s if args.watchdog_s is not None else CabinetSettings().watchdog_s,
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
@@ -465,7 +532,9 @@ def _run_emulate(args: argparse.Namespace) -> int:
         raise InputError("--port", args.port, f"a free UDP port on {args.host} ({exc})") from exc
     with server:
         host, port = server.address
+        degrees = ", ".join(f"{v:.4g}" for v in np.degrees(q0))
         print(f"serving the emulated PA10 cabinet ({robot.name}) on udp://{host}:{port}", flush=True)
+        print(f"  arm at q = ({degrees}) deg: {where}", flush=True)
         try:
             if args.duration_s is not None:
                 time.sleep(args.duration_s)
@@ -488,7 +557,7 @@ def _run_control(args: argparse.Namespace) -> int:
     from .emulator import UdpLink
     from .gains import load_gains
     from .robot import load_robot
-    from .runtime import TwoLoopController, run_session
+    from .runtime import StartPoseError, TwoLoopController, run_session
     from .simulation import SimulationResult, format_summary, summarise
     from .task import load_task
 
@@ -498,6 +567,8 @@ def _run_control(args: argparse.Namespace) -> int:
     controller = TwoLoopController(robot, gains, task, case)  # type: ignore[arg-type]
     duration = args.duration_s if args.duration_s is not None else task.duration_s
     period = controller.period_s
+    address = f"udp://{args.host}:{args.port}"
+    timeout_s = max(0.05, 2 * period)
     start = time.perf_counter()
 
     def between(k: int) -> bool:
@@ -506,18 +577,42 @@ def _run_control(args: argparse.Namespace) -> int:
             time.sleep(delay)
         return delay > 0
 
-    with UdpLink((args.host, args.port), timeout_s=max(0.05, 2 * period)) as link:
-        session = run_session(controller, link, duration, between)
+    with UdpLink((args.host, args.port), timeout_s=timeout_s) as link:
+        try:
+            session = run_session(
+                controller, link, duration, between,
+                clear_alarms=args.clear_alarms, start_tolerance_rad=args.start_tolerance_rad,
+            )  # fmt: skip
+        except StartPoseError as exc:
+            raise InputError(
+                exc.field, exc.value, f"{exc.expected} (--start-tolerance-rad; an emulator serves the arm at its"
+                " home configuration, or at the q0 of 'emulate --task', when it starts)",
+            ) from exc  # fmt: skip
+    if not session.started:
+        if link.refusals:
+            why = f"nothing listens at {address} (connection refused)"
+        else:
+            why = (
+                f"no reply from {address} within {timeout_s:g} s (no cabinet there, or one that another"
+                " controller holds until its 'E' or a watchdog trip)"
+            )
+        print(f"pa10-tune control: not run: {session.ended}: {why}", file=sys.stderr)
+        return 1
     log = session.arrays(robot.n_joints, robot.task_dim)
-    extra = {"transport": f"udp://{args.host}:{args.port}", "periods": session.periods, "overruns": session.overruns,
-             "controller_period_s": period, "wall_time_s": time.perf_counter() - start}  # fmt: skip
+    extra = {"transport": address, "periods": session.periods, "overruns": session.overruns,
+             "controller_period_s": period, "wall_time_s": time.perf_counter() - start,
+             "start_deviation_rad": session.start_deviation_rad}  # fmt: skip
     result = SimulationResult(log, summarise(log, robot, task, case, session.ended, None, extra))
     print(format_summary(result))
     print(f"  {session.periods} periods at {period:g} s over UDP, {session.overruns} overruns")
     if args.out is not None:
         for path in result.save(args.out):
             print(f"wrote {path}")
-    return 0 if not result.diverged else 1
+    if result.diverged:
+        hint = "" if args.clear_alarms or "cabinet alarm" not in session.ended else " (--clear-alarms clears it)"
+        print(f"pa10-tune control: stopped: {session.ended}{hint}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _run_pipeline(args: argparse.Namespace) -> int:
@@ -552,8 +647,29 @@ def _run_report(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Exit code when stdout was closed early (``pa10-tune ... | head``): 128 + SIGPIPE, what a shell reports for a
+#: program that a broken pipe ended, so that ``set -o pipefail`` still sees the output was cut short.
+BROKEN_PIPE_EXIT = 141
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 success, 1 negative verdict, 2 bad input)."""
+    """Run the CLI; returns the exit code (0 success, 1 negative verdict, 2 bad input, 141 stdout closed early).
+
+    When the reader of stdout goes away (a pipe into ``head``), the command stops quietly at its next output:
+    no traceback, stdout redirected to the null device, exit code :data:`BROKEN_PIPE_EXIT`.
+    """
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # buffered output to a pipe: a closed reader shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        if not _stdout_closed():
+            raise
+        _silence_stdout()
+        return BROKEN_PIPE_EXIT
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = _build_parser()
     try:
         args = parser.parse_args(argv)
@@ -564,6 +680,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ToolkitError, EmulatorError) as exc:
         print(f"pa10-tune {args.command}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _stdout_closed() -> bool:
+    """True when stdout is a pipe or socket whose reader has gone (poll reports an error on it)."""
+    import select
+
+    try:
+        descriptor = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return False
+    if not hasattr(select, "poll"):  # no poll (Windows): a BrokenPipeError there comes from stdout
+        return True
+    poller = select.poll()
+    poller.register(descriptor, select.POLLOUT)
+    return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
+
+
+def _silence_stdout() -> None:
+    """Point stdout at the null device, so that flushing it at exit raises nothing (Python's documented recipe)."""
+    import os
+
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, sys.stdout.fileno())
+    finally:
+        os.close(null)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -247,6 +247,62 @@ def test_injected_axis_alarm_and_axis_numbering() -> None:
     assert zero_based.state is CabinetState.STOP
 
 
+# --- Sessions: the source whose 'S' started CONTROL holds it (§5.8) ------------------------------------------
+
+OWNER, OTHER = ("127.0.0.1", 40001), ("127.0.0.1", 40002)
+
+
+def send_from(cabinet: Cabinet, source: object, command: object) -> ControlReply | SimpleReply | None:
+    frame = cabinet.handle_frame(encode_compact(command_packet(command)), "compact", source)  # type: ignore[arg-type]
+    return None if frame is None else decode_reply(frame[2:])
+
+
+def _end_with_e(cabinet: Cabinet) -> None:
+    assert send_from(cabinet, OWNER, SimpleCommand(9, "E")) == SimpleReply(9, "E")
+
+
+def _end_with_watchdog(cabinet: Cabinet) -> None:
+    cabinet.advance(2 * DEFAULT_WATCHDOG_S)
+
+
+def _end_with_alarm(cabinet: Cabinet) -> None:
+    cabinet.raise_alarm(0x0F, axes=(3,))
+
+
+@pytest.mark.parametrize("end", [_end_with_e, _end_with_watchdog, _end_with_alarm])
+def test_the_session_that_sent_s_holds_control_until_it_ends(end) -> None:
+    cabinet = make_cabinet()
+    assert send_from(cabinet, OWNER, SimpleCommand(1, "S")) == SimpleReply(1, "S")
+    assert cabinet.owner == OWNER
+    assert isinstance(send_from(cabinet, OWNER, control(2, SERVO_ON, speed=500)), ControlReply)
+    # Every letter from any other source is dropped while the session lasts: nothing changes, nothing is answered.
+    foreign = [SimpleCommand(3, "E"), control(4, BRAKE), SimpleCommand(5, "S"), ClearAlarm(6, 1), SimpleCommand(7, "T")]
+    for command in foreign:
+        assert send_from(cabinet, OTHER, command) is None
+    assert send_from(cabinet, None, SimpleCommand(8, "E")) is None  # a source-less packet is another source too
+    assert cabinet.state is CabinetState.CONTROL and cabinet.drives.servo_on.all()
+    stats = cabinet.stats
+    assert stats.rejected["other_session"] == len(foreign) + 1 and stats.commands == {"S": 1, "C": 1}
+    assert stats.frames_received == len(foreign) + 3
+    end(cabinet)
+    assert cabinet.state is not CabinetState.CONTROL and cabinet.owner is None
+    # Once it has ended, anyone may clear alarms and start a session of its own.
+    for axis in range(1, 8):
+        assert send_from(cabinet, OTHER, ClearAlarm(10 + axis, axis)) == SimpleReply(10 + axis, "A")
+    assert send_from(cabinet, OTHER, SimpleCommand(20, "S")) == SimpleReply(20, "S")
+    assert cabinet.state is CabinetState.CONTROL and cabinet.owner == OTHER
+    assert send_from(cabinet, OWNER, control(21, SERVO_ON)) is None
+
+
+def test_without_sources_no_session_is_held() -> None:
+    # The lockstep link (the simulator) passes no source: one controller, nothing to refuse.
+    cabinet = make_cabinet()
+    assert send(cabinet, SimpleCommand(1, "S")) == SimpleReply(1, "S") and cabinet.owner is None
+    assert isinstance(send_from(cabinet, OTHER, control(2, SERVO_ON)), ControlReply)
+    assert send(cabinet, SimpleCommand(3, "E")) == SimpleReply(3, "E")
+    assert cabinet.state is CabinetState.STOP and cabinet.stats.rejected_total == 0
+
+
 # --- Replies -------------------------------------------------------------------------------------------------
 
 

@@ -6,7 +6,15 @@ what was exchanged (seq and type echoed, counters), never how fast.
 
 from __future__ import annotations
 
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +23,7 @@ from pa10_tuning.emulator import errors
 from pa10_tuning.emulator.cabinet import Cabinet, CabinetSettings, CabinetState
 from pa10_tuning.emulator.plant import InertiaPlant
 from pa10_tuning.emulator.protocol import (
+    POWER_OFF,
     SERVO_ON,
     ControlCommand,
     ControlReply,
@@ -23,8 +32,12 @@ from pa10_tuning.emulator.protocol import (
     SimpleReply,
     command_packet,
     decode_reply,
+    encode_compact,
 )
-from pa10_tuning.emulator.transport import Link, LockstepLink, UdpCabinetServer, UdpLink
+from pa10_tuning.emulator.transport import Link, LockstepLink, UdpCabinetServer, UdpLink, is_loopback_host
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+_MAX_REPLY = 256
 
 INERTIA = (7.0, 7.0, 1.0, 1.0, 0.1, 0.05, 0.0058)
 
@@ -140,3 +153,158 @@ def test_serve_for_runs_in_the_calling_thread() -> None:
 def test_link_settings_are_validated() -> None:
     with pytest.raises(errors.SettingsError, match=r"timeout_s = 0: expected a positive time"):
         UdpLink(("127.0.0.1", 9), timeout_s=0)
+
+
+def control_frame(seq: int, status: int = SERVO_ON) -> bytes:
+    return encode_compact(command_packet(ControlCommand.from_arrays(seq % 128, status, speed_counts=0)))
+
+
+def test_udp_only_the_client_that_sent_s_commands_the_cabinet() -> None:
+    cabinet = make_cabinet(watchdog_s=1.0)
+    with (
+        UdpCabinetServer(cabinet) as server,
+        UdpLink(server.address, timeout_s=1.0) as owner,
+        UdpLink(server.address, timeout_s=0.02) as other,
+    ):
+        assert owner.exchange(command_packet(SimpleCommand(1, "S"))) is not None
+        reply = owner.exchange(command_packet(ControlCommand.from_arrays(2, SERVO_ON, speed_counts=500)))
+        assert reply is not None
+        # Another local socket can neither end the session nor command the arm nor start one of its own.
+        for request in (SimpleCommand(3, "E"), ControlCommand.from_arrays(4, 0), SimpleCommand(5, "S")):
+            assert other.exchange(command_packet(request)) is None
+        reply = owner.exchange(command_packet(ControlCommand.from_arrays(6, SERVO_ON, speed_counts=500)))
+        assert reply is not None and not any(axis.status & POWER_OFF for axis in decode_reply(reply.data).axes)
+        assert server.stats_snapshot().rejected["other_session"] == 3
+        assert owner.exchange(command_packet(SimpleCommand(7, "E"))) is not None
+        # The session is over: the other client may start one.
+        other_slow = UdpLink(server.address, timeout_s=1.0)
+        with other_slow:
+            assert other_slow.exchange(command_packet(SimpleCommand(8, "S"))) is not None
+    assert cabinet.state is CabinetState.CONTROL and cabinet.stats.commands == {"S": 2, "C": 2, "E": 1}
+
+
+_FLOOD = """
+import socket, sys
+address = ("127.0.0.1", int(sys.argv[1]))
+frame = bytes.fromhex(sys.argv[2])
+with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+    for _ in range(1000):
+        s.sendto(frame, address)
+    print("flooding", flush=True)
+    while True:
+        try:
+            s.sendto(frame, address)
+        except OSError:
+            pass
+"""
+
+
+@pytest.mark.parametrize("how", ["deadline", "stop"])
+def test_udp_server_stops_under_a_datagram_flood(how: str) -> None:
+    # A second process sends datagrams as fast as it can, faster than the server handles them: the socket is
+    # never empty. serve_for's deadline and stop() (what SIGINT and emulate --duration-s use) must still end it.
+    server = UdpCabinetServer(make_cabinet())
+    frames = {"wrong node": Packet(0xFF, 0x42, b"\x00S"), "E": command_packet(SimpleCommand(1, "E"))}
+    flooders = [
+        subprocess.Popen(
+            [sys.executable, "-c", _FLOOD, str(server.address[1]), encode_compact(frame).hex()],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for frame in frames.values()
+    ]
+    serving: threading.Thread | None = None
+    try:
+        for flooder in flooders:
+            assert flooder.stdout is not None and flooder.stdout.readline() == "flooding\n"
+        if how == "deadline":
+            serving = threading.Thread(target=server.serve_for, args=(0.2,), daemon=True)
+        else:
+            server.start()
+            time.sleep(0.2)
+            serving = threading.Thread(target=server.stop, daemon=True)
+        serving.start()
+        serving.join(timeout=5.0)  # a liveness bound, not a speed figure: before the fix it never ended
+        stopped_while_flooded = not serving.is_alive() and all(f.poll() is None for f in flooders)
+    finally:
+        for flooder in flooders:
+            flooder.kill()
+            flooder.communicate()
+        if serving is not None:
+            serving.join()
+        server.close()
+    assert stopped_while_flooded and server.datagrams_received > 0
+
+
+_PAUSED_SERVER = """
+import json, sys
+from pa10_tuning.emulator import Cabinet, CabinetSettings, InertiaPlant, UdpCabinetServer
+cabinet = Cabinet(InertiaPlant([7.0, 7.0, 1.0, 1.0, 0.1, 0.05, 0.0058]), CabinetSettings(watchdog_s=float(sys.argv[1])))
+server = UdpCabinetServer(cabinet)
+server.start()
+print(server.address[1], flush=True)
+sys.stdin.readline()
+server.stop()
+stats = cabinet.stats_snapshot()
+print(json.dumps({"trips": stats.watchdog_trips, "commands": dict(stats.commands), "state": cabinet.state.name,
+                  "kernel_timestamps": server.kernel_timestamps}), flush=True)
+"""
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGSTOP"), reason="needs SIGSTOP to pause the server's process")
+def test_udp_watchdog_is_judged_on_arrival_times_when_the_server_stalls() -> None:
+    # The controller keeps sending 'C' every 10 ms while the server's process is paused for 200 ms, 2.5 x the
+    # watchdog: the datagrams queue up meanwhile, each stamped with its arrival. The server must not blame its
+    # own stall on the controller (before the fix it advanced its clock to "now" before reading them: a trip).
+    watchdog_s, pause_s = 0.08, 0.2
+    server = subprocess.Popen(
+        [sys.executable, "-c", _PAUSED_SERVER, str(watchdog_s)], cwd=REPOSITORY, env=_worktree_env(),
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert server.stdout is not None and server.stdin is not None
+        address = ("127.0.0.1", int(server.stdout.readline()))
+        sent = 0
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as client:
+            client.sendto(encode_compact(command_packet(SimpleCommand(0, "S"))), address)
+
+            def send_for(seconds: float) -> None:
+                nonlocal sent
+                until = time.perf_counter() + seconds
+                while time.perf_counter() < until:
+                    sent += 1
+                    client.sendto(control_frame(sent), address)
+                    time.sleep(0.01)
+
+            send_for(0.2)
+            os.kill(server.pid, signal.SIGSTOP)
+            try:
+                send_for(pause_s)
+            finally:
+                os.kill(server.pid, signal.SIGCONT)
+            send_for(0.2)
+            client.sendto(encode_compact(command_packet(SimpleCommand(1, "E"))), address)
+            client.settimeout(5.0)
+            while client.recv(_MAX_REPLY)[2:4] != b"\x01E":  # every queued datagram is handled once 'E' is
+                pass
+        server.stdin.write("\n")
+        server.stdin.flush()
+        result = json.loads(server.stdout.readline())
+    finally:
+        server.kill()
+        server.wait()
+    if not result["kernel_timestamps"]:
+        pytest.skip("no kernel receive timestamps on this platform: the read time cannot see a stall")
+    assert result["commands"] == {"S": 1, "C": sent, "E": 1}
+    assert result["trips"] == 0 and result["state"] == "STOP"
+
+
+def _worktree_env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(REPOSITORY)}
+
+
+def test_loopback_hosts() -> None:
+    assert is_loopback_host("127.0.0.1") and is_loopback_host("127.0.0.2") and is_loopback_host("localhost")
+    assert not is_loopback_host("0.0.0.0") and not is_loopback_host("192.0.2.1")
+    with pytest.raises(errors.SettingsError, match=r"host = 'no such host\.invalid': expected an IPv4 address"):
+        is_loopback_host("no such host.invalid")
