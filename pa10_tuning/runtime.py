@@ -280,11 +280,14 @@ def reply_alarm(reply: ControlReply, servo_expected: bool = True) -> str | None:
     mask = _STOP_BITS if servo_expected else _ALARM_BITS
     if not (reply.master_status & UNCONTROLLABLE) and not any(a.status & mask for a in reply.axes):
         return None  # the common case, checked in one pass
-    for j, axis in enumerate(reply.axes):
+    for j, axis in enumerate(reply.axes):  # an axis with an alarm code first: it names the cause
         code = alarm_code(axis.status)
-        if code or axis.status & UNCONTROLLABLE:
+        if code:
             meaning = " = communication timeout: the watchdog tripped" if code == SERVO_COMM_TIMEOUT else ""
             return f"cabinet alarm on axis {j + 1} (status 0x{axis.status:04X}, code 0x{code:02X}{meaning})"
+    for j, axis in enumerate(reply.axes):
+        if axis.status & UNCONTROLLABLE:
+            return f"cabinet alarm: axis {j + 1} uncontrollable (status 0x{axis.status:04X})"
     if reply.master_status & UNCONTROLLABLE:
         return f"cabinet reports the arm uncontrollable (master status 0x{reply.master_status:04X})"
     if servo_expected:

@@ -9,15 +9,18 @@ import numpy as np
 import pytest
 
 from pa10_tuning.emulator import (
+    BRAKE,
     Cabinet,
     CabinetSettings,
     CabinetState,
     ClearAlarm,
     LockstepLink,
+    SimpleCommand,
     SimpleReply,
     UdpCabinetServer,
     UdpLink,
     command_packet,
+    decode_command,
     decode_reply,
 )
 from pa10_tuning.gains import load_gains
@@ -111,13 +114,13 @@ def test_udp_session_of_hundreds_of_frames_and_a_silent_client(pa10, task):
 def test_cli_control_runs_against_a_udp_cabinet(pa10, task, tmp_path, capsys):
     from pa10_tuning.cli import main
 
-    with UdpCabinetServer(_cabinet(pa10, task), port=0) as server:
+    with UdpCabinetServer(_cabinet(pa10, task, watchdog_s=0.5), port=0) as server:  # 0.5 s: a busy machine
         _, port = server.address
         out = tmp_path / "control"
         code = main(["control", "--gains", "paper_case_b", "--task", "paper_line", "--port", str(port),
                      "--duration-s", "0.3", "--out", str(out)])  # fmt: skip
         assert code == 0
-        assert server.stats_snapshot().commands["C"] == 31
+        assert server.stats_snapshot().commands["C"] == 32  # the braked 'C' that reads the start pose, then 31
     printed = capsys.readouterr().out
     assert "31 periods at 0.01 s over UDP" in printed and (out / "summary.json").is_file()
 
@@ -161,3 +164,133 @@ def test_pi_period_must_divide_the_rmrc_period(pa10, task):
     gains = dataclasses.replace(load_gains("paper_case_a"), inner_period_s=0.003)
     with pytest.raises(InputError, match=r"inner_loop.period_s = 0.003: expected a divisor of controller.period_s"):
         TwoLoopController(pa10, gains, task, "A")
+
+
+# --- Every reply is checked; the start pose is checked before any command (docs/arcnet.md §2.7, §2.10) ----------
+
+
+def _lockstep_session(pa10, task, event=None, at=10, **session_kwargs):
+    """A lockstep session of 0.3 s; ``event(cabinet)`` happens after period ``at``'s exchange."""
+    cabinet = _cabinet(pa10, task)
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+
+    def between(k: int) -> bool:
+        if event is not None and k == at:
+            event(cabinet)
+        link.advance(controller.period_s)
+        return True
+
+    return cabinet, run_session(controller, link, 0.3, between, **session_kwargs)
+
+
+def _end_from_elsewhere(cabinet):  # an 'E' the controller did not send (the lockstep link has no sessions)
+    cabinet.handle(command_packet(SimpleCommand(0x55, "E")))
+
+
+def _controller_stalls(cabinet):  # the watchdog trips
+    cabinet.advance(0.2)
+
+
+def _alarm_on_axis_5(cabinet):
+    cabinet.raise_alarm(0x0F, axes=(4,))
+
+
+@pytest.mark.parametrize(
+    ("event", "reason"),
+    [
+        (_end_from_elsewhere, "servo power off on axis 1 (status 0x8000): the cabinet left control mode"),
+        (_controller_stalls, "cabinet alarm on axis 1 (status 0xCFF0, code 0xFF = communication timeout"),
+        (_alarm_on_axis_5, "cabinet alarm on axis 5 (status 0xC0F0, code 0x0F)"),
+    ],
+)
+def test_session_stops_at_the_first_reply_that_reports_servos_off_or_an_alarm(pa10, task, event, reason):
+    cabinet, session = _lockstep_session(pa10, task, event, at=10)
+    assert session.ended.startswith("stopped at t = 0.110 s: ") and reason in session.ended
+    assert session.periods == 11  # periods 0..10; period 11's reply reported it and got no command
+    assert cabinet.stats_snapshot().commands["C"] == 12
+
+
+@pytest.mark.parametrize("at", [0, 5])
+def test_no_period_runs_on_an_alarmed_cabinet_even_the_first(pa10, task, at):
+    # A cabinet in ALARM ignores 'S' and answers 'C' with the alarm: the first reply already stops the session.
+    cabinet = _cabinet(pa10, task)
+    cabinet.raise_alarm(0x0F, axes=(at % 7,))
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+    session = run_session(controller, link, 0.3, lambda _: link.advance(controller.period_s) is None)
+    assert session.started and session.periods == 0
+    assert session.ended.startswith(f"stopped at t = 0.000 s: cabinet alarm on axis {at % 7 + 1}")
+
+
+def test_clear_alarms_sends_a_for_every_axis_before_s(pa10, task):
+    cabinet = _cabinet(pa10, task)
+    cabinet.raise_alarm(0x0F, axes=(1, 6))  # e.g. left over from an earlier session
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+    session = run_session(controller, link, 0.1, lambda _: link.advance(controller.period_s) is None, clear_alarms=True)
+    assert session.ended == "completed" and session.periods == 11
+    stats = cabinet.stats_snapshot()
+    assert stats.commands["A"] == 7 and stats.ignored.get("axis_0", 0) == 0 and cabinet.state is CabinetState.STOP
+
+
+class _RecordingLink:
+    def __init__(self, link):
+        self.link, self.sent = link, []
+
+    def exchange(self, packet):
+        self.sent.append(packet)
+        return self.link.exchange(packet)
+
+
+@pytest.mark.parametrize(("joint", "offset_rad"), [(0, 0.5), (3, -0.02), (6, 0.011)])
+def test_start_pose_beyond_the_tolerance_is_refused_before_any_servo_command(pa10, task, joint, offset_rad):
+    from pa10_tuning.runtime import StartPoseError
+
+    q = task.start_configuration_rad.copy()
+    q[joint] += offset_rad
+    cabinet = Cabinet(RigidBodyPlant(pa10, q), CabinetSettings())
+    link = _RecordingLink(LockstepLink(cabinet))
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+    with pytest.raises(StartPoseError) as refused:
+        run_session(controller, link, 0.3, lambda _: True, start_tolerance_rad=0.01)
+    assert refused.value.value == pytest.approx(abs(offset_rad), abs=1e-5)  # one angle count is 7.7e-6 rad
+    assert f"(joint {joint + 1} at " in str(refused.value) and "expected at most 0.01 rad" in str(refused.value)
+    stats = cabinet.stats_snapshot()
+    assert stats.commands == {"S": 1, "C": 1, "E": 1} and cabinet.state is CabinetState.STOP
+    assert [c.data[1:2] for c in link.sent] == [b"S", b"C", b"E"]
+    assert decode_command(link.sent[1].data).statuses.tolist() == [BRAKE] * 7  # brakes on, servo off: no motion
+    np.testing.assert_allclose(cabinet.plant.positions(), q, atol=1e-12)  # nothing moved
+
+
+def test_start_pose_within_the_tolerance_runs_and_is_recorded(pa10, task):
+    q = task.start_configuration_rad.copy()
+    q[2] += 0.004
+    cabinet = Cabinet(RigidBodyPlant(pa10, q), CabinetSettings())
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+    session = run_session(
+        controller, link, 0.05, lambda _: link.advance(controller.period_s) is None, start_tolerance_rad=0.01
+    )
+    assert session.ended == "completed" and session.periods == 6
+    assert session.start_deviation_rad == pytest.approx(0.004, abs=1e-5)  # one angle count is 7.7e-6 rad
+
+
+def test_a_singular_configuration_ends_the_session_instead_of_raising(pa10, task):
+    cabinet = Cabinet(RigidBodyPlant(pa10, np.zeros(7)), CabinetSettings())  # q = 0: the stretched arm
+    link = LockstepLink(cabinet)
+    controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B")
+    session = run_session(controller, link, 0.1, lambda _: link.advance(controller.period_s) is None)
+    assert session.ended.startswith("stopped at t = 0.000 s: singular configuration") and session.periods == 0
+    assert cabinet.state is CabinetState.STOP  # 'E' was sent
+
+
+def test_home_configuration_is_inside_the_limits_and_regular(pa10, task):
+    from pa10_tuning.model import ArmModel
+    from pa10_tuning.runtime import home_configuration
+
+    home = home_configuration(pa10)
+    np.testing.assert_array_equal(home, task.start_configuration_rad)  # paper_line's q0, by definition
+    assert np.all((pa10.lower_limit_rad < home) & (home < pa10.upper_limit_rad))
+    assert np.linalg.svd(ArmModel(pa10).analytic_jacobian(home), compute_uv=False)[-1] > 0.1
+    assert np.linalg.svd(ArmModel(pa10).analytic_jacobian(np.zeros(7)), compute_uv=False)[-1] < 1e-9
