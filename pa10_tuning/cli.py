@@ -178,7 +178,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     emulate.add_argument("--watchdog-s", type=float, default=None, help="watchdog limit (default 0.030 s)")
     emulate.add_argument(
-        "--duration-s", type=_duration, default=None, help="serve this long [s] (default: until Ctrl-C)"
+        "--duration-s", type=_positive_number, default=None, help="serve this long [s] (default: until Ctrl-C)"
     )
     _add_engine_argument(emulate)
     emulate.set_defaults(handler=_run_emulate)
@@ -191,10 +191,12 @@ def _build_parser() -> argparse.ArgumentParser:
     control.add_argument("--port", type=_udp_port(), default=50000, help="cabinet UDP port 1..65535 (default 50000)")
     control.add_argument("--host", default="127.0.0.1", help="cabinet address (default 127.0.0.1)")
     control.add_argument("--case", choices=("A", "B"), default=None, help="default: from the gains")
-    control.add_argument("--duration-s", type=_duration, default=None, help="session length [s] (default: the task's)")
+    control.add_argument(
+        "--duration-s", type=_positive_number, default=None, help="session length [s] (default: the task's)"
+    )
     control.add_argument("--robot", default=None, help="robot (default: the task's)")
     control.add_argument(
-        "--start-tolerance-rad", type=_duration, default=0.01,
+        "--start-tolerance-rad", type=_positive_number, default=0.01,
         help="refuse to start (exit 2) when a joint is farther than this from the task's q0 [rad] (default 0.01)",
     )  # fmt: skip
     control.add_argument(
@@ -482,7 +484,7 @@ def _udp_port(allow_zero: bool = False) -> Callable[[str], int]:
     return port
 
 
-def _duration(text: str) -> float:
+def _positive_number(text: str) -> float:
     """An argparse type: a positive, finite number (a time [s] or a tolerance)."""
     try:
         value = float(text)

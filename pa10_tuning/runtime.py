@@ -61,8 +61,6 @@ _ALARM_BITS = ALARM_CODE_MASK | UNCONTROLLABLE
 _STOP_BITS = _ALARM_BITS | POWER_OFF
 #: The shipped task whose start configuration is the arm's home configuration (:func:`home_configuration`).
 HOME_TASK = "paper_line"
-#: Default largest joint deviation from the task's q0 at which a session may start [rad] (:func:`run_session`).
-DEFAULT_START_TOLERANCE_RAD = 0.01
 _cholesky_solve = lapack.dposv  # (J Jᵀ) y = r by Cholesky: a direct LAPACK call, no numpy.linalg wrapper
 
 
