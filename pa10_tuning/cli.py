@@ -590,15 +590,17 @@ def _run_control(args: argparse.Namespace) -> int:
                 exc.field, exc.value, f"{exc.expected} (--start-tolerance-rad; an emulator serves the arm at its"
                 " home configuration, or at the q0 of 'emulate --task', when it starts)",
             ) from exc  # fmt: skip
-    if not session.started:
-        if link.refusals:
-            why = f"nothing listens at {address} (connection refused)"
-        else:
+    hint = "" if args.clear_alarms or "cabinet alarm" not in session.ended else " (--clear-alarms clears it)"
+    if session.periods == 0:  # nothing was controlled: a reason, no summary of an empty run, no files
+        why = ""
+        if not session.started and link.refusals:
+            why = f": nothing listens at {address} (connection refused)"
+        elif not session.started:
             why = (
-                f"no reply from {address} within {timeout_s:g} s (no cabinet there, or one that another"
+                f": no reply from {address} within {timeout_s:g} s (no cabinet there, or one that another"
                 " controller holds until its 'E' or a watchdog trip)"
             )
-        print(f"pa10-tune control: not run: {session.ended}: {why}", file=sys.stderr)
+        print(f"pa10-tune control: not run: {session.ended}{why}{hint}", file=sys.stderr)
         return 1
     log = session.arrays(robot.n_joints, robot.task_dim)
     extra = {"transport": address, "periods": session.periods, "overruns": session.overruns,
@@ -611,7 +613,6 @@ def _run_control(args: argparse.Namespace) -> int:
         for path in result.save(args.out):
             print(f"wrote {path}")
     if result.diverged:
-        hint = "" if args.clear_alarms or "cabinet alarm" not in session.ended else " (--clear-alarms clears it)"
         print(f"pa10-tune control: stopped: {session.ended}{hint}", file=sys.stderr)
         return 1
     return 0

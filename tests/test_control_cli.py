@@ -183,8 +183,10 @@ def test_after_a_watchdog_trip_control_needs_clear_alarms(pa10, q0, capsys):
         while server.stats_snapshot().watchdog_trips == 0 and time.perf_counter() < deadline:
             time.sleep(0.01)
         assert control(server, "--duration-s", "0.2") == 1
-        line = one_error_line(capsys.readouterr().err)
-        assert "stopped before the first command: cabinet alarm on axis 1" in line
+        captured = capsys.readouterr()
+        line = one_error_line(captured.err)
+        assert line.startswith("pa10-tune control: not run: stopped before the first command: cabinet alarm on axis 1")
+        assert captured.out == ""  # no summary of a run that did not happen
         assert "the watchdog tripped" in line and line.endswith("(--clear-alarms clears it)")
         assert commands(server, "C") == 1  # only the braked 'C' that reads the start: nothing was commanded
         assert control(server, "--duration-s", "0.2", "--clear-alarms") == 0
