@@ -18,7 +18,7 @@ delay, as the sampled-data check assumes.
 A session (:func:`run_session`, docs/arcnet.md §2.10): optionally 'A' for every axis, then 'S'; optionally a
 'C' with brakes on and servo off that only reads where the arm is, refused (:class:`StartPoseError`) when it
 is not at the task's q0; then one 'C' per period, every reply checked for alarms, an uncontrollable arm and
-servos switched off (§2.7); finally 'E'.
+servos switched off (docs/arcnet.md §2.7); finally 'E'.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class LostReply(LinkError):
 
 
 class StartPoseError(InputError):
-    """The arm is not at the task's start configuration q0: the first command would be a step (§2.10)."""
+    """The arm is not at the task's start configuration q0: the first command would be a step (docs/arcnet.md §2.10)."""
 
 
 def home_configuration(robot: Robot, s_min: float = 0.1) -> np.ndarray:
@@ -193,7 +193,7 @@ class TwoLoopController:
         return [command_packet(ClearAlarm(self._next_sequence(), axis)) for axis in range(1, 8)]
 
     def brake_command(self) -> ControlCommand:
-        """Brakes on, servo off, zero command: a 'C' that moves nothing and reads the arm's state (§2.10)."""
+        """Brakes on, servo off, zero command: a 'C' that moves nothing and reads the state (docs/arcnet.md §2.10)."""
         return ControlCommand.from_arrays(self._next_sequence(), np.full(7, BRAKE, dtype=np.int64))
 
     def hold_command(self) -> ControlCommand:
@@ -368,7 +368,7 @@ def run_session(
         tolerate_lost_replies: When a 'C' gets no reply, count it, keep the last command for the next period
             and go on (the cabinet's watchdog decides when too many are lost); otherwise stop with a link error.
         clear_alarms: Send 'A' for every axis before 'S', which clears latched alarms (a watchdog trip of an
-            earlier session) and returns an alarmed cabinet to STOP (§5.8).
+            earlier session) and returns an alarmed cabinet to STOP (docs/arcnet.md §5.8).
         start_tolerance_rad: When given, after 'S' send one 'C' with brakes on and servo off, read the measured
             configuration q and refuse to start unless max_j |q_j - q0_j| <= this tolerance [rad].
 
@@ -457,7 +457,7 @@ def _end_session(controller: TwoLoopController, link: Link) -> None:
 def _check_start(
     controller: TwoLoopController, link: Link, reply_length: int, tolerance_rad: float, log: SessionLog
 ) -> StartPoseError | None:
-    """Read the arm's configuration with a braked 'C' and compare it with the task's q0 (§2.10).
+    """Read the arm's configuration with a braked 'C' and compare it with the task's q0 (docs/arcnet.md §2.10).
 
     Returns the refusal when the arm is too far; sets ``log.ended`` when the reply is missing or reports an
     alarm (a cabinet that ignored 'S').
