@@ -615,9 +615,11 @@ def _run_control(args: argparse.Namespace) -> int:
     from .runtime import StartPoseError, TwoLoopController, run_session
     from .simulation import SimulationResult, format_summary, summarise
     from .task import load_task
+    from .taskfit import check_fits
 
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
+    check_fits(robot, task, gains)
     case = _default_case(gains, args.case)
     controller = TwoLoopController(robot, gains, task, case)  # type: ignore[arg-type]
     duration = args.duration_s if args.duration_s is not None else task.duration_s
@@ -668,7 +670,7 @@ def _run_control(args: argparse.Namespace) -> int:
     if result.diverged:
         print(f"pa10-tune control: stopped: {session.ended}{hint}", file=sys.stderr)
         return 1
-    return 0
+    return 0 if not result.failed else 1  # completed, but saturated, in a limit cycle or beyond a speed limit
 
 
 def _run_pipeline(args: argparse.Namespace) -> int:

@@ -252,9 +252,7 @@ def make_task(
             displacement = {coordinates[0]: 0.1 if coordinates[0] in ("x", "y", "z") else math.radians(15.0)}
     for coordinate, value in displacement.items():
         if coordinate not in coordinates:
-            raise InputError(
-                "displacement", coordinate, f"a task coordinate of the robot: {', '.join(coordinates)}"
-            )
+            raise InputError("displacement", coordinate, f"a task coordinate of the robot: {', '.join(coordinates)}")
         if not math.isfinite(value):
             raise InputError(f"displacement.{coordinate}", value, "a finite number [m or rad]")
     lower, upper = _finite_limits(robot)

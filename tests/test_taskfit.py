@@ -7,6 +7,7 @@ import json
 
 import pytest
 import yaml
+from conftest import panda_urdf
 
 from pa10_tuning import pipeline
 from pa10_tuning.cli import main
@@ -15,8 +16,6 @@ from pa10_tuning.gains import load_gains
 from pa10_tuning.robot import load_robot
 from pa10_tuning.task import load_task, task_from_dict
 from pa10_tuning.taskfit import check_fits, make_task
-
-from conftest import panda_urdf
 
 
 def ur5_urdf() -> str:
@@ -150,7 +149,8 @@ def test_run_passes_the_tip_frame_and_writes_a_task_for_an_arm_without_one(tmp_p
 
 def test_certify_accepts_the_chapters_task_for_the_humans_model(tmp_path, capsys):
     bounds = tmp_path / "humans.json"
-    assert main(["bounds", "--robot", "pa10_7ce_humans", "--samples", "400", "--workers", "1", "--out", str(bounds)]) == 0
+    arguments = ["bounds", "--robot", "pa10_7ce_humans", "--samples", "400", "--workers", "1", "--out", str(bounds)]
+    assert main(arguments) == 0
     document = tmp_path / "c.json"
     code = main(["certify", "--bounds", str(bounds), "--gains", "paper_case_a", "--task", "paper_line",
                  "--json", str(document)])  # fmt: skip
