@@ -628,19 +628,13 @@ def _recheck(
     limits: Limits,
     robot: Robot | None = None,
 ) -> SynthesizedSet:
-    """Re-certify (the NLP's split and a split search; the better counts) and re-check the limits."""
-    at_split = certify(
-        bounds, task, gains,
-        CertificateOptions(mode=options.mode, split_parameter=values["gamma"], strategies=("S2",)), robot,
-    )  # fmt: skip
-    searched = certify(bounds, task, gains, CertificateOptions(mode=options.mode), robot)
+    """Re-certify and re-check the limits.
 
-    def rank(c: Certificate) -> tuple[int, float]:
-        if c.certified and c.ultimate_bound is not None:
-            return (0, c.ultimate_bound)
-        return (1, c.gap if c.gap is not None else math.inf)
-
-    certificate = min((at_split, searched), key=rank)
+    The certificate is :func:`certify` of the set with its default split search: the one that
+    ``pa10-tune certify --gains gains.yaml`` gives for the written file, so the synthesis, the gain file and
+    the certify command state one verdict and one γ (the NLP's own split is not trusted, and not kept).
+    """
+    certificate = certify(bounds, task, gains, CertificateOptions(mode=options.mode), robot)
     sigma = effort_radius(certificate)
     Kp, Ki = gains.joint_gains(limits.effort_Nm.size)
     report = assess_loops(

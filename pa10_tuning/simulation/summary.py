@@ -3,15 +3,19 @@
 A run is a **success** only when it completed its duration *and* none of these holds (each becomes a flag):
 
 * the torque sat at a drive's limit in more than :data:`SATURATION_SHARE_LIMIT` of the logged frames;
-* a joint speed beyond its limit, or at the largest value the reply's speed field encodes (|q̇| = 6.5534
-  rad/s, 32767 counts), in any frame;
-* a limit cycle: in the second half of the run, a joint's velocity error oscillates with its dominant
-  frequency above :data:`LIMIT_CYCLE_FREQUENCY_SHARE` of the Nyquist frequency of the frame period and an
-  amplitude (RMS about the mean) above :data:`LIMIT_CYCLE_MIN_RMS_RAD_S`; the chattering of a sampled loop
-  at its stability edge, which RMS errors alone hide.
+* a joint speed beyond its limit, or at the largest value the reply's speed field encodes (|q̇| >= 6.5534
+  rad/s: +32767 or -32768 counts), in any frame;
+* a limit cycle: in the second half of the run, a joint's velocity error oscillates periodically — its
+  dominant frequency at least :data:`LIMIT_CYCLE_FREQUENCY_SHARE` of the Nyquist frequency of the frame period
+  (a period of at most 10 frames), at least :data:`LIMIT_CYCLE_PEAK_POWER_SHARE` of the oscillation's power
+  within ±2 bins of that frequency (a line, not broadband noise), and an amplitude (RMS about the mean) of at
+  least :data:`LIMIT_CYCLE_MIN_RMS_RAD_S`: the chattering of a sampled loop at its stability edge (at Nyquist,
+  or at Nyquist/2 when the torque switches every second frame), which RMS errors alone hide.
 
-"completed" in ``ended`` only says that the run reached its end; ``success`` and ``flags`` say whether it was
-a healthy run.
+``ended`` says how the run ended ("completed": it reached the end of its duration); ``outcome`` says what it
+was worth: ``"success"`` or ``"failed"``, with ``failed_because`` listing the flags. A run that completed its
+duration with a flag is a **failed** run: in particular a speed beyond the joint limit, or at the encoding
+limit (where the measured speed is clipped, so the controller acts on a wrong value), invalidates it.
 """
 
 from __future__ import annotations
@@ -32,8 +36,10 @@ SATURATION_SHARE_LIMIT = 0.01
 SATURATION_TOLERANCE = 0.995
 #: Largest |q̇| the reply's int16 speed field encodes [rad/s] (32767 counts / 5000).
 ENCODING_LIMIT_RAD_S = 32767 / 5000
-#: Dominant frequency above this share of Nyquist, with enough amplitude, flags a limit cycle.
-LIMIT_CYCLE_FREQUENCY_SHARE = 0.6
+#: Dominant frequency at or above this share of Nyquist (a period of at most 10 frames) may be a limit cycle.
+LIMIT_CYCLE_FREQUENCY_SHARE = 0.2
+#: Smallest share of the oscillation's power within ±2 frequency bins of the dominant one (a spectral line).
+LIMIT_CYCLE_PEAK_POWER_SHARE = 0.5
 #: Smallest RMS of the velocity-error oscillation that counts as a limit cycle [rad/s].
 LIMIT_CYCLE_MIN_RMS_RAD_S = 0.01
 #: The transient excluded from the peak errors that a linear prediction is compared with [s].
@@ -58,9 +64,15 @@ def _peak(values: np.ndarray) -> float:
 def limit_cycle(times: np.ndarray, velocity_error: np.ndarray, frame_period_s: float | None) -> dict[str, Any] | None:
     """The limit-cycle check over the second half of a run (see the module docstring); None without data.
 
+    Args:
+        times: Log times [s], (k,).
+        velocity_error: ṽ = v_d - q̇ [rad/s], (k, n).
+        frame_period_s: The frame period [s]; None skips the check.
+
     Returns:
-        ``{"detected", "joints", "dominant_frequency_Hz", "nyquist_Hz", "oscillation_rms_rad_s"}``: per joint
-        the dominant frequency [Hz] and the RMS of the velocity error about its mean [rad/s].
+        ``{"detected", "joints", "dominant_frequency_Hz", "nyquist_Hz", "peak_power_share",
+        "oscillation_rms_rad_s"}``: per joint the dominant frequency [Hz], the share of the oscillation's power
+        within ±2 bins of it, and the RMS of the velocity error about its mean [rad/s].
     """
     if frame_period_s is None or times.size < 64:
         return None
@@ -72,14 +84,22 @@ def limit_cycle(times: np.ndarray, velocity_error: np.ndarray, frame_period_s: f
     centred = tail - tail.mean(axis=0)
     spectrum = np.abs(np.fft.rfft(centred, axis=0)) ** 2
     frequencies = np.fft.rfftfreq(tail.shape[0], step)
-    dominant = frequencies[np.argmax(spectrum[1:], axis=0) + 1]
+    peak = np.argmax(spectrum[1:], axis=0) + 1
+    dominant = frequencies[peak]
+    total = np.maximum(spectrum[1:].sum(axis=0), np.finfo(float).tiny)
+    line = np.array([spectrum[max(k - 2, 1) : k + 3, j].sum() for j, k in enumerate(peak)]) / total
     amplitude = np.sqrt(np.mean(centred**2, axis=0))
-    hit = (dominant >= LIMIT_CYCLE_FREQUENCY_SHARE * nyquist) & (amplitude >= LIMIT_CYCLE_MIN_RMS_RAD_S)
+    hit = (
+        (dominant >= LIMIT_CYCLE_FREQUENCY_SHARE * nyquist)
+        & (line >= LIMIT_CYCLE_PEAK_POWER_SHARE)
+        & (amplitude >= LIMIT_CYCLE_MIN_RMS_RAD_S)
+    )
     return {
         "detected": bool(np.any(hit)),
         "joints": [int(j) + 1 for j in np.flatnonzero(hit)],
         "dominant_frequency_Hz": dominant.tolist(),
         "nyquist_Hz": nyquist,
+        "peak_power_share": line.tolist(),
         "oscillation_rms_rad_s": amplitude.tolist(),
     }
 
@@ -125,8 +145,9 @@ def summarise(
     if beyond_speed > 0:
         flags.append(f"a joint speed beyond its limit in {100 * beyond_speed:.1f} % of frames")
     if encoding > 0:
-        flags.append(f"a joint speed at the reply's encoding limit (±{ENCODING_LIMIT_RAD_S:.4f} rad/s) in "
-                     f"{100 * encoding:.1f} % of frames")  # fmt: skip
+        flags.append(f"a joint speed at the reply's encoding limit (int16 counts / 5000: −6.5536 or "
+                     f"+{ENCODING_LIMIT_RAD_S:.4f} rad/s, the measured speed clipped) in {100 * encoding:.1f} % "
+                     "of frames")  # fmt: skip
     if cycle is not None and cycle["detected"]:
         worst = max(cycle["joints"], key=lambda j: cycle["oscillation_rms_rad_s"][j - 1])
         flags.append(
@@ -134,10 +155,13 @@ def summarise(
             f"{cycle['dominant_frequency_Hz'][worst - 1]:.1f} Hz (Nyquist {cycle['nyquist_Hz']:.1f} Hz), "
             f"RMS {cycle['oscillation_rms_rad_s'][worst - 1]:.3g} rad/s"
         )
+    success = ended == "completed" and not flags
     summary: dict[str, Any] = {
         "case": case,
         "ended": ended,
-        "success": ended == "completed" and not flags,
+        "outcome": "success" if success else "failed",
+        "failed_because": [] if success else ([] if ended == "completed" else [ended]) + flags,
+        "success": success,
         "flags": flags,
         "simulated_s": simulated,
         "rms_position_error_m": rms_p,
@@ -145,6 +169,7 @@ def summarise(
         "rms_orientation_error_rad": rms_phi,
         "rms_orientation_error_deg": math.degrees(rms_phi) if math.isfinite(rms_phi) else math.nan,
         "rms_window_s": window,
+        "task_duration_s": task.duration_s,
         "peak_position_error_m": _peak(x_error[:, position]) if position else math.nan,
         "peak_orientation_error_rad": _peak(x_error[:, angles]) if angles else math.nan,
         "peak_position_error_after_settling_m": _peak(x_error[settled][:, position]) if position else math.nan,
@@ -200,12 +225,17 @@ def _certificate_checks(certificate: Certificate, t: np.ndarray, z_norm: np.ndar
 def format_summary(summary: Mapping[str, Any]) -> str:
     """Plain-text summary of a run."""
     s = summary
-    verdict = "success" if s.get("success") else "FAILED" if s["ended"] != "completed" else "NOT a healthy run"
-    lines = [f"Simulation case {s['case']}: {s['ended']} ({s['simulated_s']:.2f} s simulated): {verdict}"]
+    if s.get("success"):
+        head = f"success ({s['ended']}, {s['simulated_s']:.2f} s simulated)"
+    elif s["ended"] == "completed":
+        head = f"FAILED (it ran the whole {s['simulated_s']:.2f} s, but with the flags below)"
+    else:
+        head = f"FAILED ({s['ended']}, {s['simulated_s']:.2f} s simulated)"
+    lines = [f"Simulation case {s['case']}: {head}"]
     lines += [f"  flag: {flag}" for flag in s.get("flags", [])]
     lines += [
         f"  RMS(p̃) = {s['rms_position_error_mm']:.4g} mm, RMS(φ̃) = {s['rms_orientation_error_rad']:.4g} rad"
-        f" ({s['rms_orientation_error_deg']:.4g} deg) over the first {s['rms_window_s']:.4g} s;"
+        f" ({s['rms_orientation_error_deg']:.4g} deg) over {_window_text(s)};"
         f" chapter Table 3 (units not given): {s['chapter_table_3'].get(s['case'], ['-', '-'])}",
         f"  peak |p̃| = {1e3 * s['peak_position_error_m']:.4g} mm, peak |φ̃| = {s['peak_orientation_error_rad']:.4g}"
         f" rad; max |z| = {s['max_z_norm']:.4g}",
@@ -232,3 +262,12 @@ def format_summary(summary: Mapping[str, Any]) -> str:
                 f" (ultimate bound {certificate['ultimate_bound']:.4g})"
             )
     return "\n".join(lines)
+
+
+def _window_text(summary: Mapping[str, Any]) -> str:
+    """The window the RMS errors are taken over, as it really was."""
+    window = float(summary["rms_window_s"])
+    duration = summary.get("task_duration_s")
+    if duration is not None and window < float(duration) - 1e-9:
+        return f"the {window:.4g} s simulated (of the task's {float(duration):.4g} s)"
+    return f"t = 0 to {window:.4g} s"

@@ -19,19 +19,29 @@ constants really bound the model) and semi-global (|z(t0)| <= r0). "Not certifie
 The code, one concept per module: :mod:`.settings` (the two modes), :mod:`.constants` (the model and
 task constants), :mod:`.conditions`, :mod:`.lyapunov` (λ1, λ2, λ3 and their conditions),
 :mod:`.disturbance` (ς0-ς2), :mod:`.theta` (the θ parametrisation), :mod:`.analysis` (the
-θ-independent analysis of one split), :mod:`.split` (the split and its search), :mod:`.certificate`
-(the result), :mod:`.certify` (the procedure and the files) and :mod:`.text` (the verdict table).
+θ-independent analysis of one split), :mod:`.split` (the split and its search), :mod:`.task_terms` (the
+bounds as task errors against the workspace, and when they are vacuous), :mod:`.certificate` (the result),
+:mod:`.certify` (the procedure and the files) and :mod:`.text` (the verdict table).
 """
 
 from .analysis import Analysis, analyse
 from .certificate import Certificate
-from .certify import CertificateOptions, certify, certify_files, check_same_robot, drive_requirement, robot_of_bounds
+from .certify import (
+    CertificateOptions,
+    certify,
+    certify_files,
+    check_same_robot,
+    drive_requirement,
+    robot_of_bounds,
+    variant_a_premise,
+)
 from .conditions import Condition
 from .constants import ModelConstants, TaskConstants, nominal_initial_error, task_constants
 from .disturbance import disturbance_coefficients
 from .lyapunov import condition_33, lyapunov_bounds, nominal_decay
 from .settings import MODES, AnalysisSettings, Mode
 from .split import SPLIT_FRACTIONS, Split, SplitOutcome, evaluate_split, search_split
+from .task_terms import TaskTerms, workspace_reach
 from .text import format_certificate
 from .theta import ThetaPoint
 
@@ -48,6 +58,7 @@ __all__ = [
     "Split",
     "SplitOutcome",
     "TaskConstants",
+    "TaskTerms",
     "ThetaPoint",
     "analyse",
     "certify",
@@ -64,4 +75,6 @@ __all__ = [
     "robot_of_bounds",
     "search_split",
     "task_constants",
+    "variant_a_premise",
+    "workspace_reach",
 ]

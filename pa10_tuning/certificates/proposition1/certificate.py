@@ -11,6 +11,7 @@ from .analysis import Analysis
 from .conditions import Condition, finite_or_none
 from .constants import ModelConstants, TaskConstants
 from .settings import AnalysisSettings, Mode
+from .task_terms import TaskTerms
 from .theta import ThetaPoint
 
 
@@ -18,9 +19,11 @@ from .theta import ThetaPoint
 class Certificate:
     """What Proposition 1 certifies for a gain set, with every intermediate (docs/theory.md §10).
 
-    ``certified`` is True only when every required condition holds and the available excess gain
-    γ_min is at least the required γ; False otherwise, including when the inner gains are unknown
-    (``assessable`` False). False means "not certified", never "unstable".
+    ``certified`` is True only when every required condition holds — among them, in variant A, its own
+    premise ``a_N + (b+1) σ <= V̄`` (docs/theory.md W1) — and the available excess gain γ_min is at least the
+    required γ; False otherwise, including when the inner gains are unknown (``assessable`` False). False
+    means "not certified", never "unstable". A certified set whose bound allows every physically possible
+    error is ``vacuous`` (:mod:`.task_terms`): still certified, and said so in the verdict.
     """
 
     certified: bool
@@ -41,6 +44,7 @@ class Certificate:
     cannot_assess: tuple[str, ...]
     requirement: Mapping[str, Any] | None
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    task_terms: TaskTerms | None = None
 
     @property
     def gamma_required(self) -> float | None:
@@ -59,17 +63,45 @@ class Certificate:
         return self.optimum.gamma_required / self.gamma_available
 
     @property
+    def vacuous(self) -> bool:
+        """Certified, but the ultimate bound allows every physically possible error (:mod:`.task_terms`)."""
+        return bool(self.certified and self.task_terms is not None and self.task_terms.vacuous)
+
+    @property
+    def failed_premise(self) -> Condition | None:
+        """Variant A's premise ``a_N + (b+1) σ <= V̄`` when it fails (docs/theory.md W1), else None."""
+        premise = self.conditions.get("variant_a_speed")
+        return premise if premise is not None and not premise.holds else None
+
+    @property
     def verdict(self) -> str:
         if self.certified:
-            return (
+            terms = self.task_terms
+            if terms is not None and terms.vacuous:
+                return (
+                    f"CERTIFIED (vacuous: the ultimate bound κη̄ = {terms.ultimate_bound:.3g} allows "
+                    f"{terms.allowed_text(terms.ultimate_bound)}, against {terms.workspace_text()}): Proposition 1's "
+                    "conclusions hold under the assumptions listed but exclude no error this arm can have"
+                )
+            text = (
                 "CERTIFIED (conditionally): uniform and ultimate boundedness of Proposition 1 hold "
                 "under the assumptions listed"
             )
+            return text + ("" if terms is None else f"; {terms.describe()}")
         if not self.assessable:
             return "NOT CERTIFIED: not assessable (" + self.cannot_assess[0] + "); this says nothing about stability"
-        failed = [c.equation for c in self.conditions.values() if c.required and not c.holds]
-        reason = f"condition {', '.join(failed)} not met" if failed else "conditions not met"
-        if self.gap is not None and math.isfinite(self.gap):
+        reasons = []
+        premise = self.failed_premise
+        if premise is not None:
+            reasons.append(
+                f"the premise of ς variant A fails: a_N + (b+1) σ = {premise.lhs:.4g} rad/s > V̄ = {premise.rhs:.4g} "
+                "rad/s, so the constant k_dJp does not bound ‖dJ†/dt‖ on the ball ‖z‖ <= σ (docs/theory.md W1)"
+            )
+        failed = [c.equation for c in self.conditions.values() if c.required and not c.holds and c is not premise]
+        if failed or not reasons:
+            reasons.append(f"condition {', '.join(failed)} not met" if failed else "conditions not met")
+        reason = "; ".join(reasons)
+        if self.gap is not None and math.isfinite(self.gap) and self.gap > 1:
             reason += f"; required γ exceeds the available γ by a factor {self.gap:.3g}"
         return (
             f"NOT CERTIFIED: {reason}. This is not a finding of instability: Proposition 1 gives "
@@ -118,6 +150,8 @@ class Certificate:
             "gamma_required_min": None if self.optimum is None else self.optimum.gamma_required,
             "gamma_gap": None if self.gap is None else finite_or_none(self.gap),
             "ultimate_bound": self.ultimate_bound,
+            "vacuous": self.vacuous,
+            "bound_in_task_terms": None if self.task_terms is None or not self.certified else self.task_terms.to_json(),
             "ultimate_bound_if_gamma_met": None if self.optimum is None else self.optimum.ultimate_bound,
             "reaching": None if self.reaching is None else dict(self.reaching),
             "constants": dict(self.constants.__dict__),

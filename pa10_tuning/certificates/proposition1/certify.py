@@ -20,7 +20,8 @@ from .certificate import Certificate
 from .conditions import Condition, finite_or_none
 from .constants import ModelConstants, TaskConstants, task_constants
 from .settings import MODES, AnalysisSettings, Mode
-from .split import Split, evaluate_split, search_split
+from .split import Split, SplitOutcome, evaluate_split, search_split
+from .task_terms import TaskTerms
 from .theta import ThetaPoint
 
 
@@ -104,16 +105,43 @@ def _assumptions(
                 f"The null-space term (λ = {gains.null_space_gain:g}) used by the controller is NOT covered: "
                 "the chapter's Proposition 1 excludes it (docs/theory.md E17)."
             )
-    if settings.variant == "A" and analysis is not None and point is not None and domain is not None:
-        speed = float(domain["joint_speed_bound_rad_s"])
-        needed = analysis.terms["a_N"] + (analysis.terms["b"] + 1) * point.sigma
-        verdict = "holds" if needed <= speed else "FAILS"
-        lines.append(
-            f"Variant A treats |dJ†/dt| <= k_dJp as a constant, valid for |q̇| <= V̄ = {speed:.4g} rad/s;"
-            f" the a-posteriori check a_N + (b+1) σ = {needed:.4g} <= V̄ {verdict} (docs/theory.md W1)."
-        )
+    if settings.variant == "A" and analysis is not None and point is not None:
+        premise = variant_a_premise(settings, analysis, point, domain)
+        if premise is None:
+            lines.append(
+                "Variant A treats |dJ†/dt| <= k_dJp as a constant, valid only for |q̇| <= V̄; without the bounds' "
+                "domain V̄ is not known, so this premise is NOT checked (docs/theory.md W1)."
+            )
+        else:
+            verdict = "holds" if premise.holds else "FAILS, so nothing is certified"
+            lines.append(
+                f"Variant A treats |dJ†/dt| <= k_dJp as a constant, valid for |q̇| <= V̄ = {premise.rhs:.4g} rad/s; "
+                f"its premise a_N + (b+1) σ = {premise.lhs:.4g} <= V̄ (a required condition) {verdict} "
+                "(docs/theory.md W1)."
+            )
     lines.append("|z| mixes m, rad and rad/s (SI); σ and the ultimate bound depend on that choice (docs/theory.md W9).")
     return tuple(lines)
+
+
+def variant_a_premise(
+    settings: AnalysisSettings, analysis: Analysis, point: ThetaPoint, domain: Mapping[str, Any] | None
+) -> Condition | None:
+    """The premise of ς variant A: ``a_N + (b+1) σ <= V̄`` (docs/theory.md §6.3, W1).
+
+    Variant A's k_dJp bounds ‖dJ†/dt‖ only for ‖q̇‖ <= V̄ (the domain's joint-speed bound), and on the ball
+    ‖z‖ <= σ the joint speed is bounded by a_N + (b+1) σ (I2). When that exceeds V̄, k_dJp, hence ς, hence
+    every conclusion, is unfounded: the condition is required. None for variant B, or when V̄ is not known
+    (bare model constants, no domain).
+    """
+    if settings.variant != "A" or domain is None:
+        return None
+    speed = float(domain["joint_speed_bound_rad_s"])
+    needed = analysis.terms["a_N"] + (analysis.terms["b"] + 1) * point.sigma
+    return Condition.compare(
+        "variant_a_speed", "W1",
+        "premise of ς variant A: the joint-speed bound a_N + (b+1) σ on the ball ‖z‖ <= σ is within V̄ [rad/s]",
+        needed, speed, strict=False,
+    )  # fmt: skip
 
 
 def _cannot_assess(gains: GainSet) -> tuple[str, ...]:
@@ -232,6 +260,15 @@ def certify(
             constants, task_c, gains.K, Kp, Ki, settings, options.strategies, options.theta
         )
 
+    def premise_holds(o: SplitOutcome) -> bool:
+        if o.point is None:
+            return True
+        premise = variant_a_premise(settings, o.analysis, o.point, domain)
+        return premise is None or premise.holds
+
+    if best.certified and not premise_holds(best):  # another strategy's split may keep variant A's premise
+        keeping = [o for o in per_strategy.values() if o.certified and premise_holds(o)]
+        best = min(keeping, key=lambda o: o.rank) if keeping else best
     analysis = best.analysis
     point = best.point
     optimum = analysis.optimal_theta() if analysis.valid else None
@@ -251,16 +288,26 @@ def certify(
             strict=False,
         )
         conditions["eq49"] = Condition.compare("eq49", "(49)", "0 < ε < λ3/ς2", point.epsilon, analysis.epsilon_max)
+        premise = variant_a_premise(settings, analysis, point, domain)
+        if premise is not None:
+            conditions[premise.name] = premise
     certified = bool(best.certified and all(c.holds for c in conditions.values() if c.required))
     reaching = None
+    task_terms = None
     if point is not None:
         reaching = analysis.reaching_time(point, task_c.r0, options.reaching_factor)
+        coordinates = robot.task_coordinates if robot is not None else tuple(_coordinates_of(bounds))
+        task_terms = TaskTerms.of(
+            point.sigma, point.ultimate_bound, reaching["reaching_time_s"], robot, tuple(coordinates)
+        )
+
     search = {
         name: {
             "parameter": o.analysis.split.parameter,
-            "certified": o.certified,
+            "certified": o.certified and premise_holds(o),
             "gamma_ratio": finite_or_none(o.ratio),
             "ultimate_bound": None if o.point is None or not o.certified else o.point.ultimate_bound,
+            "variant_a_premise_holds": premise_holds(o) if settings.variant == "A" and domain is not None else None,
         }
         for name, o in per_strategy.items()
     }
@@ -269,8 +316,13 @@ def certify(
         analysis=analysis, point=point, optimum=optimum, gamma_available=gamma_available, reaching=reaching,
         conditions=conditions, split_search=search, constants=constants, task=task_c,
         assumptions=_assumptions(settings, task_c, gains, domain, sampled, point, analysis),
-        cannot_assess=_cannot_assess(gains), requirement=None, provenance=provenance,
+        cannot_assess=_cannot_assess(gains), requirement=None, provenance=provenance, task_terms=task_terms,
     )  # fmt: skip
+
+
+def _coordinates_of(bounds: ModelBounds | ModelConstants) -> list[str]:
+    """The task coordinates recorded in a bounds file (none for bare constants)."""
+    return [] if isinstance(bounds, ModelConstants) else [str(c) for c in bounds.robot.get("task_coordinates", [])]
 
 
 def robot_of_bounds(bounds: ModelBounds) -> Robot | None:

@@ -47,10 +47,17 @@ def format_certificate(certificate: Certificate) -> str:
                 f" gap = {c.gap:.4g}"
             )
         if c.certified and c.reaching is not None and c.point is not None:
-            lines.append(
-                f"  uniform bound |z(t)| <= σ = {c.point.sigma:.6g}; ultimate bound κη̄ = {c.ultimate_bound:.6g}"
-                f" after T <= {c.reaching['reaching_time_s']:.4g} s (to {c.reaching['factor']:g} η̄)"
+            time = c.reaching["reaching_time_s"]
+            after = (
+                "from the start (T = 0: r0 is already within the ultimate bound)"
+                if time <= 0
+                else f"after T <= {time:.4g} s (to {c.reaching['factor']:g} η̄)"
             )
+            lines.append(
+                f"  uniform bound |z(t)| <= σ = {c.point.sigma:.6g}; ultimate bound κη̄ = {c.ultimate_bound:.6g} {after}"
+            )
+            if c.vacuous:
+                lines.append("  the certificate is VACUOUS: its bound excludes no error this arm can have")
     if c.requirement is not None:
         r = c.requirement
         lines += [
