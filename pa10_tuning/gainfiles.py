@@ -47,7 +47,12 @@ def file_hash(path: str | Path) -> str:
 def gain_document(
     item: SynthesizedSet, bounds: ModelBounds, bounds_path: str | Path | None, task: Task, note: str
 ) -> dict[str, Any]:
-    """The gains.yaml mapping of a synthesized set: the gain schema plus provenance and verdicts."""
+    """The gains.yaml mapping of a synthesized set: the gain schema plus provenance and verdicts.
+
+    The certificate summary is :meth:`Certificate.summary` of the set's certificate, which is
+    :func:`~pa10_tuning.certificates.proposition1.certify` of these gains with its default split search: the
+    verdict, γ and bounds that ``pa10-tune certify`` prints for the written file.
+    """
     certificate = item.certificate
     provenance = {
         "written_by": "pa10-tune tune",
@@ -62,16 +67,8 @@ def gain_document(
         "versions": package_versions(
             ("pa10-tuning", "pin", "numpy", "scipy", "casadi", "cvxpy", "clarabel", "control")
         ),
-        "certificate": {
-            "certified": certificate.certified,
-            "verdict": certificate.verdict,
-            "ultimate_bound": certificate.ultimate_bound,
-            "sigma": None if certificate.point is None else certificate.point.sigma,
-            "gamma_required_min": None if certificate.optimum is None else certificate.optimum.gamma_required,
-            "gamma_available": certificate.gamma_available,
-            "gamma_gap": certificate.gap,
-            "assumptions": list(certificate.assumptions),
-        },
+        "certificate": certificate.summary()
+        | {"reproduce": f"pa10-tune certify --gains <this file> --mode {certificate.mode}"},
         "implementable": item.implementable,
         "sampled_data_ok": item.sampled_data.ok,
         "sampled_data_failing_joints": item.sampled_data.failing_joints(),
@@ -154,7 +151,11 @@ def write_gain_files(
         return []
     joints = list(bounds.robot.get("joint_names") or [f"joint{j + 1}" for j in range(int(bounds.robot["n_joints"]))])
     effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)
-    verdict = "certified and implementable" if recommended.certified else "implementable, NOT certified"
+    if recommended.certified:
+        vacuous = " (vacuous: its bound excludes no error the arm can have)" if recommended.certificate.vacuous else ""
+        verdict = f"certified{vacuous} and implementable"
+    else:
+        verdict = "implementable, NOT certified"
     note = f"Recommended set ({verdict}). {result.statement}"
     document = gain_document(recommended, bounds, bounds_path, task, note)
     header = (

@@ -508,16 +508,7 @@ class SynthesizedSet:
             "gains": self.gains.to_dict(),
             "certified": self.certified,
             "implementable": self.implementable,
-            "certificate": {
-                "verdict": self.certificate.verdict,
-                "ultimate_bound": self.certificate.ultimate_bound,
-                "sigma": None if self.certificate.point is None else self.certificate.point.sigma,
-                "gamma_required_min": None
-                if self.certificate.optimum is None
-                else self.certificate.optimum.gamma_required,
-                "gamma_available": self.certificate.gamma_available,
-                "gamma_gap": self.certificate.gap,
-            },
+            "certificate": self.certificate.summary(),
             "effort_use": self.effort_use.tolist(),
             "sampled_data": self.sampled_data.to_json(),
             "solver": dict(self.solver),

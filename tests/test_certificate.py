@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pa10_tuning.bounds import ModelBounds
 from pa10_tuning.certificate import (
     AnalysisSettings,
     CertificateOptions,
@@ -458,3 +459,124 @@ def test_certificate_theta_is_validated():
     with pytest.raises(Exception, match=r"theta = 1.5: expected a number in \(0, 1\)"):
         CertificateOptions(theta=1.5)
     assert math.isfinite(example1(IMPROVED_B).at(0.9).gamma_required)
+
+
+# ----------------------------------------------------------------------------------------------
+# Variant A's premise (issue 11, item 17) and the bounds in the task's terms (item 18)
+# ----------------------------------------------------------------------------------------------
+
+
+def _planar_gains(tmp_path: Path, kp: str, ki: str, k: str = "2") -> Path:
+    """gains_high.yaml with other PI gains and outer gain, the robot named by its absolute path."""
+    text = (PLANAR / "gains_high.yaml").read_text().replace("2.0e7", kp).replace("1.0e7", ki)
+    text = text.replace("K_per_s: [2, 2]", f"K_per_s: [{k}, {k}]").replace("robot: .", f"robot: {PLANAR}")
+    path = tmp_path / f"gains_{kp}_{k}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _planar_task(tmp_path: Path, duration_s: float, r0: float) -> Path:
+    text = (PLANAR / "task.yaml").read_text().replace("duration_s: 4.0", f"duration_s: {duration_s}")
+    text = text.replace("initial_error_bound: 0.05", f"initial_error_bound: {r0}")
+    text = text.replace("robot: .", f"robot: {PLANAR}")
+    path = tmp_path / "task.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_paper_mode_is_not_certified_when_variant_a_premise_fails(planar_bounds, tmp_path, capsys):
+    # K_p = 2e8, K_i = 1e8: (33), (39), (48) and (49) all hold in paper mode, but on the ball |z| <= σ the joint
+    # speed bound a_N + (b+1)σ (~45 rad/s) is far above V̄ = |(3, 3)| = 4.24 rad/s, the speed for which the
+    # constant k_dJp of variant A was computed (docs/theory.md §6.3, W1). The old code printed CERTIFIED.
+    out = tmp_path / "paper.json"
+    arguments = ["--gains", str(_planar_gains(tmp_path, "2.0e8", "1.0e8")), "--task", str(PLANAR / "task.yaml")]
+    assert main(["certify", "--bounds", str(planar_bounds), *arguments, "--mode", "paper", "--json", str(out)]) == 1
+    printed = capsys.readouterr().out
+    assert "NOT CERTIFIED: the premise of ς variant A fails: a_N + (b+1) σ = " in printed
+    assert "not a finding of instability" in printed
+    document = json.loads(out.read_text())
+    assert document["certified"] is False and document["ultimate_bound"] is None
+    premise = document["conditions"]["variant_a_speed"]
+    assert premise["required"] and not premise["holds"]
+    assert premise["rhs"] == pytest.approx(math.hypot(3.0, 3.0), rel=1e-12)  # the planar arm's speed limits
+    assert premise["lhs"] > 10 * premise["rhs"]
+    others = ("eq33", "eq39", "eq48", "eq49")
+    assert all(document["conditions"][name]["holds"] for name in others)  # the premise alone fails
+    assert document["verdict"].startswith("NOT CERTIFIED: the premise of ς variant A fails")
+    assert all(not entry["certified"] for entry in document["split_search"].values())
+
+
+def test_paper_mode_certifies_when_variant_a_premise_holds(tmp_path):
+    # The same arm with V̄ = 100 rad/s (k_dJp = k'_dJp V̄ grows with it) and K_p = 2e10: the premise
+    # a_N + (b+1)σ ~ 24 rad/s <= 100 rad/s holds, and the certificate is granted.
+    from pa10_tuning.bounds import ConfigurationDomain, SamplingOptions, compute_model_bounds
+    from pa10_tuning.robot import load_robot
+
+    robot = load_robot(PLANAR)
+    domain = ConfigurationDomain.for_robot(robot, joint_speed_bound_rad_s=100.0)
+    bounds = compute_model_bounds(robot, domain, SamplingOptions(3000, seed=0, workers=1, progress=False))
+    gains = load_gains(_planar_gains(tmp_path, "2.0e10", "1.0e10", "1"))
+    certificate = certify(bounds, load_task(PLANAR / "task.yaml"), gains, CertificateOptions(mode="paper"), robot)
+    premise = certificate.conditions["variant_a_speed"]
+    assert premise.holds and premise.rhs == 100.0 and premise.lhs < 100.0
+    assert certificate.certified and certificate.failed_premise is None
+    assert any("premise a_N + (b+1) σ" in a and "holds" in a for a in certificate.assumptions)
+
+
+def test_variant_b_has_no_speed_premise(planar_bounds):
+    bounds = ModelBounds.load(planar_bounds)
+    certificate = certify(bounds, load_task(PLANAR / "task.yaml"), load_gains(PLANAR / "gains_high.yaml"))
+    assert certificate.certified and "variant_a_speed" not in certificate.conditions
+
+
+def test_workspace_reach_of_the_planar_arm_and_the_pa10(pa10):
+    # Planar 2R URDF: links of 1.0 m and 0.8 m. PA10-7CE to the flange: 0.45 + 0.48 + 0.07 m after the shoulder
+    # (docs/model.md's link lengths; the 0.317 m base-to-shoulder offset does not move with the joints).
+    from pa10_tuning.certificates.proposition1 import workspace_reach
+    from pa10_tuning.robot import load_robot
+
+    assert workspace_reach(load_robot(PLANAR)) == pytest.approx(1.8, abs=1e-12)
+    assert workspace_reach(pa10) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_task_terms_criterion():
+    from pa10_tuning.certificates.proposition1 import TaskTerms
+
+    six = ("x", "y", "z", "alpha", "beta", "gamma")
+    empty = TaskTerms(sigma=54.0, ultimate_bound=54.0, reaching_time_s=0.0, reach_m=1.0, has_position=True,
+                      has_orientation=True)  # fmt: skip
+    assert empty.vacuous and empty.sigma_vacuous and empty.workspace_diameter_m == 2.0
+    assert "position errors up to 54 m and orientation errors up to 54 rad" in empty.describe()
+    assert "from the start (T = 0" in empty.describe() and "about 2 m across" in empty.describe()
+    edge = TaskTerms.of(2.0, 1.999, 3.0, None, six)
+    assert not edge.vacuous and edge.allows_everything(5.0) is None  # no robot: the reach is unknown
+    useful = TaskTerms(0.5, 0.01, 2.0, 1.0, True, True)
+    assert not useful.vacuous and not useful.sigma_vacuous and useful.allows_everything(2.0)
+    orientation_only = TaskTerms(4.0, 3.2, 1.0, None, False, True)
+    assert orientation_only.vacuous  # beyond π rad any orientation is allowed
+
+
+def test_a_certificate_whose_bound_exceeds_the_workspace_is_reported_vacuous(planar_bounds, tmp_path, capsys):
+    # A 0.1 s cycloid with r0 = 5 and K_p = 2e10: certified, but κη̄ ~ 21 m against a workspace 3.6 m across.
+    task = _planar_task(tmp_path, 0.1, 5.0)
+    out = tmp_path / "vacuous.json"
+    gains = _planar_gains(tmp_path, "2.0e10", "1.0e10")
+    arguments = ["--bounds", str(planar_bounds), "--gains", str(gains), "--task", str(task), "--json", str(out)]
+    assert main(["certify", *arguments]) == 0
+    printed = capsys.readouterr().out
+    document = json.loads(out.read_text())
+    assert document["certified"] is True and document["vacuous"] is True
+    terms = document["bound_in_task_terms"]
+    assert terms["workspace_diameter_m"] == pytest.approx(3.6, abs=1e-12) and terms["vacuous"] is True
+    assert terms["position_error_allowed_m"]["ultimate"] == document["ultimate_bound"] >= 3.6
+    assert terms["position_error_allowed_m"]["uniform"] == document["sigma"]
+    assert document["verdict"].startswith(
+        f"CERTIFIED (vacuous: the ultimate bound κη̄ = {document['ultimate_bound']:.3g} allows position errors up to "
+    )
+    assert "a workspace about 3.6 m across" in document["verdict"] and "VACUOUS" in printed
+    # the same gains on the 4 s task with r0 = 0.05: a useful bound, stated in the task's terms
+    assert main(["certify", *arguments[:4], "--task", str(PLANAR / "task.yaml"), "--json", str(out)]) == 0
+    document = json.loads(out.read_text())
+    assert document["vacuous"] is False and document["bound_in_task_terms"]["vacuous"] is False
+    assert document["verdict"].startswith("CERTIFIED (conditionally)")
+    assert f"allows position errors up to {document['ultimate_bound']:.3g} m" in document["verdict"]

@@ -54,9 +54,18 @@ class Table:
 
 @dataclass(frozen=True)
 class Figure:
-    png: bytes
+    image: figures.Image
     caption: str
     name: str
+
+    @property
+    def png(self) -> bytes:
+        return self.image.png
+
+
+def _figure(drawn: Any, caption: str, name: str) -> Figure:
+    """A drawn matplotlib figure, rendered for the report."""
+    return Figure(figures.render(drawn), caption, name)
 
 
 Block = Paragraph | Items | Table | Figure
@@ -122,12 +131,41 @@ SUMMARY_TITLES = {
 
 
 def _run_text(row: Mapping[str, Any]) -> str:
-    """How a run went, never a plain success when it diverged, saturated or cycled."""
+    """How a run went, never a plain success (or "completed") when it diverged, saturated, cycled or ran beyond
+    a speed limit."""
     if row.get("success"):
         return "success"
     if row.get("ended") != "completed":
         return f"FAILED: {row.get('ended')}"
-    return "NOT healthy: " + "; ".join(row.get("flags") or [])
+    return "FAILED (ran to the end): " + "; ".join(row.get("flags") or [])
+
+
+def _verdict_text(certificate: Mapping[str, Any] | None) -> str:
+    """A Proposition 1 verdict in a few words: certified (vacuous or not), or what failed."""
+    if not certificate:
+        return "not assessed"
+    if certificate.get("certified"):
+        terms = certificate.get("bound_in_task_terms") or {}
+        if certificate.get("vacuous"):
+            allowed = (terms.get("position_error_allowed_m") or {}).get("ultimate")
+            diameter = terms.get("workspace_diameter_m")
+            return (
+                f"certified, VACUOUS: allows |p̃| up to {format_number(allowed)} m against a workspace "
+                f"{format_number(diameter)} m across"
+            )
+        return "certified"
+    if not certificate.get("assessable", True):
+        return "not assessable (inner gains unknown)"
+    conditions = certificate.get("conditions", {})
+    failed = [
+        c["equation"] for k, c in conditions.items() if c["required"] and not c["holds"] and k != "variant_a_speed"
+    ]
+    reasons = []
+    if not conditions.get("variant_a_speed", {}).get("holds", True):
+        reasons.append("variant A's premise (W1) fails")
+    if failed:
+        reasons.append(", ".join(failed) + " not met")
+    return "not certified: " + "; ".join(reasons) if reasons else "not certified"
 
 
 def _set_rows(results: Mapping[str, Any]) -> list[Block]:
@@ -146,7 +184,7 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
             if row.get("verify_certified") is not None
             else "not assessed"
         )
-        prop1 = "certified" if row.get("proposition1_certified") else "not certified"
+        prop1 = _verdict_text(results["certificates"].get(label, {}).get("rigorous"))
         rows.append((
             SUMMARY_TITLES.get(label, label), row["case"], _run_text(row),
             _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
@@ -192,8 +230,8 @@ def _summary(results: Mapping[str, Any]) -> Section:
         sampled = results["sampled_data"].get(name, {})
         rows.append((
             SET_TITLES.get(name, name),
-            _num(results, f"certificates.{name}.rigorous.certified"),
-            _num(results, f"certificates.{name}.paper.certified"),
+            _verdict_text(results["certificates"][name].get("rigorous")),
+            _verdict_text(results["certificates"][name].get("paper")),
             _num(results, f"certificates.{name}.rigorous.gamma_gap"),
             Num(sampled.get("ok"), f"sampled_data.{name}.ok") if sampled else "not assessed",
         ))  # fmt: skip
@@ -206,13 +244,15 @@ def _summary(results: Mapping[str, Any]) -> Section:
         Table(
             (
                 "gain set",
-                "certified (rigorous)",
-                "certified (paper)",
+                "Proposition 1, rigorous mode",
+                "Proposition 1, paper mode",
                 "required / available γ",
                 "sampled-data check passes",
             ),
             tuple(rows),
-            "Verdicts. 'Not certified' means Proposition 1's sufficient conditions are not met; it is not a finding of instability.",
+            "Verdicts. 'Not certified' means Proposition 1's sufficient conditions (or, in paper mode, variant A's own premise) "
+            "are not met; it is not a finding of instability. 'Vacuous': certified, but the bound allows errors larger than the "
+            "workspace, so it says nothing about this arm (docs/theory.md §5.3).",
         ),
     ]
     if recommended:
@@ -288,7 +328,7 @@ def _bounds(results: Mapping[str, Any]) -> Section:
         Table(
             ("constant", "sampled", "refined", "safety factor", "value used", "unit", "over", "at q [deg]"), tuple(rows)
         ),
-        Figure(figures.histograms(results), "Histograms of the sampled λmin{M}, λmax{M} and σmin(J).", "histograms"),
+        _figure(figures.histograms(results), "Histograms of the sampled λmin{M}, λmax{M} and σmin(J).", "histograms"),
     )
     return Section("bounds", "Model-constant bounds", blocks)
 
@@ -301,6 +341,7 @@ def _conditions(results: Mapping[str, Any]) -> Section:
         "(39)",
         "(48)",
         "(49)",
+        "W1: variant A's premise",
         "λ1",
         "λ3",
         "ς2",
@@ -313,9 +354,12 @@ def _conditions(results: Mapping[str, Any]) -> Section:
         for mode, certificate in modes.items():
             base = f"certificates.{name}.{mode}"
             cells: list[Cell] = [SET_TITLES.get(name, name), mode]
-            for condition in ("eq33", "eq39", "eq48", "eq49"):
+            for condition in ("eq33", "eq39", "eq48", "eq49", "variant_a_speed"):
                 record = certificate["conditions"].get(condition)
-                if record is None:
+                if record is None and condition == "variant_a_speed":
+                    variant = (certificate.get("settings") or {}).get("varsigma_variant")
+                    cells.append("not needed (variant B)" if variant == "B" else "not assessed")
+                elif record is None:
                     cells.append("not assessed")
                 else:
                     held = "holds" if record["holds"] else "fails"
@@ -328,6 +372,26 @@ def _conditions(results: Mapping[str, Any]) -> Section:
                 _num(results, f"{base}.ultimate_bound"),
             ]  # fmt: skip
             rows.append(tuple(cells))
+    terms_rows = []
+    for name, modes in results["certificates"].items():
+        for mode, certificate in modes.items():
+            terms = certificate.get("bound_in_task_terms")
+            if not certificate.get("certified") or not terms:
+                continue
+            base = f"certificates.{name}.{mode}.bound_in_task_terms"
+            position = f"{base}.position_error_allowed_m" if terms.get("position_error_allowed_m") else None
+            orientation = (
+                f"{base}.orientation_error_allowed_rad" if terms.get("orientation_error_allowed_rad") else None
+            )
+            terms_rows.append((
+                SET_TITLES.get(name, name), mode,
+                _num(results, f"{position}.uniform", "m") if position else "–",
+                _num(results, f"{position}.ultimate", "m") if position else "–",
+                _num(results, f"{orientation}.ultimate", "rad") if orientation else "–",
+                _num(results, f"{base}.reaching_time_s", "s"),
+                _num(results, f"{base}.workspace_diameter_m", "m"),
+                "VACUOUS" if terms.get("vacuous") else "no",
+            ))  # fmt: skip
     certificates: list[Mapping[str, Any]] = list(results["certificates"].values())
     first: Mapping[str, Any] = certificates[0].get("rigorous", {}) if certificates else {}
     blocks: tuple[Block, ...] = (
@@ -337,7 +401,15 @@ def _conditions(results: Mapping[str, Any]) -> Section:
             "admissible range of ε. Margins are 1 − lhs/rhs: positive when the condition holds."
         ),
         Table(header, tuple(rows), "Paper mode: printed P1, (48) as printed, ς variant A. Rigorous mode: P1*, factor 4 (D6), ς variant B, E1."),
-        Figure(figures.gamma_gap(results), "The γ gap: required (min over θ) against available, log scale.", "gamma_gap"),
+        *([Table(
+            ("gain set", "mode", "|p̃| allowed at any time (σ)", "|p̃| allowed after T (κη̄)", "|φ̃| allowed after T (κη̄)",
+             "reaching time T", "workspace diameter 2R", "vacuous"),
+            tuple(terms_rows),
+            "The certified bounds in the task's terms: ‖z‖ ≤ r allows ‖p̃‖ ≤ r [m] and ‖φ̃‖ ≤ r [rad] at once (SI mixed, "
+            "docs/theory.md W9). R is the arm's reach from its first joint. Vacuous: the ultimate bound allows position errors "
+            "of at least the workspace's diameter, so it excludes nothing the arm can do (docs/theory.md §5.3).",
+        )] if terms_rows else []),
+        _figure(figures.gamma_gap(results), "The γ gap: required (min over θ) against available, log scale.", "gamma_gap"),
         Paragraph("Assumptions listed by the certificates:"),
         Items(tuple(first.get("assumptions", []))),
     )  # fmt: skip
@@ -376,8 +448,8 @@ def _synthesis(results: Mapping[str, Any]) -> Section:
             tuple(rows),
             "Sampled-data check of each joint's PI loop (python-control), decoupled, rigid and frictionless.",
         ),
-        Figure(figures.poles(results), "Closed-loop poles of the PI loops as implemented.", "poles"),
-        Figure(
+        _figure(figures.poles(results), "Closed-loop poles of the PI loops as implemented.", "poles"),
+        _figure(
             figures.effort(results),
             "Effort use of the synthesized sets: the PI torque bound at the certificate's σ (certified sets) or at the initial-error bound r0 (sets without (39), where no σ exists).",
             "effort",
@@ -441,7 +513,7 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
     if reasons:
         blocks.append(Items(reasons))
     blocks.append(
-        Figure(
+        _figure(
             figures.spectral_radii(results),
             "Spectral radius of the frozen loops over the sampled configurations.",
             "spectral_radii",
@@ -449,7 +521,7 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
     )
     if results.get("sets"):
         blocks.append(
-            Figure(
+            _figure(
                 figures.predicted_peaks(results),
                 "Predicted bound against the simulated peak position error after the first 0.5 s.",
                 "predicted_peaks",
@@ -457,7 +529,7 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
         )
     if results.get("tracking"):
         blocks.append(
-            Figure(
+            _figure(
                 figures.pareto(results),
                 "The trade-off of each tracking synthesis: simulated RMS(p̃) against the uniform gain margin in K, with the chapter's set.",
                 "pareto",
@@ -472,10 +544,11 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
     rows = []
     for name, summary in results["simulations"].items():
         base = f"simulations.{name}"
+        window = f"{base}.rms_window_s"
         rows.append((
-            figures.CASE_LABELS.get(name, name), summary["ended"],
+            figures.CASE_LABELS.get(name, name), _run_text(summary),
             _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
-            _num(results, f"{base}.max_z_norm"),
+            _num(results, window, "s") if "rms_window_s" in summary else "–", _num(results, f"{base}.max_z_norm"),
         ))  # fmt: skip
     frame_rows = []
     for name, summary in results["simulations"].items():
@@ -488,16 +561,18 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
             ))  # fmt: skip
     blocks: list[Block] = [
         Table(
-            ("run", "ended", "RMS(p̃)", "RMS(φ̃)", "max ‖z‖"),
+            ("run", "outcome", "RMS(p̃)", "RMS(φ̃)", "RMS over t = 0 to", "max ‖z‖"),
             tuple(rows),
-            "RMS over the task duration, as in the chapter's Table 3: Case A 4.379 / 0.021, Case B 1.816 / 0.015, Case C 6.065 / 0.014 "
-            "(units not printed; Table 1's trajectory was lost, so only orders of magnitude compare).",
+            "RMS over the time simulated (the task's duration unless the run stopped earlier), as in the chapter's Table 3: Case A "
+            "4.379 / 0.021, Case B 1.816 / 0.015, Case C 6.065 / 0.014 (units not printed; Table 1's trajectory was lost, so only "
+            "orders of magnitude compare). A run that reached its end with torques at the limit, a limit cycle, or a joint speed "
+            "beyond its limit or at the reply's encoding limit is a failed run, whatever its RMS.",
         ),
-        Figure(figures.tracking(results, folder), "‖p̃(t)‖ and ‖φ̃(t)‖, like the chapter's Figs. 9 and 10.", "tracking"),
-        Figure(
+        _figure(figures.tracking(results, folder), "‖p̃(t)‖ and ‖φ̃(t)‖, like the chapter's Figs. 9 and 10.", "tracking"),
+        _figure(
             figures.z_norm(results, folder), "‖z(t)‖ against σ and the ultimate bound of the certified run.", "z_norm"
         ),
-        Figure(
+        _figure(
             figures.torques(results, folder),
             "Joint torques over the robot file's effort limits. The emulated drives saturate at their own rated torque (4096 counts, 4.64/2.0/0.29 N m motor-side times the gear ratio 50), which can exceed the robot file's limits.",
             "torques",
@@ -505,9 +580,11 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
     ]
     certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate")
     if certified and certified.get("sigma") is not None:
+        vacuous = (results["certificates"].get("prop1_certified", {}).get("rigorous") or {}).get("vacuous")
         blocks.insert(1, Paragraph(
             f"Continuous-time run of the certified set: max ‖z‖ ≤ σ = {format_number(certified['sigma'])}: "
-            f"{format_number(certified['max_z_within_sigma'])}; the ultimate bound is {format_number(certified['ultimate_bound'])}."
+            f"{format_number(certified['max_z_within_sigma'])}; the ultimate bound is {format_number(certified['ultimate_bound'])}"
+            + (" (a vacuous bound: it allows errors larger than the workspace, so meeting it shows nothing)." if vacuous else ".")
         ))  # fmt: skip
     blocks.append(
         Table(
@@ -566,7 +643,7 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
         except Exception as exc:  # the report still renders without the table
             blocks.append(Paragraph(f"The campaign's table could not be read from {where}: {exc}"))
         else:
-            blocks.append(Figure(
+            blocks.append(_figure(
                 figures.campaign_histograms(table, f"{label}: {summary['runs']} runs"),
                 f"Histograms of RMS(p̃) and peak |p̃| over the runs of {label}; failed runs in red.",
                 f"campaign_{label}_histograms",
@@ -585,7 +662,7 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
             with np.load(trace) as data:
                 log = {k: data[k] for k in data.files}
             worst = summary["worst_runs"][0]
-            blocks.append(Figure(
+            blocks.append(_figure(
                 figures.campaign_worst(log, list(results["inputs"]["robot"]["task_coordinates"]),
                                        f"{label}, worst run (row {worst['row']}): {worst['ended']}"),
                 "Position and orientation error of the campaign's worst run.", f"campaign_{label}_worst",

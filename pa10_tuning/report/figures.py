@@ -1,24 +1,53 @@
 """Figures of the stability report (matplotlib, Agg), drawn from saved results only.
 
-Every function takes the ``results.json`` mapping (and the run folder for simulation logs) and
-returns PNG bytes; nothing here recomputes a stage.
+Every drawing function takes the ``results.json`` mapping (and the run folder for simulation logs) and
+returns a matplotlib figure; :func:`render` turns it into a PNG with its printed size. Nothing here
+recomputes a stage.
+
+Made for print: every figure is at most :data:`TEXT_WIDTH_IN` wide, the width of the PDF's text, so the PDF
+places it at its own size and its fonts print at the sizes set here (never below :data:`MIN_FONT_PT`);
+:data:`DPI` is 200. Legends sit outside the axes (below them), so that they cover no data; log axes
+always carry labelled ticks; points beyond a plot's range are drawn at its edge and counted in its title.
 """
 
 from __future__ import annotations
 
 import io
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from functools import wraps
 from pathlib import Path
-from typing import Any
+from typing import Any, ParamSpec
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import ticker
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-DPI = 80
+#: Resolution of the PNG images [dots per inch].
+DPI = 200
+#: Largest figure width [in]: the PDF's text width (A4, 14 mm margins: 182 mm = 7.17 in).
+TEXT_WIDTH_IN = 7.0
+#: Smallest font size in any figure [pt], as printed (figures are placed at their own size).
+MIN_FONT_PT = 8.0
+STYLE: dict[str, Any] = {
+    "font.size": 9.0,
+    "axes.titlesize": 9.0,
+    "axes.labelsize": 9.0,
+    "xtick.labelsize": MIN_FONT_PT,
+    "ytick.labelsize": MIN_FONT_PT,
+    "legend.fontsize": MIN_FONT_PT,
+    "figure.titlesize": 10.0,
+    "legend.frameon": False,
+}
+#: How far the pole plots reach [|z|]; poles further out are drawn at the edge, in their direction.
+POLE_VIEW_RADIUS = 2.5
+
 CASE_LABELS = {
     "case_a": "Case A (chapter gains, no friction)",
     "case_a_viscous": "Case A (chapter gains, placeholder viscous friction)",
@@ -30,113 +59,218 @@ CASE_LABELS = {
     "recommended_b": "recommended case B (tracking synthesis, velocity mode)",
 }
 
+P = ParamSpec("P")
 
-def _png(figure: plt.Figure) -> bytes:
+
+@dataclass(frozen=True)
+class Image:
+    """A rendered figure: PNG bytes at :data:`DPI` and its printed size [in]."""
+
+    png: bytes
+    width_in: float
+    height_in: float
+
+
+def render(figure: Figure) -> Image:
+    """The figure as a PNG at its own size (no tight cropping, so the printed size is the figure's)."""
+    width, height = (float(v) for v in figure.get_size_inches())
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None})
+    figure.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
     plt.close(figure)
-    return buffer.getvalue()
+    return Image(buffer.getvalue(), width, height)
 
 
-def histograms(results: Mapping[str, Any]) -> bytes:
+def _styled(draw: Callable[P, Figure]) -> Callable[P, Figure]:
+    """Draw with the report's print style (:data:`STYLE`)."""
+
+    @wraps(draw)
+    def styled(*args: P.args, **kwargs: P.kwargs) -> Figure:
+        with plt.rc_context(STYLE):  # type: ignore[arg-type]
+            return draw(*args, **kwargs)
+
+    return styled
+
+
+def _figure(height_in: float, rows: int = 1, columns: int = 1, **options: Any) -> tuple[Figure, np.ndarray]:
+    """A figure of the text width, with constrained layout (room for a legend outside the axes)."""
+    figure, axes = plt.subplots(
+        rows, columns, figsize=(TEXT_WIDTH_IN, height_in), squeeze=False, layout="constrained", **options
+    )
+    return figure, axes
+
+
+def _legend_below(figure: Figure, axes: Iterable[Axes], columns: int = 2) -> None:
+    """One legend for the figure, below the axes, with each label once."""
+    handles, labels, seen = [], [], set()
+    for axis in axes:
+        for handle, label in zip(*axis.get_legend_handles_labels(), strict=True):
+            if label not in seen:
+                seen.add(label)
+                handles.append(handle)
+                labels.append(label)
+    if handles:
+        figure.legend(handles, labels, loc="outside lower center", ncols=min(columns, len(labels)))
+
+
+def _log_ticks(axis: Axes, which: str, low: float, high: float) -> None:
+    """Labelled ticks on a log axis whatever its range: decades for wide ranges, 1-2-5 steps for narrow ones,
+    a linear axis when the range is less than a factor 10 (where a log axis would show no major tick)."""
+    target = axis.xaxis if which == "x" else axis.yaxis
+    if not (low > 0 and high > low):
+        return
+    if high / low < 10:
+        (axis.set_xscale if which == "x" else axis.set_yscale)("linear")
+        target.set_major_locator(ticker.MaxNLocator(4))
+        target.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
+        return
+    subs = (1.0,) if high / low > 1e3 else (1.0, 2.0, 5.0)
+    target.set_major_locator(ticker.LogLocator(base=10, subs=subs, numticks=12))
+    target.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
+    target.set_minor_formatter(ticker.NullFormatter())
+
+
+@_styled
+def histograms(results: Mapping[str, Any]) -> Figure:
     """Sampled λmin{M(q)}, λmax{M(q)} and σmin(J(q)) over the box, with s_min and the bounds marked."""
     bounds = results["bounds"]
-    figure, axes = plt.subplots(1, 3, figsize=(11, 3.0))
+    figure, axes = _figure(2.9, 1, 3)
     specs = (
-        ("lambda_min_M", "λmin(M(q)) [kg m²]", bounds["constants"]["lambda_min_M"]["value"]),
-        ("lambda_max_M", "λmax(M(q)) [kg m²]", bounds["constants"]["lambda_max_M"]["value"]),
-        ("sigma_min_J", "σmin(J_A(q))", bounds["domain"]["s_min"]),
+        ("lambda_min_M", "λmin(M(q)) [kg m²]", bounds["constants"]["lambda_min_M"]["value"], "bound used"),
+        ("lambda_max_M", "λmax(M(q)) [kg m²]", bounds["constants"]["lambda_max_M"]["value"], "bound used"),
+        ("sigma_min_J", "σmin(J_A(q))", bounds["domain"]["s_min"], "s_min (domain threshold)"),
     )
-    for axis, (key, label, marker) in zip(axes, specs, strict=True):
+    for axis, (key, label, marker, marker_label) in zip(axes[0], specs, strict=True):
         histogram = bounds["histograms"][key]
         edges, counts = np.array(histogram["edges"]), np.array(histogram["counts"][1:-1])
         used = np.flatnonzero(counts)
+        low, high = marker, marker
         if used.size:
             lo, hi = max(used[0] - 2, 0), min(used[-1] + 3, counts.size)
-            axis.stairs(counts[lo:hi], edges[lo : hi + 1], fill=True, color="#4c72b0", alpha=0.8)
-            axis.set_xscale("log")
-            axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        axis.axvline(marker, color="#c44e52", lw=1.5, label="s_min" if key == "sigma_min_J" else "bound used")
+            axis.stairs(counts[lo:hi], edges[lo : hi + 1], fill=True, color="#4c72b0", alpha=0.8, label="samples")
+            low, high = min(edges[lo], marker), max(edges[hi], marker)
+        axis.axvline(marker, color="#c44e52", lw=1.5, label=marker_label)
+        axis.set_xscale("log")
+        axis.set_xlim(low / 1.05, high * 1.05)
+        _log_ticks(axis, "x", low / 1.05, high * 1.05)
         axis.set_xlabel(label)
         axis.set_ylabel("samples")
-        axis.legend(fontsize=8)
-    figure.suptitle(
-        f"Sampled over {bounds['sampling']['samples']} configurations (seed {bounds['sampling']['seed']})", fontsize=10
-    )
-    return _png(figure)
+    _legend_below(figure, axes[0], 3)
+    figure.suptitle(f"Sampled over {bounds['sampling']['samples']} configurations (seed {bounds['sampling']['seed']})")
+    return figure
 
 
-def gamma_gap(results: Mapping[str, Any]) -> bytes:
+@_styled
+def gamma_gap(results: Mapping[str, Any]) -> Figure:
     """log10 of the required (min over θ) and the available γ for every assessed set and mode."""
     labels, required, available = [], [], []
     for name, modes in results["certificates"].items():
         for mode, certificate in modes.items():
             if certificate.get("gamma_required_min") is None or certificate.get("gamma_available") is None:
                 continue
-            labels.append(f"{name}\n{mode}")
+            labels.append(f"{name}, {mode}")
             required.append(math.log10(certificate["gamma_required_min"]))
             available.append(math.log10(max(certificate["gamma_available"], 1e-300)))
-    figure, axis = plt.subplots(figsize=(max(6, 1.2 * len(labels)), 3.4))
-    x = np.arange(len(labels))
-    axis.bar(x - 0.2, required, 0.4, label="required γ (min over θ)", color="#c44e52")
-    axis.bar(x + 0.2, available, 0.4, label="available γ_min", color="#55a868")
-    axis.set_xticks(x, labels, fontsize=8)
-    axis.set_ylabel("log10 γ [N m s/rad]")
-    axis.axhline(0, color="black", lw=0.5)
-    axis.legend(fontsize=8)
-    axis.set_title("Required versus available excess gain γ (Eq. (48)/(D6)); certified when green ≥ red", fontsize=10)
-    return _png(figure)
+    figure, axes = _figure(1.2 + 0.32 * max(len(labels), 1))
+    axis = axes[0][0]
+    y = np.arange(len(labels))
+    axis.barh(y - 0.2, required, 0.4, label="required γ (min over θ)", color="#c44e52")
+    axis.barh(y + 0.2, available, 0.4, label="available γ_min", color="#55a868")
+    axis.set_yticks(y, labels)
+    axis.invert_yaxis()
+    axis.set_xlabel("log10 γ [N m s/rad]")
+    axis.axvline(0, color="black", lw=0.5)
+    axis.grid(alpha=0.3, axis="x")
+    axis.set_title("Required versus available excess gain γ (Eq. (48)/(D6)): certified needs green ≥ red")
+    _legend_below(figure, [axis])
+    return figure
 
 
-def poles(results: Mapping[str, Any]) -> bytes:
-    """Closed-loop poles of every joint's sampled PI loop (python-control), per assessed gain set."""
+def _pole_edge(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Split poles [re, im] into those inside the view and those beyond it, the latter moved to the edge."""
+    magnitude = np.hypot(points[:, 0], points[:, 1])
+    beyond = magnitude > radius
+    edge = points[beyond] / magnitude[beyond, None] * radius * 0.97
+    return points[~beyond], edge
+
+
+@_styled
+def poles(results: Mapping[str, Any]) -> Figure:
+    """Closed-loop poles of every joint's sampled PI loop (python-control), per assessed gain set.
+
+    The view reaches |z| <= :data:`POLE_VIEW_RADIUS` (at least 1.2); poles further out are drawn as red
+    triangles at the edge, in their direction, and their number and largest |z| are in the panel's title.
+    """
     sets = [(name, report) for name, report in results["sampled_data"].items() if report.get("inner")]
-    figure, axes = plt.subplots(1, max(len(sets), 1), figsize=(3.6 * max(len(sets), 1), 3.6), squeeze=False)
+    columns = 2 if len(sets) > 1 else 1
+    rows = max(1, math.ceil(len(sets) / columns))
+    figure, axes = _figure(3.1 * rows + 0.9, rows, columns)
     circle = np.exp(1j * np.linspace(0, 2 * np.pi, 200))
-    for axis, (name, report) in zip(axes[0], sets, strict=False):
+    flat = list(axes.flat)
+    for axis, (name, report) in zip(flat, sets, strict=False):
         axis.plot(circle.real, circle.imag, color="black", lw=0.8)
         colours = plt.cm.viridis(np.linspace(0, 0.9, len(report["inner"])))
-        radius = 1.0
+        largest = 0.0
+        for record in report["inner"]:
+            for key in ("at_M_min", "at_M_max"):
+                if record[key]["poles"]:
+                    largest = max(largest, float(np.max(np.hypot(*np.array(record[key]["poles"]).T))))
+        radius = min(max(1.2, 1.1 * largest), POLE_VIEW_RADIUS)
+        off_scale = 0
         for record, colour in zip(report["inner"], colours, strict=True):
             for key, marker in (("at_M_min", "x"), ("at_M_max", "o")):
-                points = np.array(record[key]["poles"]) if record[key]["poles"] else np.zeros((0, 2))
-                if points.size:
-                    axis.scatter(points[:, 0], points[:, 1], marker=marker, s=18, color=colour,
-                                 facecolors="none" if marker == "o" else colour, label=f"joint {record['joint']}" if key == "at_M_min" else None)  # fmt: skip
-                    radius = max(radius, float(np.max(np.hypot(points[:, 0], points[:, 1]))))
-        limit = min(max(1.2, 1.1 * radius), 6.0)
-        axis.set_xlim(-limit, limit)
-        axis.set_ylim(-limit, limit)
+                points = np.array(record[key]["poles"], dtype=float).reshape(-1, 2)
+                inside, edge = _pole_edge(points, radius)
+                if inside.size:
+                    axis.scatter(inside[:, 0], inside[:, 1], marker=marker, s=22, linewidths=1.0,
+                                 color=colour, facecolors="none" if marker == "o" else colour,
+                                 label=f"joint {record['joint']}")  # fmt: skip
+                if edge.size:
+                    off_scale += edge.shape[0]
+                    axis.scatter(edge[:, 0], edge[:, 1], marker="^", s=40, color="#c44e52", zorder=5,
+                                 label=f"beyond |z| = {radius:g}, drawn at the edge")  # fmt: skip
+        axis.set_xlim(-radius, radius)
+        axis.set_ylim(-radius, radius)
         axis.set_aspect("equal")
-        axis.set_title(f"{name}: PI at {report['inner_period_s']:g} s", fontsize=9)
-        axis.legend(fontsize=6, loc="lower left")
-    figure.suptitle(
-        "Closed-loop poles of the inner PI loops (x: smallest M_jj, o: largest); stable inside the circle", fontsize=10
-    )
-    return _png(figure)
+        axis.set_xlabel("Re z")
+        axis.set_ylabel("Im z")
+        title = f"{name}: PI at {report['inner_period_s']:g} s"
+        if off_scale:
+            title += f"\n{off_scale} poles off scale, |z| up to {largest:.3g}"
+        axis.set_title(title)
+    for axis in flat[len(sets) :]:
+        axis.set_visible(False)
+    _legend_below(figure, flat, 4)
+    figure.suptitle("Closed-loop poles of the inner PI loops (x: smallest M_jj, o: largest); stable inside the circle")
+    return figure
 
 
-def effort(results: Mapping[str, Any]) -> bytes:
+@_styled
+def effort(results: Mapping[str, Any]) -> Figure:
     """Effort use sqrt(K_p² + K_i²) σ / τ_max per joint for the synthesized sets (log scale)."""
     synthesis = results["synthesis"]
-    figure, axis = plt.subplots(figsize=(7, 3.0))
+    figure, axes = _figure(3.0)
+    axis = axes[0][0]
     entries = [
         ("recommended", synthesis.get("recommended")),
         ("certified, not implementable", synthesis.get("certified_not_implementable")),
     ]
-    width = 0.4
+    values: list[float] = []
     for offset, (label, item) in zip((-0.2, 0.2), entries, strict=True):
         if not item:
             continue
         use = np.array([u if u is not None else np.nan for u in item["effort_use"]], dtype=float)
-        x = np.arange(1, use.size + 1)
-        axis.bar(x + offset, use, width, label=label)
+        axis.bar(np.arange(1, use.size + 1) + offset, use, 0.4, label=label)
+        values += [float(v) for v in use if np.isfinite(v) and v > 0]
     axis.axhline(1.0, color="#c44e52", lw=1.2, label="effort limit")
     axis.set_yscale("log")
+    if values:
+        low, high = min([*values, 1.0]) / 2, max([*values, 1.0]) * 2
+        axis.set_ylim(low, high)
+        _log_ticks(axis, "y", low, high)
     axis.set_xlabel("joint")
     axis.set_ylabel("PI torque bound / limit")
-    axis.legend(fontsize=8)
-    return _png(figure)
+    _legend_below(figure, [axis], 3)
+    return figure
 
 
 def _logs(results: Mapping[str, Any], folder: Path) -> dict[str, dict[str, np.ndarray]]:
@@ -149,35 +283,38 @@ def _logs(results: Mapping[str, Any], folder: Path) -> dict[str, dict[str, np.nd
     return logs
 
 
-def tracking(results: Mapping[str, Any], folder: Path) -> bytes:
+@_styled
+def tracking(results: Mapping[str, Any], folder: Path) -> Figure:
     """‖p̃(t)‖ and ‖φ̃(t)‖ for every simulated case, like the chapter's Figs. 9 and 10."""
     coordinates = results["inputs"]["robot"]["task_coordinates"]
     position = [i for i, c in enumerate(coordinates) if c in ("x", "y", "z")]
     angles = [i for i, c in enumerate(coordinates) if c in ("alpha", "beta", "gamma")]
-    figure, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+    figure, axes = _figure(4.4, 1, 2)
     for name, log in _logs(results, folder).items():
         if log["t"].size == 0:
             continue
         label = CASE_LABELS.get(name, name)
-        axes[0].semilogy(
+        axes[0][0].semilogy(
             log["t"], np.maximum(np.linalg.norm(log["x_error"][:, position], axis=1) * 1e3, 1e-6), label=label, lw=1
         )
         if angles:
-            axes[1].semilogy(
+            axes[0][1].semilogy(
                 log["t"], np.maximum(np.linalg.norm(log["x_error"][:, angles], axis=1), 1e-9), label=label, lw=1
             )
-    axes[0].set_ylabel("‖p̃‖ [mm]")
-    axes[1].set_ylabel("‖φ̃‖ [rad]")
-    for axis in axes:
+    axes[0][0].set_ylabel("‖p̃‖ [mm]")
+    axes[0][1].set_ylabel("‖φ̃‖ [rad]")
+    for axis in axes[0]:
         axis.set_xlabel("t [s]")
         axis.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    return _png(figure)
+    _legend_below(figure, axes[0], 2)
+    return figure
 
 
-def z_norm(results: Mapping[str, Any], folder: Path) -> bytes:
+@_styled
+def z_norm(results: Mapping[str, Any], folder: Path) -> Figure:
     """‖z(t)‖ of every run, with σ and the ultimate bound of the certified run when there is one."""
-    figure, axis = plt.subplots(figsize=(8, 3.2))
+    figure, axes = _figure(3.8)
+    axis = axes[0][0]
     for name, log in _logs(results, folder).items():
         if log["t"].size:
             axis.semilogy(log["t"], np.maximum(log["z_norm"], 1e-9), label=CASE_LABELS.get(name, name), lw=1)
@@ -188,35 +325,40 @@ def z_norm(results: Mapping[str, Any], folder: Path) -> bytes:
     axis.set_xlabel("t [s]")
     axis.set_ylabel("‖z‖ (SI)")
     axis.grid(alpha=0.3)
-    axis.legend(fontsize=7)
-    return _png(figure)
+    _legend_below(figure, [axis], 2)
+    return figure
 
 
-def torques(results: Mapping[str, Any], folder: Path) -> bytes:
+@_styled
+def torques(results: Mapping[str, Any], folder: Path) -> Figure:
     """Joint torques over their effort limits against time, for the sampled runs."""
     limits = np.array(results["inputs"]["robot"]["effort_limit_Nm"], dtype=float)
     logs = {k: v for k, v in _logs(results, folder).items() if not k.endswith("_ideal") and v["t"].size}
-    figure, axes = plt.subplots(
-        1, max(len(logs), 1), figsize=(3.8 * max(len(logs), 1), 3.0), squeeze=False, sharey=True
-    )
-    for axis, (name, log) in zip(axes[0], logs.items(), strict=False):
+    columns = 2 if len(logs) > 1 else 1
+    rows = max(1, math.ceil(len(logs) / columns))
+    figure, axes = _figure(1.9 * rows + 0.8, rows, columns, sharey=True)
+    flat = list(axes.flat)
+    for axis, (name, log) in zip(flat, logs.items(), strict=False):
         ratio = np.abs(log["tau"]) / limits
         for j in range(ratio.shape[1]):
             axis.plot(log["t"], ratio[:, j], lw=0.8, label=f"joint {j + 1}")
-        axis.axhline(1.0, color="#c44e52", lw=1.2)
-        axis.set_title(CASE_LABELS.get(name, name), fontsize=8)
+        axis.axhline(1.0, color="#c44e52", lw=1.2, label="robot file's limit")
+        axis.set_title(CASE_LABELS.get(name, name))
         axis.set_xlabel("t [s]")
-    axes[0][0].set_ylabel("|τ_j| / τ_max,j (robot file)")
-    axes[0][0].legend(fontsize=6)
-    return _png(figure)
+        axis.set_ylabel("|τ_j| / τ_max,j")
+    for axis in flat[len(logs) :]:
+        axis.set_visible(False)
+    _legend_below(figure, flat, 4)
+    return figure
 
 
-def campaign_histograms(table: Mapping[str, np.ndarray], title: str) -> bytes:
+@_styled
+def campaign_histograms(table: Mapping[str, np.ndarray], title: str) -> Figure:
     """Histograms of a campaign's RMS(p̃) and peak |p̃| [mm], successes and failures stacked."""
     success = np.asarray(table["success"], dtype=bool)
-    figure, axes = plt.subplots(1, 2, figsize=(11, 3.2))
+    figure, axes = _figure(3.0, 1, 2)
     for axis, (key, label) in zip(
-        axes, (("rms_position_error_mm", "RMS(p̃) [mm]"), ("peak_position_error_mm", "peak |p̃| [mm]")), strict=True
+        axes[0], (("rms_position_error_mm", "RMS(p̃) [mm]"), ("peak_position_error_mm", "peak |p̃| [mm]")), strict=True
     ):
         values = np.array([np.nan if v is None else float(v) for v in table[key]], dtype=float)
         finite = np.isfinite(values)
@@ -231,69 +373,80 @@ def campaign_histograms(table: Mapping[str, np.ndarray], title: str) -> bytes:
         axis.set_xlabel(label)
         axis.set_ylabel("runs")
         axis.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    figure.suptitle(title, fontsize=10)
-    return _png(figure)
+    _legend_below(figure, axes[0], 2)
+    figure.suptitle(title)
+    return figure
 
 
-def campaign_worst(log: Mapping[str, np.ndarray], coordinates: list[str], title: str) -> bytes:
+@_styled
+def campaign_worst(log: Mapping[str, np.ndarray], coordinates: list[str], title: str) -> Figure:
     """‖p̃(t)‖ and ‖φ̃(t)‖ of a campaign's worst run."""
     position = [i for i, c in enumerate(coordinates) if c in ("x", "y", "z")]
     angles = [i for i, c in enumerate(coordinates) if c in ("alpha", "beta", "gamma")]
-    figure, axes = plt.subplots(1, 2, figsize=(11, 3.0))
+    figure, axes = _figure(2.8, 1, 2)
     if log["t"].size:
-        axes[0].plot(log["t"], np.linalg.norm(log["x_error"][:, position], axis=1) * 1e3, lw=1, color="#c44e52")
+        axes[0][0].plot(log["t"], np.linalg.norm(log["x_error"][:, position], axis=1) * 1e3, lw=1, color="#c44e52")
         if angles:
-            axes[1].plot(log["t"], np.linalg.norm(log["x_error"][:, angles], axis=1), lw=1, color="#c44e52")
-    axes[0].set_ylabel("‖p̃‖ [mm]")
-    axes[1].set_ylabel("‖φ̃‖ [rad]")
-    for axis in axes:
+            axes[0][1].plot(log["t"], np.linalg.norm(log["x_error"][:, angles], axis=1), lw=1, color="#c44e52")
+    axes[0][0].set_ylabel("‖p̃‖ [mm]")
+    axes[0][1].set_ylabel("‖φ̃‖ [rad]")
+    for axis in axes[0]:
         axis.set_xlabel("t [s]")
         axis.grid(alpha=0.3)
-    figure.suptitle(title, fontsize=10)
-    return _png(figure)
+    figure.suptitle(title)
+    return figure
 
 
-def spectral_radii(results: Mapping[str, Any]) -> bytes:
+@_styled
+def spectral_radii(results: Mapping[str, Any]) -> Figure:
     """The frozen-configuration certificate's spectral radius per RMRC period over the sampled configurations,
     sorted, for every verified set (domain and task-path configurations together)."""
-    figure, axis = plt.subplots(figsize=(8, 3.4))
+    figure, axes = _figure(3.4)
+    axis = axes[0][0]
+    values = [1.0]
     for label, certificate in results.get("verify", {}).items():
         radii = np.sort(np.array(certificate.get("per_configuration", {}).get("spectral_radius", []), dtype=float))
         if radii.size:
             axis.plot(np.linspace(0, 1, radii.size), radii, lw=1.5, label=label)
+            values += [float(v) for v in radii if np.isfinite(v) and v > 0]
     axis.axhline(1.0, color="#c44e52", lw=1.2, ls="--", label="ρ = 1 (stability limit)")
     axis.set_yscale("log")
+    low, high = min(values) / 1.1, max(values) * 1.1
+    axis.set_ylim(low, high)
+    _log_ticks(axis, "y", low, high)
     axis.set_xlabel("share of the sampled configurations (sorted)")
     axis.set_ylabel("ρ(A(q*)) per RMRC period")
     axis.grid(alpha=0.3, which="both")
-    axis.legend(fontsize=8, loc="best")
-    return _png(figure)
+    _legend_below(figure, [axis], 3)
+    return figure
 
 
-def predicted_peaks(results: Mapping[str, Any]) -> bytes:
+@_styled
+def predicted_peaks(results: Mapping[str, Any]) -> Figure:
     """Predicted (frozen-configuration bound) against simulated peak position error after the first 0.5 s."""
     rows = [(label, row) for label, row in results.get("sets", {}).items()
             if row.get("predicted_peak_position_mm") is not None]  # fmt: skip
-    figure, axis = plt.subplots(figsize=(8, 3.2))
+    figure, axes = _figure(3.2)
+    axis = axes[0][0]
     x = np.arange(len(rows))
     axis.bar(x - 0.2, [r["peak_position_error_after_settling_mm"] or np.nan for _, r in rows], 0.4,
              label="simulated peak |p̃| after 0.5 s", color="#4c72b0")  # fmt: skip
     axis.bar(x + 0.2, [r["predicted_peak_position_mm"] for _, r in rows], 0.4,
              label="predicted bound (frozen configuration)", color="#dd8452")  # fmt: skip
-    axis.set_xticks(x, [label for label, _ in rows], fontsize=9)
+    axis.set_xticks(x, [label for label, _ in rows])
     axis.set_ylabel("peak |p̃| [mm]")
-    axis.legend(fontsize=8, loc="upper left")
     axis.grid(alpha=0.3, axis="y")
-    return _png(figure)
+    _legend_below(figure, [axis], 2)
+    return figure
 
 
-def pareto(results: Mapping[str, Any]) -> bytes:
+@_styled
+def pareto(results: Mapping[str, Any]) -> Figure:
     """RMS(p̃) against the uniform gain margin in K over each tracking synthesis's feasible candidates, its Pareto
     front, the recommended set and the chapter's set of the same case."""
-    tracking = results.get("tracking", {})
-    figure, axes = plt.subplots(1, max(len(tracking), 1), figsize=(5.4 * max(len(tracking), 1), 3.6), squeeze=False)
-    for axis, (case, document) in zip(axes[0], tracking.items(), strict=False):
+    tracking_results = results.get("tracking", {})
+    figure, axes = _figure(3.6, 1, max(len(tracking_results), 1))
+    for axis, (case, document) in zip(axes[0], tracking_results.items(), strict=False):
         points = [(c["uniform_K_gain_margin"], c["rms_position_mm"]) for c in document.get("candidates", [])
                   if c["feasible"] and c.get("uniform_K_gain_margin") is not None]  # fmt: skip
         if points:
@@ -311,11 +464,18 @@ def pareto(results: Mapping[str, Any]) -> bytes:
         if chapter and chapter.get("uniform_K_gain_margin") is not None and chapter.get("rms_position_mm"):
             value = chapter["rms_position_mm"]
             axis.scatter([chapter["uniform_K_gain_margin"]], [value], marker="D", s=50, color="#c44e52", zorder=5,
-                         label=f"chapter's case {case}" + ("" if chapter["feasible"] else " (fails the constraints)"))  # fmt: skip
+                         label="the chapter's set" + ("" if chapter["feasible"] else " (fails the constraints)"))  # fmt: skip
         axis.set_xlabel("uniform gain margin in K along the task")
         axis.set_ylabel("simulated RMS(p̃) [mm]")
         axis.set_yscale("log")
-        axis.set_title(f"case {case}", fontsize=10)
+        rms_values = [v for _, v in points + front if v and v > 0]
+        if rms_values:
+            low, high = min(rms_values) / 1.2, max(rms_values) * 1.2
+            if chapter and chapter.get("rms_position_mm"):
+                low, high = min(low, chapter["rms_position_mm"] / 1.2), max(high, chapter["rms_position_mm"] * 1.2)
+            axis.set_ylim(low, high)
+            _log_ticks(axis, "y", low, high)
+        axis.set_title(f"case {case}")
         axis.grid(alpha=0.3, which="both")
-        axis.legend(fontsize=7, loc="upper right")
-    return _png(figure)
+    _legend_below(figure, axes[0], 4)
+    return figure

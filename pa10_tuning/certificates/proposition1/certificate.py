@@ -108,6 +108,26 @@ class Certificate:
             "sufficient conditions only and its bounds are very conservative"
         )
 
+    def summary(self) -> dict[str, Any]:
+        """The verdict and its key numbers: what gain files and the synthesis's results record of a certificate
+        (one place, so that they state the numbers ``pa10-tune certify`` prints for the same set)."""
+        split = None if self.analysis is None else self.analysis.split
+        return {
+            "certified": self.certified,
+            "vacuous": self.vacuous,
+            "verdict": self.verdict,
+            "mode": self.mode,
+            "ultimate_bound": self.ultimate_bound,
+            "sigma": None if self.point is None else self.point.sigma,
+            "gamma_required_min": None if self.optimum is None else self.optimum.gamma_required,
+            "gamma_available": self.gamma_available,
+            "gamma_gap": None if self.gap is None else finite_or_none(self.gap),
+            "split": None if split is None else {"strategy": split.strategy, "parameter": split.parameter},
+            "theta": None if self.point is None else self.point.theta,
+            "bound_in_task_terms": None if self.task_terms is None or not self.certified else self.task_terms.to_json(),
+            "assumptions": list(self.assumptions),
+        }
+
     def to_json(self) -> dict[str, Any]:
         """The certificate as a JSON document (keys as documented in the README)."""
         analysis, point = self.analysis, self.point
