@@ -98,14 +98,12 @@ def test_pa10_synthesis_states_the_gap_and_recertifies(pa10_setup):
     recommended, certified_set = result.recommended, result.certified
     assert recommended is not None and recommended.implementable and not recommended.certified
     assert certified_set is not None and certified_set.certified and not certified_set.implementable
-    for item in (recommended, certified_set):  # the verdicts come from the certificate code itself
+    for item in (recommended, certified_set):  # the verdicts are certify's own, with its default split search
         again = certify(bounds, task, item.gains, CertificateOptions(mode="rigorous"))
-        at_split = certify(
-            bounds, task, item.gains,
-            CertificateOptions(mode="rigorous", split_parameter=float(item.certificate.analysis.split.parameter),
-                               strategies=("S2",)) if item.certificate.analysis.split.strategy == "S2" else None,
-        )  # fmt: skip
-        assert item.certified == (again.certified or at_split.certified)
+        assert item.certified == again.certified and item.certificate.verdict == again.verdict
+        assert item.certificate.gamma_available == again.gamma_available
+    # σ = κη̄ ~ 54 (SI) against a workspace 2 m across: certified, and said to be vacuous (issue 11, item 18)
+    assert certified_set.certificate.vacuous and certified_set.certificate.verdict.startswith("CERTIFIED (vacuous: ")
     assert result.sdp["lambda3_max_within_limits"] <= 0 or recommended.certificate.gap is not None
     assert np.all(recommended.effort_use <= 1.0) and recommended.sampled_data.ok
 
@@ -127,6 +125,16 @@ def test_gain_files_round_trip(pa10_setup, tmp_path):
     assert as_json["provenance"]["bounds_file_hash"].startswith("sha256:")
     assert as_json["provenance"]["model_hash"] == bounds.model_hash
     assert as_json["provenance"]["certificate"]["certified"] is False
+    # One number from one place (issue 11, item 21): the file states what `certify` says of the file itself.
+    from pa10_tuning.certificate import certify_files
+
+    recorded = as_json["provenance"]["certificate"]
+    for name in ("gains.yaml", CERTIFIED_ONLY_FILE):
+        document = yaml.safe_load((tmp_path / "out" / name).read_text())["provenance"]["certificate"]
+        again = certify_files(str(path), str(tmp_path / "out" / name), "paper_line").summary()
+        for key in ("certified", "vacuous", "verdict", "gamma_available", "gamma_required_min", "gamma_gap", "sigma"):
+            assert document[key] == again[key], (name, key)
+    assert recorded["gamma_available"] == result.recommended.certificate.gamma_available
     assert "pin" in as_json["provenance"]["versions"]
     ros = yaml.safe_load((tmp_path / "out" / "gains.ros2_control.yaml").read_text())
     parameters = ros["pa10_joint_velocity_pi"]["ros__parameters"]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import math
+import textwrap
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import wraps
@@ -57,6 +58,10 @@ CASE_LABELS = {
     "prop1_certified_ideal": "Proposition 1 synthesis, certified (continuous time)",
     "recommended_a": "recommended case A (tracking synthesis, torque mode)",
     "recommended_b": "recommended case B (tracking synthesis, velocity mode)",
+    "case_a_perturbed": "Case A, perturbed arm",
+    "case_b_perturbed": "Case B, perturbed arm",
+    "recommended_a_perturbed": "recommended case A, perturbed arm",
+    "recommended_b_perturbed": "recommended case B, perturbed arm",
 }
 
 P = ParamSpec("P")
@@ -109,24 +114,34 @@ def _legend_below(figure: Figure, axes: Iterable[Axes], columns: int = 2) -> Non
                 handles.append(handle)
                 labels.append(label)
     if handles:
-        figure.legend(handles, labels, loc="outside lower center", ncols=min(columns, len(labels)))
+        # At most as many columns as fit the figure's width (about 0.6 em per character, plus the handle).
+        widest = max(len(label) for label in labels) * 0.6 * MIN_FONT_PT / 72 + 0.6
+        fitting = max(1, int(figure.get_size_inches()[0] // widest))
+        figure.legend(handles, labels, loc="outside lower center", ncols=min(columns, fitting, len(labels)))
 
 
-def _log_ticks(axis: Axes, which: str, low: float, high: float) -> None:
-    """Labelled ticks on a log axis whatever its range: decades for wide ranges, 1-2-5 steps for narrow ones,
-    a linear axis when the range is less than a factor 10 (where a log axis would show no major tick)."""
+def _log_ticks(axis: Axes, which: str, low: float | None = None, high: float | None = None) -> None:
+    """Labelled ticks on a log axis whatever its range (default: the axis's current limits): decades when
+    they give two ticks or more, else 1-2-5 steps, else every integer multiple of a decade; a linear axis when
+    even those give fewer than two (a range of less than a factor ~2, where a log axis shows no tick label)."""
     target = axis.xaxis if which == "x" else axis.yaxis
+    if low is None or high is None:
+        low, high = sorted(axis.get_xlim() if which == "x" else axis.get_ylim())
     if not (low > 0 and high > low):
         return
-    if high / low < 10:
-        (axis.set_xscale if which == "x" else axis.set_yscale)("linear")
-        target.set_major_locator(ticker.MaxNLocator(4))
-        target.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
-        return
-    subs = (1.0,) if high / low > 1e3 else (1.0, 2.0, 5.0)
-    target.set_major_locator(ticker.LogLocator(base=10, subs=subs, numticks=12))
-    target.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
-    target.set_minor_formatter(ticker.NullFormatter())
+    label = ticker.FuncFormatter(lambda v, _: f"{v:.3g}")
+    decades = np.arange(math.floor(math.log10(low)), math.ceil(math.log10(high)) + 1)
+    for subs in ((1.0,), (1.0, 2.0, 5.0), tuple(float(k) for k in range(1, 10))):
+        ticks = np.array([s * 10.0**d for d in decades for s in subs])
+        if np.count_nonzero((ticks >= low) & (ticks <= high)) >= 2:
+            target.set_major_locator(ticker.LogLocator(base=10, subs=subs, numticks=30))
+            target.set_major_formatter(label)
+            target.set_minor_formatter(ticker.NullFormatter())
+            return
+    (axis.set_xscale if which == "x" else axis.set_yscale)("linear")
+    (axis.set_xlim if which == "x" else axis.set_ylim)(low, high)
+    target.set_major_locator(ticker.MaxNLocator(4))
+    target.set_major_formatter(label)
 
 
 @_styled
@@ -306,6 +321,8 @@ def tracking(results: Mapping[str, Any], folder: Path) -> Figure:
     for axis in axes[0]:
         axis.set_xlabel("t [s]")
         axis.grid(alpha=0.3)
+        if axis.lines:
+            _log_ticks(axis, "y")
     _legend_below(figure, axes[0], 2)
     return figure
 
@@ -325,6 +342,8 @@ def z_norm(results: Mapping[str, Any], folder: Path) -> Figure:
     axis.set_xlabel("t [s]")
     axis.set_ylabel("‖z‖ (SI)")
     axis.grid(alpha=0.3)
+    if axis.lines:
+        _log_ticks(axis, "y")
     _legend_below(figure, [axis], 2)
     return figure
 
@@ -343,7 +362,7 @@ def torques(results: Mapping[str, Any], folder: Path) -> Figure:
         for j in range(ratio.shape[1]):
             axis.plot(log["t"], ratio[:, j], lw=0.8, label=f"joint {j + 1}")
         axis.axhline(1.0, color="#c44e52", lw=1.2, label="robot file's limit")
-        axis.set_title(CASE_LABELS.get(name, name))
+        axis.set_title(textwrap.fill(CASE_LABELS.get(name, name), 40))
         axis.set_xlabel("t [s]")
         axis.set_ylabel("|τ_j| / τ_max,j")
     for axis in flat[len(logs) :]:

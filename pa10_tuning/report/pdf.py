@@ -32,8 +32,8 @@ TABLE_FONT_PT = (7.0, 6.5, 6.0, 5.5, 5.0)
 SMALLEST_TABLE_FONT_PT = TABLE_FONT_PT[-1]
 #: Left and right padding of a table cell [mm].
 CELL_PADDING_MM = 0.8
-#: Where a cell's text may break besides spaces: after a slash (by a zero-width space) or a hyphen (fpdf2's own).
-_BREAK_AFTER = re.compile(r"(?<=/)")
+#: Where a cell's text may break besides spaces: after a slash or a hyphen inside a word (a zero-width space).
+_BREAK_AFTER = re.compile(r"(?<=[-/])(?=\w)")
 _PIECES = re.compile(r"\s+|(?<=[-/])")
 #: Keep at least this much of a section's first block with its heading [mm].
 HEADING_KEEP_MM = 30.0
@@ -110,7 +110,9 @@ def render_pdf(report: Report) -> bytes:
         for index, block in enumerate(section.blocks):
             following = section.blocks[index + 1] if index + 1 < len(section.blocks) else None
             if isinstance(block, Paragraph) and following is not None and block.text.rstrip().endswith(":"):
-                pdf.keep(_height(pdf, block) + _height(pdf, following, start_only=True))
+                whole = _height(pdf, following)  # a list that fits on a page moves whole: keep it all
+                start = whole if isinstance(following, Items) and whole <= pdf.page_height else None
+                pdf.keep(_height(pdf, block) + (start if start is not None else _height(pdf, following, True)))
             _block(pdf, block)
     return bytes(pdf.output())
 
