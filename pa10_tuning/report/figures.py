@@ -120,28 +120,37 @@ def _legend_below(figure: Figure, axes: Iterable[Axes], columns: int = 2) -> Non
         figure.legend(handles, labels, loc="outside lower center", ncols=min(columns, fitting, len(labels)))
 
 
+#: Most labelled ticks on one axis: more run into each other on a third of the text width.
+MAX_TICKS = 4
+
+
 def _log_ticks(axis: Axes, which: str, low: float | None = None, high: float | None = None) -> None:
-    """Labelled ticks on a log axis whatever its range (default: the axis's current limits): decades when
-    they give two ticks or more, else 1-2-5 steps, else every integer multiple of a decade; a linear axis when
-    even those give fewer than two (a range of less than a factor ~2, where a log axis shows no tick label)."""
+    """Labelled ticks on a log axis whatever its range (default: the axis's current limits).
+
+    A range of less than a factor 10, where a log axis may show no major tick at all, becomes a linear axis
+    with evenly spaced ticks; up to a factor 1000 the ticks are the 1-2-5 steps, beyond it the decades, both
+    thinned to at most :data:`MAX_TICKS` labels.
+    """
     target = axis.xaxis if which == "x" else axis.yaxis
     if low is None or high is None:
         low, high = sorted(axis.get_xlim() if which == "x" else axis.get_ylim())
     if not (low > 0 and high > low):
         return
     label = ticker.FuncFormatter(lambda v, _: f"{v:.3g}")
+    if high / low < 10:
+        (axis.set_xscale if which == "x" else axis.set_yscale)("linear")
+        (axis.set_xlim if which == "x" else axis.set_ylim)(low, high)
+        target.set_major_locator(ticker.MaxNLocator(MAX_TICKS - 1))
+        target.set_major_formatter(label)
+        return
     decades = np.arange(math.floor(math.log10(low)), math.ceil(math.log10(high)) + 1)
-    for subs in ((1.0,), (1.0, 2.0, 5.0), tuple(float(k) for k in range(1, 10))):
-        ticks = np.array([s * 10.0**d for d in decades for s in subs])
-        if np.count_nonzero((ticks >= low) & (ticks <= high)) >= 2:
-            target.set_major_locator(ticker.LogLocator(base=10, subs=subs, numticks=30))
-            target.set_major_formatter(label)
-            target.set_minor_formatter(ticker.NullFormatter())
-            return
-    (axis.set_xscale if which == "x" else axis.set_yscale)("linear")
-    (axis.set_xlim if which == "x" else axis.set_ylim)(low, high)
-    target.set_major_locator(ticker.MaxNLocator(4))
+    subs = (1.0, 2.0, 5.0) if high / low < 1e3 else (1.0,)
+    ticks = np.array([s * 10.0**d for d in decades for s in subs])
+    ticks = ticks[(ticks >= low) & (ticks <= high)]
+    ticks = ticks[:: max(1, math.ceil(ticks.size / MAX_TICKS))]
+    target.set_major_locator(ticker.FixedLocator(ticks))
     target.set_major_formatter(label)
+    target.set_minor_formatter(ticker.NullFormatter())
 
 
 @_styled
