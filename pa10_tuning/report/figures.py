@@ -148,7 +148,7 @@ def _log_ticks(axis: Axes, which: str, low: float | None = None, high: float | N
     ticks = np.array([s * 10.0**d for d in decades for s in subs])
     ticks = ticks[(ticks >= low) & (ticks <= high)]
     ticks = ticks[:: max(1, math.ceil(ticks.size / MAX_TICKS))]
-    target.set_major_locator(ticker.FixedLocator(ticks))
+    target.set_major_locator(ticker.FixedLocator(ticks.tolist()))
     target.set_major_formatter(label)
     target.set_minor_formatter(ticker.NullFormatter())
 
