@@ -508,16 +508,7 @@ class SynthesizedSet:
             "gains": self.gains.to_dict(),
             "certified": self.certified,
             "implementable": self.implementable,
-            "certificate": {
-                "verdict": self.certificate.verdict,
-                "ultimate_bound": self.certificate.ultimate_bound,
-                "sigma": None if self.certificate.point is None else self.certificate.point.sigma,
-                "gamma_required_min": None
-                if self.certificate.optimum is None
-                else self.certificate.optimum.gamma_required,
-                "gamma_available": self.certificate.gamma_available,
-                "gamma_gap": self.certificate.gap,
-            },
+            "certificate": self.certificate.summary(),
             "effort_use": self.effort_use.tolist(),
             "sampled_data": self.sampled_data.to_json(),
             "solver": dict(self.solver),
@@ -628,19 +619,13 @@ def _recheck(
     limits: Limits,
     robot: Robot | None = None,
 ) -> SynthesizedSet:
-    """Re-certify (the NLP's split and a split search; the better counts) and re-check the limits."""
-    at_split = certify(
-        bounds, task, gains,
-        CertificateOptions(mode=options.mode, split_parameter=values["gamma"], strategies=("S2",)), robot,
-    )  # fmt: skip
-    searched = certify(bounds, task, gains, CertificateOptions(mode=options.mode), robot)
+    """Re-certify and re-check the limits.
 
-    def rank(c: Certificate) -> tuple[int, float]:
-        if c.certified and c.ultimate_bound is not None:
-            return (0, c.ultimate_bound)
-        return (1, c.gap if c.gap is not None else math.inf)
-
-    certificate = min((at_split, searched), key=rank)
+    The certificate is :func:`certify` of the set with its default split search: the one that
+    ``pa10-tune certify --gains gains.yaml`` gives for the written file, so the synthesis, the gain file and
+    the certify command state one verdict and one γ (the NLP's own split is not trusted, and not kept).
+    """
+    certificate = certify(bounds, task, gains, CertificateOptions(mode=options.mode), robot)
     sigma = effort_radius(certificate)
     Kp, Ki = gains.joint_gains(limits.effort_Nm.size)
     report = assess_loops(
