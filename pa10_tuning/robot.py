@@ -337,7 +337,10 @@ def load_robot(spec: str | Path = DEFAULT_ROBOT, *, tip_frame: str | None = None
         drives=dict(drives),
         viscous_friction_Nm_s_per_rad=_readonly(viscous),
         coulomb_friction_Nm=_readonly(coulomb),
-        sources=str(sidecar.get("sources", "not stated (no sidecar)")).strip(),
+        sources=str(
+            sidecar.get("sources")
+            or ("not stated in the sidecar" if sidecar_path is not None else "not stated (no sidecar)")
+        ).strip(),
         assumptions={str(k): str(v).strip() for k, v in assumptions.items()},
         urdf_path=urdf_path.resolve(),
         sidecar_path=None if sidecar_path is None else sidecar_path.resolve(),

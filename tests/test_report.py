@@ -165,3 +165,38 @@ def test_report_includes_a_campaign_folder_given_to_it(run_folder, tmp_path):
     html = (copy / "report.html").read_text(encoding="utf-8")
     assert "extra_campaign" in html and str(extra) in html  # its worst runs' re-run commands name its folder
     assert main(["report", "--from", str(copy), "--campaign", str(tmp_path / "nothing")]) == 2
+
+
+def test_a_report_without_emulated_runs_leaves_out_what_does_not_apply(run_folder, tmp_path, recwarn):
+    # Another arm's run: only continuous-time simulations, no chapter sets, no tracking (the cabinet is the PA10's).
+    copy = tmp_path / "other"
+    shutil.copytree(run_folder, copy)
+    document = json.loads((copy / "results.json").read_text())
+    document["inputs"]["robot"]["name"] = "other_arm"
+    document["simulations"] = {k: v for k, v in document["simulations"].items() if k.endswith("_ideal")}
+    for key in ("tracking", "verify", "sets", "campaigns"):
+        document.pop(key, None)
+    (copy / "results.json").write_text(json.dumps(document))
+    assert main(["report", "--from", str(copy)]) == 0
+    soup = BeautifulSoup((copy / "report.html").read_text(encoding="utf-8"), "html.parser")
+    simulation = soup.find("section", id="simulation")
+    assert simulation.find("h2").get_text() == "Simulation (continuous time)"
+    text = simulation.get_text()
+    assert "Emulator statistics" not in text and "4096 counts" not in text and "gear ratio" not in text
+    assert "no emulator statistics to show" in text  # says why, in one line
+    assert not [w for w in recwarn.list if "No artists with labels" in str(w.message)]
+
+
+def test_a_sidecar_without_sources_says_so(tmp_path):
+    from pa10_tuning.robot import load_robot
+
+    source = Path(__file__).parent / "data" / "planar_2r"
+    folder = tmp_path / "planar"
+    shutil.copytree(source, folder)
+    sidecar = folder / "robot.yaml"
+    sidecar.write_text("\n".join(line for line in sidecar.read_text().splitlines() if not line.startswith("sources")))
+    assert load_robot(str(folder)).sources == "not stated in the sidecar"
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(folder / "planar_2r.urdf", alone)
+    assert load_robot(str(alone / "planar_2r.urdf")).sources == "not stated (no sidecar)"

@@ -559,6 +559,7 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
                 figures.CASE_LABELS.get(name, name), _num(results, f"{base}.frames_received"), _num(results, f"{base}.replies_sent"),
                 _num(results, f"{base}.rejected_total"), _num(results, f"{base}.watchdog_trips"),
             ))  # fmt: skip
+    emulated = bool(frame_rows)  # a run against the emulated cabinet (the PA10's), not only continuous-time ones
     blocks: list[Block] = [
         Table(
             ("run", "outcome", "RMS(p̃)", "RMS(φ̃)", "RMS over t = 0 to", "max ‖z‖"),
@@ -572,12 +573,20 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
         _figure(
             figures.z_norm(results, folder), "‖z(t)‖ against σ and the ultimate bound of the certified run.", "z_norm"
         ),
-        _figure(
-            figures.torques(results, folder),
-            "Joint torques over the robot file's effort limits. The emulated drives saturate at their own rated torque (4096 counts, 4.64/2.0/0.29 N m motor-side times the gear ratio 50), which can exceed the robot file's limits.",
-            "torques",
-        ),
     ]
+    if emulated:
+        blocks.append(_figure(
+            figures.torques(results, folder),
+            "Joint torques over the robot file's effort limits. The emulated drives saturate at their own rated torque "
+            "(4096 counts, 4.64/2.0/0.29 N m motor-side times the gear ratio 50), which can exceed the robot file's limits.",
+            "torques",
+        ))  # fmt: skip
+    else:
+        blocks.append(Paragraph(
+            "Every run here is in continuous time (case 'ideal'): the emulated servo cabinet is the PA10's (7 axes, its "
+            f"drives and counts), so for {results['inputs']['robot']['name']} there are no drive torques at a cabinet's "
+            "limits and no emulator statistics to show."
+        ))  # fmt: skip
     certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate")
     if certified and certified.get("sigma") is not None:
         vacuous = (results["certificates"].get("prop1_certified", {}).get("rigorous") or {}).get("vacuous")
@@ -586,14 +595,16 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
             f"{format_number(certified['max_z_within_sigma'])}; the ultimate bound is {format_number(certified['ultimate_bound'])}"
             + (" (a vacuous bound: it allows errors larger than the workspace, so meeting it shows nothing)." if vacuous else ".")
         ))  # fmt: skip
-    blocks.append(
-        Table(
-            ("run", "frames received", "replies", "rejected", "watchdog trips"),
-            tuple(frame_rows),
-            "Emulator statistics.",
+    if emulated:
+        blocks.append(
+            Table(
+                ("run", "frames received", "replies", "rejected", "watchdog trips"),
+                tuple(frame_rows),
+                "Emulator statistics.",
+            )
         )
-    )
-    return Section("simulation", "Simulation against the emulated servo cabinet", tuple(blocks))
+        return Section("simulation", "Simulation against the emulated servo cabinet", tuple(blocks))
+    return Section("simulation", "Simulation (continuous time)", tuple(blocks))
 
 
 CAMPAIGN_QUANTITIES = (
