@@ -279,7 +279,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     if options.campaign_runs:
         campaign_sets = dict(recommended)
         results["campaigns"] = stages.run(
-            f"robustness campaign ({options.campaign_runs} runs per recommended set)",
+            f"robustness campaign ({options.campaign_runs} runs shared by the recommended sets)",
             lambda: _campaigns(robot, task, campaign_sets, options, out),
         )
     results["wall_time_s"] = {"compute": time.perf_counter() - started}
