@@ -239,7 +239,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--samples", type=int, default=100_000, help="bounds samples (default 100000)")
     run.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
     run.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
-    run.add_argument("--runs", type=int, default=200, help="campaign runs, shared by the recommended sets (default 200; 0: none)")
+    run.add_argument(
+        "--runs", type=int, default=200, help="campaign runs, shared by the recommended sets (default 200; 0: none)"
+    )
     run.add_argument("--uncertainty", default=None, help="campaign uncertainty file (default: <robot>_default)")
     run.add_argument("--workers", type=int, default=None, help="processes for bounds and campaign (default: all)")
     _add_engine_argument(run)
