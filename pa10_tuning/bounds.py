@@ -394,7 +394,7 @@ class ModelBounds:
                 )
             sampling = document["sampling"]
             return cls(
-                robot=document["robot"],
+                robot=_robot_record(document.get("robot"), source),
                 domain=ConfigurationDomain.from_description(document["domain"]),
                 constants=constants,
                 samples=int(sampling["samples"]),
@@ -408,6 +408,8 @@ class ModelBounds:
                 joint_inertia=document.get("joint_inertia", {}),
                 checks=document.get("checks", {}),
             )
+        except SchemaError:
+            raise
         except (KeyError, TypeError, ValueError) as exc:
             raise SchemaError(source, f"{type(exc).__name__}: {exc}", "a complete bounds file") from exc
 
@@ -423,6 +425,41 @@ class ModelBounds:
         if not isinstance(document, dict):
             raise SchemaError("bounds", str(path), "a JSON object")
         return cls.from_json(document, source=str(path))
+
+
+def _robot_record(record: Any, source: str) -> Mapping[str, Any]:
+    """The ``robot`` block of a bounds file, checked for the keys the later stages read.
+
+    The name becomes a folder name (``reports/<robot>/gains``), so it must be a plain identifier.
+    """
+    from .names import check_robot_name
+    from .robot import TASK_COORDINATES
+
+    where = f"{source}: robot"
+    if not isinstance(record, Mapping):
+        raise SchemaError(where, record, "a mapping describing the robot (name, n_joints, task_coordinates, ...)")
+    check_robot_name(record.get("name"), f"{where}.name")
+    n = record.get("n_joints")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise SchemaError(f"{where}.n_joints", n, "a whole number of joints >= 1")
+    coordinates = record.get("task_coordinates")
+    if (
+        not isinstance(coordinates, list)
+        or not 0 < len(coordinates) <= n
+        or any(c not in TASK_COORDINATES for c in coordinates)
+        or len(set(coordinates)) != len(coordinates)
+    ):
+        raise SchemaError(f"{where}.task_coordinates", coordinates, f"at most {n} distinct names of {TASK_COORDINATES}")
+    if not isinstance(record.get("model_hash"), str):
+        raise SchemaError(f"{where}.model_hash", record.get("model_hash"), "the 'sha256:...' hash of the robot files")
+    for key in ("urdf", "sidecar", "tip_frame"):
+        if record.get(key) is not None and not isinstance(record[key], str):
+            raise SchemaError(f"{where}.{key}", record[key], "a string")
+    for key in ("joint_names", "effort_limit_Nm", "velocity_limit_rad_s", "lower_limit_rad", "upper_limit_rad"):
+        values = record.get(key)
+        if values is not None and (not isinstance(values, list) or len(values) != n):
+            raise SchemaError(f"{where}.{key}", values, f"a list of {n} entries, one per joint")
+    return record
 
 
 # ----------------------------------------------------------------------------------------------

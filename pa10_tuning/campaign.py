@@ -37,11 +37,11 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, ToolkitError
-from .fileio import jsonable, write_atomic, write_json_atomic
+from .fileio import is_temporary, jsonable, remove_stale_temporaries, write_atomic, write_json_atomic
 from .gains import GainSet
-from .robot import Robot
+from .robot import Robot, names_robot
 from .simulation import SimulationOptions, SimulationResult, check_engine, simulate
-from .task import Task
+from .task import Task, check_duration
 from .uncertainty import Perturbation, UncertaintyModel
 
 CAMPAIGN_SCHEMA = "pa10_tuning.campaign"
@@ -50,6 +50,9 @@ CAMPAIGN_SCHEMA_VERSION = 1
 DEFAULT_CHUNK_SIZE = 10
 #: Worst runs listed in the summary.
 WORST_RUNS = 5
+#: What a campaign folder receives: files, and folders (the chunks; the worst run's log).
+CAMPAIGN_FILES = ("campaign.json", "runs.parquet", "summary.json")
+CAMPAIGN_FOLDERS = ("chunks", "worst")
 
 
 class CampaignError(ToolkitError):
@@ -81,10 +84,8 @@ class CampaignSpec:
             raise InputError("runs", self.runs, "a whole number of runs >= 1")
         if self.case not in ("A", "B"):
             raise InputError("case", self.case, "A (torque mode) or B (velocity mode)")
-        if self.duration_s is not None and not (
-            isinstance(self.duration_s, int | float) and math.isfinite(self.duration_s) and self.duration_s > 0
-        ):
-            raise InputError("duration_s", self.duration_s, "a positive, finite duration [s]")
+        if self.duration_s is not None:
+            check_duration(self.duration_s, "duration_s")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError("seed", self.seed, "a whole number >= 0")
         if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, int) or self.chunk_size < 1:
@@ -122,7 +123,7 @@ class CampaignInputs:
             raise InputError("robot", robot.name, "a 7-axis arm (the campaign simulates the PA10 cabinet)")
         self.uncertainty.check_robot(robot)
         for what, name in (("gains", getattr(self.gains, "robot", None)), ("task", self.task.robot)):
-            if name and name != robot.name:
+            if name and not names_robot(name, robot):
                 raise InputError(f"{what}.robot", name, f"the campaign's robot '{robot.name}'")
         if self.spec.case == "A" and not self.gains.inner_gains_known:
             raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
@@ -325,9 +326,7 @@ def _finished_chunks(folder: Path, inputs: CampaignInputs) -> set[int]:
     """Chunks with a complete file; stale temporary files of a killed write are removed, never read."""
     import pyarrow.parquet as pq
 
-    chunk_dir = folder / "chunks"
-    for stale in chunk_dir.glob(".*.tmp"):
-        stale.unlink(missing_ok=True)
+    remove_stale_temporaries(folder / "chunks")
     done = set()
     for index, runs in inputs.spec.chunks:
         path = _chunk_path(folder, index)
@@ -360,7 +359,7 @@ def prepare_folder(folder: Path, inputs: CampaignInputs, resume: bool) -> set[in
         if not resume:
             raise CampaignError(f"{folder}: this campaign was started already: add --resume to finish it")
         return _finished_chunks(folder, inputs)
-    if (folder / "chunks").is_dir() and any((folder / "chunks").iterdir()):
+    if (folder / "chunks").is_dir() and any(not is_temporary(p.name) for p in (folder / "chunks").iterdir()):
         raise CampaignError(f"{folder}: has chunk files but no campaign.json: choose another --out")
     write_json_atomic(path, jsonable(manifest))
     return set()

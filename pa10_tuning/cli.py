@@ -7,15 +7,19 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import redirect_stdout
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
 from .emulator.errors import EmulatorError
 from .errors import InputError, ToolkitError
+from .fileio import check_output_file, check_output_folder, output_under
+from .names import printable
 
 
 class _Parser(argparse.ArgumentParser):
@@ -199,7 +203,68 @@ def _build_parser() -> argparse.ArgumentParser:
         "--campaign", type=Path, action="append", default=[], help="a campaign folder to include (repeatable)"
     )
     report.set_defaults(handler=_run_report)
+    for name, command in commands.choices.items():
+        command.set_defaults(handler=_as_command(command, command.get_default("handler"), FIELD_FLAGS.get(name, {})))
     return parser
+
+
+#: Per command, the fields of the options objects whose names differ from the option that sets them.
+FIELD_FLAGS: dict[str, dict[str, str]] = {
+    "bounds": {"joint_speed_bound_rad_s": "--joint-speed-bound"},
+    "tune": {"controller_period_s": "--period-s", "margins": "--gain-margin/--phase-margin-deg"},
+    "simulate": {"viscous_Nm_s_per_rad": "--viscous", "coulomb_Nm": "--coulomb", "initial_offset_rad": "--offset-deg"},
+    "run": {"out_dir": "--out", "campaign_runs": "--runs"},
+}
+
+
+class _PrintableText:
+    """A text stream that drops control characters (an escape sequence in a name from a file never reaches the
+    terminal); newlines and tabs pass."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        self._stream.write(printable(text))
+        return len(text)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _as_command(
+    parser: argparse.ArgumentParser, handler: Callable[[argparse.Namespace], int], aliases: Mapping[str, str]
+) -> Callable[[argparse.Namespace], int]:
+    """``handler`` whose output is printable text and whose errors name the options the user typed.
+
+    The stage modules' options objects name their own fields (``duration_s``); an error about one of them is
+    raised again naming the command-line option (``--duration-s``). Only options with a type or choices are
+    mapped (not paths: a ``robot`` or ``task`` field may come from a file, not from the option).
+    """
+    flags = {
+        action.dest: action.option_strings[-1]
+        for action in parser._actions
+        if action.option_strings and (action.type is not None or action.choices is not None)
+    }
+    flags.update(aliases)
+
+    @functools.wraps(handler)
+    def run(args: argparse.Namespace) -> int:
+        try:
+            with redirect_stdout(_PrintableText(sys.stdout)):  # type: ignore[type-var]
+                return handler(args)
+        except InputError as exc:
+            if exc.field not in flags:
+                raise
+            raise type(exc)(flags[exc.field], exc.value, exc.expected) from exc
+
+    return run
+
+
+def _output_file(path: Path | None, option: str) -> None:
+    """Refuse an unusable output file before any work (see :func:`~pa10_tuning.fileio.check_output_file`)."""
+    if path is not None:
+        check_output_file(path, option)
 
 
 def _run_bounds(args: argparse.Namespace) -> int:
@@ -207,6 +272,8 @@ def _run_bounds(args: argparse.Namespace) -> int:
     from .robot import load_robot
 
     robot = load_robot(args.robot, tip_frame=args.tip_frame)
+    out = args.out if args.out is not None else output_under("reports", robot.name, "bounds.json")
+    check_output_file(out, "--out")
     if (args.q_lower is None) != (args.q_upper is None):
         raise InputError("--q-lower/--q-upper", "only one given", "both corners of the user box, or neither")
     box = None if args.q_lower is None else (args.q_lower, args.q_upper)
@@ -226,7 +293,6 @@ def _run_bounds(args: argparse.Namespace) -> int:
         refine_starts=args.refine_starts,
         safety_factor=args.safety_factor,
     )
-    out = args.out if args.out is not None else Path("reports") / robot.name / "bounds.json"
     result = compute_model_bounds(robot, domain, options)
     result.save(out)
     print(format_bounds_table(result))
@@ -238,6 +304,7 @@ def _run_certify(args: argparse.Namespace) -> int:
     from .certificates.proposition1 import CertificateOptions, certify_files, format_certificate
     from .fileio import write_json_atomic
 
+    _output_file(args.json, "--json")
     options = CertificateOptions(mode=args.mode, theta=args.theta)
     certificate = certify_files(args.bounds, args.gains, args.task, options)
     print(format_certificate(certificate))
@@ -256,6 +323,7 @@ def _run_verify(args: argparse.Namespace) -> int:
     from .sampled_data import MarginRequirement
     from .task import load_task
 
+    _output_file(args.json, "--json")
     bounds = ModelBounds.load(args.bounds)
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = check_same_robot(bounds, task.robot, "the task", task.source)
@@ -275,16 +343,30 @@ def _run_verify(args: argparse.Namespace) -> int:
     return 0 if certificate.certified else 1
 
 
+def _gain_folder(path: Path, json_path: Path | None) -> Path:
+    """Refuse an unusable gain-file folder (and a ``--json`` at the same path) before any work."""
+    from .gainfiles import GAIN_FILES
+
+    check_output_folder(path, "--out-dir", GAIN_FILES)
+    if json_path is not None and json_path.resolve() == path.resolve():
+        raise InputError("--json", str(json_path), "a file path other than the --out-dir folder")
+    return path
+
+
 def _run_tune(args: argparse.Namespace) -> int:
     from .bounds import ModelBounds
 
+    _output_file(args.json, "--json")
+    if args.out_dir is not None:
+        _gain_folder(args.out_dir, args.json)
+    bounds = ModelBounds.load(args.bounds)
     if args.objective is None:  # tracking is scored on the emulated 7-axis PA10 cabinet
-        n_joints = int(ModelBounds.load(args.bounds).robot["n_joints"])
+        n_joints = int(bounds.robot["n_joints"])
         args.objective = "tracking" if n_joints == 7 else "ultimate-bound"
         if n_joints != 7:
             print(f"objective: ultimate-bound (tracking needs the 7-axis PA10 cabinet; this arm has {n_joints} joints)")
     if args.objective == "tracking":
-        return _run_tune_tracking(args)
+        return _run_tune_tracking(args, bounds)
     from .certificates.per_axis import MarginRequirement
     from .certificates.proposition1 import check_same_robot
     from .fileio import write_json_atomic
@@ -301,12 +383,12 @@ def _run_tune(args: argparse.Namespace) -> int:
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg),
         null_space_gain=args.null_space_gain,
     )
-    bounds = ModelBounds.load(args.bounds)
+    out_dir = args.out_dir if args.out_dir is not None else output_under("reports", bounds.robot["name"], "gains")
+    _gain_folder(out_dir, args.json)
     task = load_task(args.task)
     check_same_robot(bounds, task.robot, "the task", task.source)
     result = synthesize(bounds, task, options)
     print(format_synthesis(result))
-    out_dir = args.out_dir if args.out_dir is not None else Path("reports") / str(bounds.robot["name"]) / "gains"
     written = write_gain_files(result, bounds, task, out_dir, args.bounds, args.write_certified)
     if args.json is not None:
         written.append(write_json_atomic(args.json, result.to_json()))
@@ -315,8 +397,7 @@ def _run_tune(args: argparse.Namespace) -> int:
     return 0 if result.recommended is not None else 1
 
 
-def _run_tune_tracking(args: argparse.Namespace) -> int:
-    from .bounds import ModelBounds
+def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     from .certificates.proposition1 import CertificateOptions, certify, check_same_robot, robot_of_bounds
     from .fileio import write_json_atomic
     from .gainfiles import write_tracking_gain_files
@@ -324,17 +405,19 @@ def _run_tune_tracking(args: argparse.Namespace) -> int:
     from .task import load_task
     from .tracking import TrackingOptions, format_tracking, synthesize_tracking
 
-    bounds = ModelBounds.load(args.bounds)
-    task = load_task(args.task)
-    robot = check_same_robot(bounds, task.robot, "the task", task.source) or robot_of_bounds(bounds)
-    if robot is None:
-        raise InputError("--bounds", args.bounds, "a bounds file whose robot files are still where it says")
     options = TrackingOptions(
         case=args.case, orientation_weight_m=args.orientation_weight_m,
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
         null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
         controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
     )  # fmt: skip
+    name = f"tracking_case_{args.case.lower()}"
+    default = output_under("reports", bounds.robot["name"], "gains", name)
+    out_dir = _gain_folder(args.out_dir if args.out_dir is not None else default, args.json)
+    task = load_task(args.task)
+    robot = check_same_robot(bounds, task.robot, "the task", task.source) or robot_of_bounds(bounds)
+    if robot is None:
+        raise InputError("--bounds", args.bounds, "a bounds file whose robot files are still where it says")
     result = synthesize_tracking(robot, bounds, task, options, progress=print)
     print(format_tracking(result))
     written = []
@@ -344,9 +427,6 @@ def _run_tune_tracking(args: argparse.Namespace) -> int:
         for mode in ("rigorous", "paper"):
             c = certify(bounds, task, gains, CertificateOptions(mode=mode), robot)
             proposition1[mode] = {"certified": c.certified, "verdict": c.verdict, "gamma_gap": c.gap}
-        name = f"tracking_case_{args.case.lower()}"
-        default = Path("reports") / str(bounds.robot["name"]) / "gains" / name
-        out_dir = args.out_dir if args.out_dir is not None else default
         written = write_tracking_gain_files(result, bounds, task, out_dir, args.bounds, proposition1)
     if args.json is not None:
         written.append(write_json_atomic(args.json, result.to_json()))
@@ -365,7 +445,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     from .certificates.proposition1 import CertificateOptions, certify_files
     from .gains import load_gains
     from .robot import load_robot
-    from .simulation import SimulationOptions, format_summary, simulate
+    from .simulation import RUN_FILES, SimulationOptions, format_summary, simulate
     from .task import load_task
 
     if args.campaign is not None or args.campaign_row is not None:
@@ -376,6 +456,8 @@ def _run_simulate(args: argparse.Namespace) -> int:
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
     case = _default_case(gains, args.case)
+    out = args.out if args.out is not None else output_under("reports", robot.name, f"sim_{case}")
+    check_output_folder(out, "--out", RUN_FILES)
     n = robot.n_joints
     for name, values in (("--viscous", args.viscous), ("--coulomb", args.coulomb), ("--offset-deg", args.offset_deg)):
         if values is not None and values.shape != (n,):
@@ -393,7 +475,6 @@ def _run_simulate(args: argparse.Namespace) -> int:
     if args.bounds is not None:
         certificate = certify_files(args.bounds, args.gains, args.task, CertificateOptions())
     result = simulate(robot, gains, task, options, certificate)
-    out = args.out if args.out is not None else Path("reports") / robot.name / f"sim_{case}"
     print(format_summary(result))
     for path in result.save(out):
         print(f"wrote {path}")
@@ -402,22 +483,23 @@ def _run_simulate(args: argparse.Namespace) -> int:
 
 def _rerun_campaign_row(args: argparse.Namespace) -> int:
     from .campaign import load_campaign, rerun
-    from .simulation import format_summary
+    from .simulation import RUN_FILES, format_summary
 
     if args.campaign is None or args.campaign_row is None:
         raise InputError("--campaign/--campaign-row", "only one given", "both: the campaign folder and a row of it")
+    out = args.out if args.out is not None else Path(args.campaign) / f"row_{args.campaign_row}"
+    check_output_folder(out, "--out", RUN_FILES)
     inputs, table = load_campaign(args.campaign)
     result = rerun(inputs, table, args.campaign_row, engine=args.engine)
     print(f"campaign {args.campaign}, row {args.campaign_row} (run {int(table['run'][args.campaign_row])}):")
     print(format_summary(result))
-    out = args.out if args.out is not None else Path(args.campaign) / f"row_{args.campaign_row}"
     for path in result.save(out):
         print(f"wrote {path}")
     return 0 if not result.failed else 1
 
 
 def _run_campaign(args: argparse.Namespace) -> int:
-    from .campaign import CampaignInputs, CampaignSpec, format_campaign, run_campaign
+    from .campaign import CAMPAIGN_FILES, CAMPAIGN_FOLDERS, CampaignInputs, CampaignSpec, format_campaign, run_campaign
     from .gains import load_gains
     from .robot import load_robot
     from .task import load_task
@@ -435,7 +517,8 @@ def _run_campaign(args: argparse.Namespace) -> int:
         raise InputError("--workers", args.workers, "a number of worker processes >= 1")
     inputs = CampaignInputs(robot, gains, task, uncertainty, spec)
     inputs.check()
-    out = args.out if args.out is not None else Path("reports") / robot.name / f"campaign_{gains.name}"
+    out = args.out if args.out is not None else output_under("reports", robot.name, f"campaign_{gains.name}")
+    check_output_folder(out, "--out", CAMPAIGN_FILES, CAMPAIGN_FOLDERS)
     summary = run_campaign(inputs, out, resume=args.resume, scheduler=args.scheduler, workers=args.workers)
     print(format_campaign(summary))
     print(f"wrote {out / 'runs.parquet'} and {out / 'summary.json'}")
@@ -492,6 +575,8 @@ def _run_control(args: argparse.Namespace) -> int:
     from .simulation import SimulationResult, format_summary, summarise
     from .task import load_task
 
+    if args.out is not None:
+        check_output_folder(args.out, "--out", ("log.npz", "summary.json"))
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
     case = _default_case(gains, args.case)

@@ -26,7 +26,7 @@ class InputError(ToolkitError, ValueError):
         self.field = field
         self.value = value
         self.expected = expected
-        super().__init__(f"{field} = {_short(value)}: expected {expected}")
+        super().__init__(f"{_one_line(str(field))} = {_short(value)}: expected {_one_line(str(expected))}")
 
 
 class RobotModelError(InputError):
@@ -41,7 +41,25 @@ class SchemaError(InputError):
     """A toolkit file (bounds JSON, gains or task YAML) does not follow its schema."""
 
 
+def _plain(value: Any) -> Any:
+    """numpy arrays and scalars as Python lists and numbers: messages show ``1.0``, not ``np.float64(1.0)``."""
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, tuple):
+        return tuple(_plain(v) for v in value)
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def _one_line(text: str) -> str:
+    """``text`` on one line without control characters: an escape sequence in a file name stays off the terminal."""
+    from .names import printable
+
+    return " ".join(printable(text).split())
+
+
 def _short(value: Any, limit: int = 120) -> str:
-    """Render a value for an error message, shortened to one readable line."""
-    text = " ".join(repr(value).split())
+    """Render a value for an error message, shortened to one readable line (repr escapes control characters)."""
+    text = " ".join(repr(_plain(value)).split())
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -31,12 +29,14 @@ import numpy as np
 import yaml
 
 from .bounds import ModelBounds
-from .fileio import jsonable, make_readable, package_versions
+from .fileio import jsonable, package_versions, write_files_atomic
 from .gains import GainSet
 from .synthesis import SynthesisResult, SynthesizedSet
 from .task import Task
 
 CERTIFIED_ONLY_FILE = "gains.certified_not_implementable.yaml"
+#: Every file a gain-file folder may receive.
+GAIN_FILES = ("gains.yaml", "gains.json", "gains.ros2_control.yaml", CERTIFIED_ONLY_FILE)
 
 
 def file_hash(path: str | Path) -> str:
@@ -179,7 +179,7 @@ def write_gain_files(
         files[CERTIFIED_ONLY_FILE] = _yaml(
             extra, "CERTIFIED BUT NOT IMPLEMENTABLE: fails the effort and/or sampled-data limits. Do not load it."
         )
-    return _write_all(folder, files)
+    return write_files_atomic(folder, files)
 
 
 def velocity_mode_document(gains: GainSet, joint_names: Sequence[str]) -> dict[str, Any]:
@@ -280,26 +280,4 @@ def write_tracking_gain_files(
         "gains.json": json.dumps(document, indent=2, allow_nan=False) + "\n",
         "gains.ros2_control.yaml": _yaml(ros2, f"ros2_control parameters written by pa10-tune (case {result.case})."),
     }
-    return _write_all(Path(out_dir), files)
-
-
-def _write_all(folder: Path, files: Mapping[str, str]) -> list[Path]:
-    """Write every file to a temporary name first, then rename them all: no partial set survives."""
-    folder.mkdir(parents=True, exist_ok=True)
-    temporary: list[tuple[Path, Path]] = []
-    try:
-        for name, text in files.items():
-            handle, path = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
-            with os.fdopen(handle, "w", encoding="utf-8") as stream:
-                stream.write(text)
-                stream.flush()
-                os.fsync(stream.fileno())
-            make_readable(path)
-            temporary.append((Path(path), folder / name))
-        for source, target in temporary:
-            os.replace(source, target)
-    except BaseException:
-        for source, _ in temporary:
-            source.unlink(missing_ok=True)
-        raise
-    return [target for _, target in temporary]
+    return write_files_atomic(Path(out_dir), files)

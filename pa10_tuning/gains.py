@@ -34,12 +34,20 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from .errors import SchemaError
+from .errors import InputError, SchemaError
 from .fileio import yaml_number
+from .names import check_name
+from .robot import resolve_robot_reference
 
 GAINS_SCHEMA = "pa10_tuning.gains"
 GAINS_SCHEMA_VERSION = 1
 Location = Literal["controller", "drives"]
+#: Largest gain a file may hold, in its SI unit (K [1/s], K_p [N m s/rad], K_i [N m/rad]). No controller runs
+#: beyond it: K_p = 1e12 N m s/rad turns a speed error of 1 nrad/s, far below any encoder's resolution, into
+#: 1 kN m, and K = 1e12 1/s is a picosecond time constant. The certificate's arithmetic (products of gains and
+#: model constants) stays finite far above it; at 1e300 it overflows.
+GAIN_MAX = 1e12
+_GAIN_RULE = f"a positive number <= {GAIN_MAX:g} (larger gains are no controller's)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +63,8 @@ class GainSet:
         controller_period_s: Period of the RMRC loop [s].
         null_space_gain: λ of Eq. (55) [dimensionless, as in the chapter]; 0 disables the term.
         notes: Free text lines carried into outputs (for example why the PI gains are unknown).
+        robot: The robot the set is for, "" if not named: a shipped robot's name, or the absolute path of its files
+            (a path in the gain file is relative to that file).
         provenance: Where the set came from (written by ``tune``), free-form.
     """
 
@@ -78,10 +88,24 @@ class GainSet:
         return self.Kp is not None and self.Ki is not None
 
     def joint_gains(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(Kp, Ki)`` as (n,) arrays, a scalar gain broadcast to every joint."""
+        """``(Kp, Ki)`` as (n,) arrays, a scalar gain broadcast to every joint.
+
+        Raises:
+            SchemaError: the gains are unknown, or K_p or K_i has neither 1 nor n entries (naming which).
+        """
         if self.Kp is None or self.Ki is None:
             raise SchemaError(f"{self.source or self.name}: inner_loop", None, "known Kp and Ki")
+        self._check_inner(n)
         return np.broadcast_to(self.Kp, (n,)).copy(), np.broadcast_to(self.Ki, (n,)).copy()
+
+    def _check_inner(self, n: int) -> None:
+        for key, gains in (("Kp_Nm_s_per_rad", self.Kp), ("Ki_Nm_per_rad", self.Ki)):
+            if gains is not None and gains.size not in (1, n):
+                raise SchemaError(
+                    f"{self.source or self.name}: inner_loop.{key}",
+                    gains.tolist(),
+                    f"one number or {n} numbers (the robot has n = {n} joints)",
+                )
 
     def check_dimensions(self, n: int, m: int) -> None:
         """Raise :class:`SchemaError` unless K is (m, m) and Kp, Ki have 1 or n entries."""
@@ -92,13 +116,7 @@ class GainSet:
                 self.K.tolist(),
                 f"{m} diagonal entries or an {m}x{m} matrix (task dimension m = {m})",
             )
-        for key, gains in (("Kp_Nm_s_per_rad", self.Kp), ("Ki_Nm_per_rad", self.Ki)):
-            if gains is not None and gains.size not in (1, n):
-                raise SchemaError(
-                    f"{where}: inner_loop.{key}",
-                    gains.tolist(),
-                    f"one number or {n} numbers (the robot has n = {n} joints)",
-                )
+        self._check_inner(n)
 
     def to_dict(self) -> dict[str, Any]:
         """The YAML/JSON mapping of this gain set (inverse of :func:`gains_from_dict`)."""
@@ -143,21 +161,46 @@ def _positive(value: Any, where: str, unit: str) -> float:
     return float(value)
 
 
+def _gain(value: Any, where: str, unit: str) -> float:
+    gain = _positive(value, where, unit)
+    if gain > GAIN_MAX:
+        raise SchemaError(where, gain, f"{_GAIN_RULE} [{unit}]")
+    return gain
+
+
+def check_pi_period(controller_period_s: float, inner_period_s: float, field: str) -> None:
+    """Raise :class:`InputError` naming ``field`` unless the PI period divides the controller period.
+
+    In torque mode the controller runs the PI every frame and the RMRC every controller period, so the
+    controller period must be a whole number (>= 1) of PI periods.
+    """
+    ratio = controller_period_s / inner_period_s
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        raise InputError(
+            field, inner_period_s,
+            f"a divisor of the controller period {controller_period_s:g} s (the controller runs the PI every frame"
+            " and the RMRC every controller period)",
+        )  # fmt: skip
+
+
 def _gain_vector(value: Any, where: str, unit: str) -> np.ndarray | None:
     if value is None:
         return None
     items = value if isinstance(value, list) else [value]
     if not items:
         raise SchemaError(where, value, f"a positive number or a list of positive numbers [{unit}]")
-    return np.array([_positive(v, where, unit) for v in items])
+    return np.array([_gain(v, where, unit) for v in items])
 
 
 def _outer_gain(value: Any, where: str) -> np.ndarray:
     if not isinstance(value, list) or not value:
         raise SchemaError(where, value, "a list of diagonal entries or a list of matrix rows [1/s]")
     if all(isinstance(row, list) for row in value):
+        entries = [[yaml_number(v) for v in row] for row in value]
+        if any(isinstance(v, bool) or not isinstance(v, int | float) for row in entries for v in row):
+            raise SchemaError(where, value, "a square matrix of numbers [1/s]")
         try:
-            matrix = np.array(value, dtype=float)
+            matrix = np.array(entries, dtype=float)
         except (TypeError, ValueError) as exc:
             raise SchemaError(where, value, "a square matrix of numbers [1/s]") from exc
         if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1] or not np.all(np.isfinite(matrix)):
@@ -165,10 +208,15 @@ def _outer_gain(value: Any, where: str) -> np.ndarray:
         if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
             raise SchemaError(where, value, "a symmetric positive definite matrix (K is not symmetric)")
     else:
-        for v in value:
+        entries = [yaml_number(v) for v in value]
+        for v in entries:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise SchemaError(where, value, "finite numbers [1/s]")
-        matrix = np.diag(np.array(value, dtype=float))
+        matrix = np.diag(np.array(entries, dtype=float))
+    if np.abs(matrix).max() > GAIN_MAX:
+        raise SchemaError(
+            where, value, f"entries of magnitude <= {GAIN_MAX:g} [1/s] (larger gains are no controller's)"
+        )
     eigenvalues = np.linalg.eigvalsh(matrix)
     if eigenvalues[0] <= 0:
         raise SchemaError(
@@ -208,27 +256,34 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
     Ki = _gain_vector(inner.get("Ki_Nm_per_rad"), f"{where}inner_loop.Ki_Nm_per_rad", "N m/rad")
     if (Kp is None) != (Ki is None):
         raise SchemaError(f"{where}inner_loop", "one of Kp, Ki is null", "both Kp and Ki given, or both null (unknown)")
-    if Kp is not None and Ki is not None and Kp.size != Ki.size:
-        raise SchemaError(f"{where}inner_loop.Ki_Nm_per_rad", Ki.tolist(), f"{Kp.size} numbers, like Kp")
+    if Kp is not None and Ki is not None and Kp.size != Ki.size:  # which one is wrong needs the robot: name both
+        raise SchemaError(
+            f"{where}inner_loop.Kp_Nm_s_per_rad and Ki_Nm_per_rad",
+            f"{Kp.size} and {Ki.size} numbers",
+            "as many K_i as K_p entries: one number each (one gain for every joint) or one per joint each",
+        )
     if Kp is None and location == "controller":
         raise SchemaError(f"{where}inner_loop.Kp_Nm_s_per_rad", None, "known gains when the PI runs in the controller")
     controller_period = _positive(controller.get("period_s"), f"{where}controller.period_s", "s")
     inner_period = _positive(inner.get("period_s", controller_period), f"{where}inner_loop.period_s", "s")
-    ratio = controller_period / inner_period
-    if location == "controller" and (ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6):
-        raise SchemaError(
-            f"{where}inner_loop.period_s", inner_period,
-            f"a divisor of controller.period_s = {controller_period:g} s (the controller runs the PI every frame"
-            " and the RMRC every controller period)",
-        )  # fmt: skip
+    if location == "controller":
+        try:
+            check_pi_period(controller_period, inner_period, f"{where}inner_loop.period_s")
+        except InputError as exc:
+            raise SchemaError(exc.field, exc.value, exc.expected) from None
     gain = yaml_number(null_space.get("gain", 0.0))
     if isinstance(gain, bool) or not isinstance(gain, int | float) or not math.isfinite(gain) or gain < 0:
         raise SchemaError(f"{where}null_space.gain", gain, "a number >= 0 (λ of Eq. (55))")
     notes = data.get("notes") or []
     if not isinstance(notes, list):
         raise SchemaError(f"{where}notes", notes, "a list of sentences")
+    robot = data.get("robot") or ""
+    if not isinstance(robot, str):
+        raise SchemaError(
+            f"{where}robot", robot, "a shipped robot's name or a path to its files (relative to this file)"
+        )
     return GainSet(
-        name=str(data.get("name", Path(source).stem)),
+        name=check_name(str(data["name"]) if "name" in data else Path(source).stem, f"{where}name"),
         K=K,
         Kp=Kp,
         Ki=Ki,
@@ -236,7 +291,7 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         inner_period_s=inner_period,
         controller_period_s=controller_period,
         null_space_gain=float(gain),
-        robot=str(data.get("robot") or ""),
+        robot=resolve_robot_reference(robot, source) if Path(source).is_file() else robot,
         description=str(data.get("description") or ""),
         source=source,
         notes=tuple(str(n).strip() for n in notes),

@@ -13,7 +13,6 @@ loop for the certified synthesized set.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -26,13 +25,13 @@ from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_m
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
 from .errors import InputError
-from .fileio import jsonable, package_versions, write_json_atomic
+from .fileio import check_output_folder, jsonable, output_under, package_versions, write_json_atomic
 from .gainfiles import write_gain_files
 from .gains import GainSet, load_gains
 from .robot import Robot, load_robot
 from .simulation import SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
-from .task import load_task
+from .task import check_duration, load_task
 
 RESULTS_SCHEMA = "pa10_tuning.run"
 #: Viscous friction placeholders of HuMAnS (docs/model.md §3.5), for the damped Case A run.
@@ -79,8 +78,8 @@ class PipelineOptions:
 
         if isinstance(self.campaign_runs, bool) or not isinstance(self.campaign_runs, int) or self.campaign_runs < 0:
             raise InputError("runs", self.campaign_runs, "a whole number of campaign runs >= 0 (0: no campaign)")
-        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise InputError("duration_s", self.duration_s, "a positive, finite duration [s]")
+        if self.duration_s is not None:
+            check_duration(self.duration_s, "duration_s")
         check_engine(self.engine)
 
 
@@ -113,7 +112,16 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     started = time.perf_counter()
     robot = load_robot(options.robot)
     task = load_task(options.task)
-    out = Path(options.out_dir) if options.out_dir is not None else Path("reports") / robot.name
+    out = Path(options.out_dir) if options.out_dir is not None else output_under("reports", robot.name)
+    # Every input and option is checked before the first stage: a bad one costs no computation and leaves no file.
+    check_output_folder(
+        out, "out_dir", ("bounds.json", "results.json", "report.html", "report.pdf"),
+        ("certificates", "gains", "sim", "campaign"),
+    )  # fmt: skip
+    sampling = SamplingOptions(options.samples, options.seed, workers=options.workers, progress=options.progress)
+    if _is_pa10(robot) and options.tracking_evaluations:
+        _tracking_options(options, "A")
+    uncertainty = _campaign_uncertainty(robot, options) if options.campaign_runs else None
     tracking_stages = 4 if (_is_pa10(robot) and options.tracking_evaluations) else 0
     stages = _Stages((8 if options.campaign_runs else 7) + tracking_stages, options.progress)
     results: dict[str, Any] = {
@@ -130,10 +138,9 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         ),
     }
 
-    bounds: ModelBounds = stages.run("bounds", lambda: compute_model_bounds(
-        robot, ConfigurationDomain.for_robot(robot),
-        SamplingOptions(options.samples, options.seed, workers=options.workers, progress=options.progress),
-    ))  # fmt: skip
+    bounds: ModelBounds = stages.run(
+        "bounds", lambda: compute_model_bounds(robot, ConfigurationDomain.for_robot(robot), sampling)
+    )
     bounds_path = bounds.save(out / "bounds.json")
     results["bounds"] = bounds.to_json()
 
@@ -261,7 +268,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         campaign_sets = dict(recommended)
         results["campaigns"] = stages.run(
             f"robustness campaign ({options.campaign_runs} runs per recommended set)",
-            lambda: _campaigns(robot, task, campaign_sets, options, out),
+            lambda: _campaigns(robot, task, campaign_sets, options, out, uncertainty),
         )
     results["wall_time_s"] = {"compute": time.perf_counter() - started}
     write_json_atomic(out / "results.json", jsonable(results))
@@ -274,18 +281,11 @@ def _tracking(
 ) -> dict[str, Any]:
     """The tracking synthesis of both architectures, their gain files, and their Proposition 1 verdicts."""
     from .gainfiles import write_tracking_gain_files
-    from .tracking import TrackingOptions, synthesize_tracking
+    from .tracking import synthesize_tracking
 
     documents = {}
     for case in ("A", "B"):
-        result = synthesize_tracking(
-            robot, bounds, task,
-            TrackingOptions(
-                case=case,  # type: ignore[arg-type]
-                evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
-                verify_configurations=options.verify_configurations, verify_lyapunov=options.verify_lyapunov,
-            ),
-        )  # fmt: skip
+        result = synthesize_tracking(robot, bounds, task, _tracking_options(options, case))
         document = result.to_json()
         if result.recommended is not None:
             proposition1 = {}
@@ -298,6 +298,30 @@ def _tracking(
             document["proposition1"] = proposition1
         documents[case] = document
     return documents
+
+
+def _tracking_options(options: PipelineOptions, case: str) -> Any:
+    from .tracking import TrackingOptions
+
+    return TrackingOptions(
+        case=case,  # type: ignore[arg-type]
+        evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
+        verify_configurations=options.verify_configurations, verify_lyapunov=options.verify_lyapunov,
+    )  # fmt: skip
+
+
+def _campaign_uncertainty(robot: Robot, options: PipelineOptions) -> Any:
+    """The campaign's uncertainty model, loaded and checked against the robot (None: no campaign can run)."""
+    from .uncertainty import load_uncertainty, shipped_uncertainty_names
+
+    if not _is_pa10(robot):
+        return None
+    name = options.uncertainty or f"{robot.name}_default"
+    if options.uncertainty is None and name not in shipped_uncertainty_names():
+        name = "pa10_default"
+    uncertainty = load_uncertainty(name)
+    uncertainty.check_robot(robot)
+    return uncertainty
 
 
 def _verify_chapter(
@@ -418,19 +442,14 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
 
 
 def _campaigns(
-    robot: Robot, task: Any, sets: dict[str, tuple[GainSet, str]], options: PipelineOptions, out: Path
-) -> dict[str, Any]:
+    robot: Robot, task: Any, sets: dict[str, tuple[GainSet, str]], options: PipelineOptions, out: Path,
+    uncertainty: Any,
+) -> dict[str, Any]:  # fmt: skip
     """The robustness campaign of each recommended set; a note instead where none can run."""
     from .campaign import CampaignInputs, CampaignSpec, run_campaign
-    from .uncertainty import load_uncertainty, shipped_uncertainty_names
 
-    if robot.n_joints != 7 or not _is_pa10(robot):
+    if uncertainty is None:
         return {"note": f"no campaign: the emulated cabinet is the PA10's, and {robot.name} is not a PA10"}
-    name = options.uncertainty or f"{robot.name}_default"
-    if options.uncertainty is None and name not in shipped_uncertainty_names():
-        name = "pa10_default"
-    uncertainty = load_uncertainty(name)
-    uncertainty.check_robot(robot)
     results: dict[str, Any] = {}
     per_set = max(1, options.campaign_runs // max(1, len(sets)))
     for label, (gains, case) in sets.items():

@@ -12,6 +12,9 @@ configuration, so the analysed model is the serial chain from the base to the ti
 from __future__ import annotations
 
 import hashlib
+import os
+import sys
+import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -23,6 +26,7 @@ import pinocchio as pin
 import yaml
 
 from .errors import RobotModelError
+from .names import check_robot_name
 
 SIDECAR_SCHEMA_VERSION = 1
 SIDECAR_NAME = "robot.yaml"
@@ -192,6 +196,45 @@ def resolve_robot_files(spec: str | Path) -> tuple[Path, Path | None]:
     return path, None
 
 
+def names_robot_by_path(spec: str) -> bool:
+    """True when a robot reference is a path (``.``, ``../arm``, ``arm.urdf``), not a shipped robot's name."""
+    return spec in (".", "..") or "/" in spec or "\\" in spec or spec.endswith((".urdf", ".yaml", ".yml"))
+
+
+def resolve_robot_reference(spec: str, relative_to: str | Path) -> str:
+    """The robot named in a gain or task file, as :func:`load_robot` should read it wherever the CLI runs.
+
+    A path is taken relative to the folder of the file that names it (``relative_to``, the gain or task
+    file), never to the current folder, and returned absolute; so is a bare name with a robot folder or file
+    of that name beside the file. Any other bare name (``pa10_7ce``) is a shipped robot's and stays as it is.
+
+    Args:
+        spec: The file's ``robot`` value; ``""`` (no robot named) stays ``""``.
+        relative_to: The gain or task file.
+    """
+    if not spec:
+        return spec
+    base = Path(relative_to).parent
+    candidate = Path(spec).expanduser()
+    if candidate.is_absolute():
+        return str(candidate)
+    beside = base / candidate
+    if names_robot_by_path(spec) or beside.exists():
+        return str(beside.resolve())
+    return spec
+
+
+def names_robot(spec: str, robot: Robot) -> bool:
+    """True when a gain or task file's (resolved) robot reference names ``robot``: its name, or its files."""
+    if not names_robot_by_path(spec):
+        return spec == robot.name
+    try:
+        urdf, sidecar = resolve_robot_files(spec)
+    except RobotModelError:
+        return False
+    return urdf.resolve() == robot.urdf_path and (sidecar is None or sidecar.resolve() == robot.sidecar_path)
+
+
 def _urdf_of_sidecar(sidecar: Path) -> Path:
     data = _read_sidecar(sidecar)
     name = data.get("urdf")
@@ -251,10 +294,7 @@ def load_robot(spec: str | Path = DEFAULT_ROBOT, *, tip_frame: str | None = None
     """
     urdf_path, sidecar_path = resolve_robot_files(spec)
     sidecar = _read_sidecar(sidecar_path) if sidecar_path is not None else {}
-    try:
-        full = pin.buildModelFromUrdf(str(urdf_path))
-    except (RuntimeError, ValueError, OSError) as exc:
-        raise RobotModelError("urdf", str(urdf_path), f"a URDF that Pinocchio can parse ({exc})") from exc
+    full = _parse_urdf(urdf_path)
     if full.nv == 0:
         raise RobotModelError("urdf", str(urdf_path), "a URDF with at least one movable joint")
 
@@ -320,8 +360,13 @@ def load_robot(spec: str | Path = DEFAULT_ROBOT, *, tip_frame: str | None = None
     if not isinstance(drives, dict) or not isinstance(assumptions, dict):
         raise RobotModelError(f"{where}: drives/assumptions", type(drives).__name__, "YAML mappings")
 
+    if sidecar.get("name") is not None:
+        name = check_robot_name(sidecar["name"], f"{sidecar_path}: name")
+    else:
+        name = check_robot_name(full.name or urdf_path.stem, f"{urdf_path}: robot name")
+
     return Robot(
-        name=str(sidecar.get("name") or full.name or urdf_path.stem),
+        name=name,
         description=str(sidecar.get("description", "")),
         model=model,
         tip_frame=tip_frame,
@@ -344,6 +389,39 @@ def load_robot(spec: str | Path = DEFAULT_ROBOT, *, tip_frame: str | None = None
         model_hash=model_hash([p for p in (urdf_path, sidecar_path) if p is not None], tip_frame, task),
         locked_joints=locked,
     )
+
+
+def _parse_urdf(urdf_path: Path) -> pin.Model:
+    """Pinocchio's model of a URDF, with urdfdom's own messages folded into the error instead of on stderr.
+
+    urdfdom (Pinocchio's URDF parser, C++) prints its diagnostics to the process's file descriptor 2, past
+    ``sys.stderr``. The parse runs with descriptor 2 pointed at a temporary file: on failure, urdfdom's
+    ``Error:`` lines become the reason of the one-line :class:`RobotModelError`; on success, whatever it wrote
+    (warnings) is passed on to stderr. Validating the XML with the standard library first would not be enough:
+    urdfdom also rejects well-formed files (a revolute joint without limits) and prints while doing so. While
+    the parse runs, other threads' writes to descriptor 2 are captured as well (the CLI runs none).
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            model = pin.buildModelFromUrdf(str(urdf_path))
+            failure = None
+        except (RuntimeError, ValueError, OSError) as exc:
+            failure = exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        printed = capture.read().decode("utf-8", errors="replace")
+    if failure is not None:
+        reasons = [line.split(":", 1)[1].strip() for line in printed.splitlines() if line.startswith("Error:")]
+        reason = "; ".join(" ".join(r.split()) for r in reasons) or str(failure)
+        raise RobotModelError("urdf", str(urdf_path), f"a URDF that Pinocchio can parse ({reason})") from failure
+    if printed:
+        sys.stderr.write(printed)
+    return model
 
 
 def _default_tip_frame(model: pin.Model) -> str:

@@ -62,7 +62,7 @@ from .certificates.proposition1 import (
     task_constants,
 )
 from .errors import InputError
-from .gains import GainSet
+from .gains import GainSet, check_pi_period
 from .robot import Robot
 from .task import Task
 
@@ -112,7 +112,9 @@ class SynthesisOptions:
         for name in ("controller_period_s", "inner_period_s"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
-                raise InputError(name.replace("_", "-"), value, "a positive period [s]")
+                raise InputError(name, value, "a positive period [s]")
+        if self.inner_period_s is not None:
+            check_pi_period(self.controller_period_s, self.inner_period_s, "inner_period_s")
         if not isinstance(self.delay_steps, int) or self.delay_steps < 0:
             raise InputError("delay_steps", self.delay_steps, "a whole number >= 0")
         if not 0 <= self.condition_margin < 1:
@@ -167,7 +169,13 @@ class Limits:
                 lows.append(math.log(interval[0]))
                 highs.append(math.log(interval[1]))
         if len(alphas) < 2:
-            raise InputError("margins", options.margins, "margins that some PI loop can meet at this period")
+            margins = options.margins
+            raise InputError(
+                "margins",
+                f"gain margin {margins.gain_margin:g}, phase margin {margins.phase_margin_deg:g} deg",
+                f"margins that a PI loop at {period:g} s can meet (none of {ALPHA_GRID_POINTS} integral ratios"
+                f" K_i/K_p from 0.01 to {0.5 / period:g} 1/s meets both): ask for a smaller margin",
+            )
         gain_max = rmrc_gain_limit(options.controller_period_s, options.delay_steps, options.margins)
         return cls(effort, low, high, np.array(alphas), np.array(lows), np.array(highs), gain_max)
 

@@ -17,12 +17,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import SchemaError
+from .errors import InputError, SchemaError
 from .fileio import yaml_number
-from .robot import TASK_COORDINATES
+from .names import check_name
+from .robot import TASK_COORDINATES, resolve_robot_reference
 
 TASK_SCHEMA = "pa10_tuning.task"
 TASK_SCHEMA_VERSION = 1
+#: Longest task (and simulated time) accepted [s]: one hour. A task is one motion of the arm (the chapter's
+#: line takes 20 s); an hour of it is 360 000 controller periods of 10 ms, whose log (about 40 numbers per
+#: period) already takes over 100 MB, and a 0.3 m cycloid over an hour moves at 0.2 mm/s at most.
+DURATION_MAX_S = 3600.0
 
 
 def cycloid(t: np.ndarray | float, duration_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,7 +89,8 @@ class Task:
 
     Attributes:
         name: Task name.
-        robot: Name of the robot the task is written for.
+        robot: The robot the task is written for: a shipped robot's name, or the absolute path of its files (a
+            path in the task file is relative to that file; see :func:`~pa10_tuning.robot.resolve_robot_reference`).
         duration_s: T of Eq. (54) [s]; also the RMS window of the chapter's Table 3.
         start_configuration_rad: q0 [rad], (n,); the trajectory starts at the pose h(q0).
         displacement: ``s_f - s_i`` per moving task coordinate [m or rad]; the others stay constant.
@@ -136,7 +142,7 @@ class Task:
         return start_pose + delta * phi, delta * phi_dot, delta * phi_ddot
 
     def describe(self) -> dict[str, Any]:
-        """JSON-ready summary for result files."""
+        """JSON-ready summary for result files (``robot``: as resolved, a path relative to the task file)."""
         return {
             "name": self.name,
             "robot": self.robot,
@@ -149,6 +155,26 @@ class Task:
             "secondary_task": self.secondary is not None,
             "assumptions": list(self.assumptions),
         }
+
+
+def duration_rule() -> str:
+    """What a valid duration is, for error messages (see :data:`DURATION_MAX_S`)."""
+    return (
+        f"a positive duration <= {DURATION_MAX_S:g} s (one hour: a task is one motion of the arm, and the"
+        " simulation logs every controller period)"
+    )
+
+
+def check_duration(value: object, field: str) -> float:
+    """``value`` [s] if it is a positive, finite duration of at most :data:`DURATION_MAX_S`; else InputError."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not math.isfinite(value)
+        or not 0 < value <= DURATION_MAX_S
+    ):
+        raise InputError(field, value, duration_rule())
+    return float(value)
 
 
 def _number(
@@ -193,6 +219,8 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
             "'cycloid' (chapter Eq. (54))",
         )
     duration = _number(trajectory, "duration_s", f"{where}trajectory", positive=True)
+    if duration > DURATION_MAX_S:
+        raise SchemaError(f"{where}trajectory.duration_s", duration, duration_rule())
     displacement = trajectory.get("displacement")
     if not isinstance(displacement, Mapping) or not displacement:
         raise SchemaError(
@@ -226,9 +254,14 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
     assumptions = data.get("assumptions") or []
     if not isinstance(assumptions, list):
         raise SchemaError(f"{where}assumptions", assumptions, "a list of sentences")
+    robot = data.get("robot") or ""
+    if not isinstance(robot, str):
+        raise SchemaError(
+            f"{where}robot", robot, "a shipped robot's name or a path to its files (relative to this file)"
+        )
     return Task(
-        name=str(data.get("name", Path(source).stem)),
-        robot=str(data.get("robot", "")),
+        name=check_name(str(data["name"]) if "name" in data else Path(source).stem, f"{where}name"),
+        robot=resolve_robot_reference(robot, source) if Path(source).is_file() else robot,
         duration_s=duration,
         start_configuration_rad=start,
         displacement=moves,

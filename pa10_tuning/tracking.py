@@ -50,8 +50,9 @@ import numpy as np
 
 from .bounds import ModelBounds
 from .certificates import linear
+from .emulator import DriveSettings
 from .errors import InputError
-from .gains import GainSet, load_gains
+from .gains import GainSet, check_pi_period, load_gains
 from .model import ArmModel
 from .robot import Robot
 from .sampled_data import MarginRequirement
@@ -110,6 +111,18 @@ class TrackingOptions:
             raise InputError("evaluations", self.evaluations, "a whole number >= 5")
         if not (math.isfinite(self.null_space_gain) and self.null_space_gain >= 0):
             raise InputError("null_space_gain", self.null_space_gain, "a number >= 0")
+        tick = DriveSettings().velocity_period_s  # the cabinet exchanges frames on drive ticks
+        for name in ("controller_period_s", "inner_period_s"):
+            period = getattr(self, name)
+            if period is None:
+                continue
+            if isinstance(period, bool) or not isinstance(period, int | float) or not math.isfinite(period):
+                raise InputError(name, period, "a positive period [s]")
+            ticks = round(period / tick)
+            if ticks < 1 or abs(ticks * tick - period) > 1e-9 * max(1.0, period):
+                raise InputError(name, period, f"a positive whole number of the drives' {tick:g} s ticks [s]")
+        if self.inner_period_s is not None:
+            check_pi_period(self.controller_period_s, self.inner_period_s, "inner_period_s")
 
 
 @dataclass(frozen=True, eq=False)

@@ -199,8 +199,8 @@ def test_cli_bounds_writes_the_file_and_prints_the_table(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
-        (["--samples", "0"], "samples = 0: expected a positive whole number"),
-        (["--samples", "200", "--s-min", "50"], "s_min = 50.0: expected at most"),
+        (["--samples", "0"], "--samples = 0: expected a positive whole number"),
+        (["--samples", "200", "--s-min", "50"], "--s-min = 50.0: expected at most"),
         (["--robot", "/no/such/arm.urdf"], "robot = '/no/such/arm.urdf': expected an existing URDF"),
         (["--samples", "many"], "argument --samples: invalid int value: 'many'"),
     ],

@@ -130,7 +130,7 @@ def test_cli_simulate_divergence_exits_1_with_a_summary(tmp_path, capsys):
     [
         (["--case", "C"], "Case C (RMRC in the cabinet's motion-control board) is not modelled"),
         (["--viscous", "1,2"], "--viscous = [1.0, 2.0]: expected 7 comma-separated numbers"),
-        (["--duration-s", "-1"], "duration_s = -1.0: expected a positive duration"),
+        (["--duration-s", "-1"], "--duration-s = -1.0: expected a positive duration"),
         (["--case", "A", "--gains", "paper_case_b"], "known PI gains for torque mode"),
     ],
 )

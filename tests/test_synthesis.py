@@ -204,8 +204,8 @@ def test_cli_tune_without_an_implementable_set_exits_1(planar_setup, tmp_path, c
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
-        (["--period-s", "0"], "period-s = 0.0: expected a positive period"),
-        (["--gain-margin", "0.5"], "gain_margin = 0.5: expected a number > 1"),
+        (["--period-s", "0"], "--period-s = 0.0: expected a positive period"),
+        (["--gain-margin", "0.5"], "--gain-margin = 0.5: expected a number > 1"),
         (["--objective", "fastest"], "argument --objective: invalid choice"),
     ],
 )

@@ -13,8 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from ..simulation import load_log
 from . import figures
 
 
@@ -582,8 +581,7 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
                             "The worst runs: failures first, then the largest RMS(p̃); each row re-runs alone."))  # fmt: skip
         trace = where / "worst" / "log.npz"
         if trace.is_file() and summary["worst_runs"]:
-            with np.load(trace) as data:
-                log = {k: data[k] for k in data.files}
+            log = load_log(trace)
             worst = summary["worst_runs"][0]
             blocks.append(Figure(
                 figures.campaign_worst(log, list(results["inputs"]["robot"]["task_coordinates"]),

@@ -140,13 +140,26 @@ def effort(results: Mapping[str, Any]) -> bytes:
 
 
 def _logs(results: Mapping[str, Any], folder: Path) -> dict[str, dict[str, np.ndarray]]:
+    from ..simulation import load_log
+
     logs = {}
     for name, summary in results["simulations"].items():
-        path = folder / summary["log"]
+        path = run_file(folder, summary["log"], f"simulations.{name}.log")
         if path.is_file():
-            with np.load(path) as data:
-                logs[name] = {k: data[k] for k in data.files}
+            logs[name] = load_log(path)
     return logs
+
+
+def run_file(folder: Path, relative: Any, field: str) -> Path:
+    """``folder / relative`` for a file that results.json names; it must stay inside the run folder."""
+    from ..errors import SchemaError
+
+    if not isinstance(relative, str):
+        raise SchemaError(f"results.json: {field}", relative, "a path relative to the run folder")
+    path = folder / relative
+    if not path.resolve().is_relative_to(folder.resolve()):
+        raise SchemaError(f"results.json: {field}", relative, "a path inside the run folder (no '..', not absolute)")
+    return path
 
 
 def tracking(results: Mapping[str, Any], folder: Path) -> bytes:

@@ -9,10 +9,12 @@
 from .engines import ENGINES, EngineName, check_engine, make_engine
 from .plant import RigidBodyPlant
 from .simulate import (
+    RUN_FILES,
     SimulationCase,
     SimulationOptions,
     SimulationResult,
     format_summary,
+    load_log,
     simulate,
     simulate_ideal,
     summarise,
@@ -20,6 +22,7 @@ from .simulate import (
 
 __all__ = [
     "ENGINES",
+    "RUN_FILES",
     "EngineName",
     "RigidBodyPlant",
     "SimulationCase",
@@ -27,6 +30,7 @@ __all__ = [
     "SimulationResult",
     "check_engine",
     "format_summary",
+    "load_log",
     "make_engine",
     "simulate",
     "simulate_ideal",

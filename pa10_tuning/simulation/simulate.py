@@ -30,18 +30,20 @@ from scipy.integrate import solve_ivp
 
 from ..certificate import Certificate
 from ..emulator import Cabinet, CabinetSettings, CabinetState, DriveSettings, LockstepLink
-from ..errors import InputError
+from ..errors import InputError, SchemaError
 from ..fileio import jsonable, write_atomic, write_json_atomic
 from ..gains import GainSet
 from ..robot import Robot
 from ..runtime import ControlStep, SessionLog, TwoLoopController, run_session
-from ..task import Task
+from ..task import Task, check_duration
 from .engines import check_engine, engine_label, make_engine
 from .plant import RigidBodyPlant
 from .summary import format_summary as _format_summary
 from .summary import summarise
 
 SimulationCase = Literal["A", "B", "C", "ideal"]
+#: The files :meth:`SimulationResult.save` writes into its folder.
+RUN_FILES = ("log.npz", "summary.json")
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,10 @@ class SimulationOptions:
             values = getattr(self, name)
             if values is not None and not all(math.isfinite(v) and v >= 0 for v in values):
                 raise InputError(name, list(values), "finite friction coefficients >= 0, one per joint")
+            if values is not None and self.case == "ideal":
+                raise InputError(
+                    name, list(values), "no friction with case 'ideal' (the continuous-time loop of Eq. (27) has none)"
+                )
         if self.initial_offset_rad is not None and not all(math.isfinite(v) for v in self.initial_offset_rad):
             raise InputError("initial_offset_rad", list(self.initial_offset_rad), "finite angles [rad]")
         if self.case not in ("A", "B", "C", "ideal"):
@@ -106,8 +112,8 @@ class SimulationOptions:
                 "case", "C", "A, B or ideal: Case C (RMRC in the cabinet's motion-control board) is not modelled, "
                 "because the board's cycle, gains and filters are not public"
             )  # fmt: skip
-        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise InputError("duration_s", self.duration_s, "a positive duration [s]")
+        if self.duration_s is not None:
+            check_duration(self.duration_s, "duration_s")
         if not isinstance(self.log_every, int) or self.log_every < 1:
             raise InputError("log_every", self.log_every, "a whole number >= 1")
 
@@ -144,10 +150,41 @@ class SimulationResult:
         buffer = io.BytesIO()
         arrays: dict[str, Any] = {k: np.asarray(v) for k, v in self.log.items()}
         np.savez_compressed(buffer, **arrays)
+        log, summary = RUN_FILES
         return [
-            write_atomic(folder / "log.npz", buffer.getvalue()),
-            write_json_atomic(folder / "summary.json", jsonable(self.summary)),
+            write_atomic(folder / log, buffer.getvalue()),
+            write_json_atomic(folder / summary, jsonable(self.summary)),
         ]
+
+
+def load_log(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a ``log.npz`` written by :meth:`SimulationResult.save`.
+
+    Pickled objects are never loaded (a log holds numeric arrays only, and unpickling runs code).
+
+    Raises:
+        SchemaError: naming the file, when it holds pickled objects, is damaged or is not an npz archive.
+    """
+    import zipfile
+
+    expected = "a log.npz of numeric arrays written by pa10-tune"
+    try:
+        data = np.load(path, allow_pickle=False)
+    except ValueError as exc:  # a pickle, not an npz archive
+        raise SchemaError("log", str(path), f"{expected} (this file is a pickle, which is never loaded)") from exc
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise SchemaError("log", str(path), f"{expected} ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise SchemaError("log", str(path), f"{expected} (this file is a single .npy array)")
+    with data:
+        try:
+            return {key: data[key] for key in data.files}
+        except ValueError as exc:  # an object array inside
+            raise SchemaError(
+                "log", str(path), f"{expected} (it holds pickled objects, which are never loaded)"
+            ) from exc
+        except (OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+            raise SchemaError("log", str(path), f"{expected} ({type(exc).__name__}: {exc})") from exc
 
 
 class LossyLink:

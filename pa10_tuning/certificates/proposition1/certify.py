@@ -216,21 +216,32 @@ def certify(
         )  # fmt: skip
 
     Kp, Ki = gains.joint_gains(n)
-    if options.split_parameter is not None:
-        uniform = bool(np.all(Kp == Kp[0]) and np.all(Ki == Ki[0]))
-        strategy = "scalar" if uniform else options.strategies[0]
-        if not 0 < options.split_parameter < Kp.min():
-            raise InputError("split_parameter", options.split_parameter, f"a number in (0, {Kp.min():g}) (min K_p)")
-        parameter = options.split_parameter
-        if uniform and options.strategies[0] == "S2":  # the scalar family is parametrised by the nominal k_p
-            parameter = float(Kp[0] - options.split_parameter)
-        split = Split.from_gains(Kp, Ki, strategy, parameter)
-        best = evaluate_split(analyse(constants, task_c, gains.K, split, settings), options.theta)
-        per_strategy = {strategy: best}
-    else:
-        best, per_strategy = search_split(
-            constants, task_c, gains.K, Kp, Ki, settings, options.strategies, options.theta
-        )
+    try:
+        if options.split_parameter is not None:
+            uniform = bool(np.all(Kp == Kp[0]) and np.all(Ki == Ki[0]))
+            strategy = "scalar" if uniform else options.strategies[0]
+            if not 0 < options.split_parameter < Kp.min():
+                raise InputError("split_parameter", options.split_parameter, f"a number in (0, {Kp.min():g}) (min K_p)")
+            parameter = options.split_parameter
+            if uniform and options.strategies[0] == "S2":  # the scalar family is parametrised by the nominal k_p
+                parameter = float(Kp[0] - options.split_parameter)
+            split = Split.from_gains(Kp, Ki, strategy, parameter)
+            best = evaluate_split(analyse(constants, task_c, gains.K, split, settings), options.theta)
+            per_strategy = {strategy: best}
+        else:
+            best, per_strategy = search_split(
+                constants, task_c, gains.K, Kp, Ki, settings, options.strategies, options.theta
+            )
+    except InputError:
+        raise
+    except (ArithmeticError, ValueError, RuntimeError) as exc:  # overflow, and scipy's root finders on inf or NaN
+        magnitudes = {"K": float(np.abs(gains.K).max()), "K_p": float(Kp.max()), "K_i": float(Ki.max())}
+        raise InputError(
+            f"{gains.source or gains.name}: gains",
+            ", ".join(f"max {k} = {v:.3g}" for k, v in magnitudes.items()),
+            "gains and model constants whose products stay within floating-point range (the certificate's"
+            f" arithmetic failed: {type(exc).__name__}: {exc})",
+        ) from exc
 
     analysis = best.analysis
     point = best.point
