@@ -122,6 +122,7 @@ class CampaignInputs:
         if robot.n_joints != 7:
             raise InputError("robot", robot.name, "a 7-axis arm (the campaign simulates the PA10 cabinet)")
         self.uncertainty.check_robot(robot)
+        self.gains.check_dimensions(robot.n_joints, robot.task_dim)
         for what, name in (("gains", getattr(self.gains, "robot", None)), ("task", self.task.robot)):
             if name and not names_robot(name, robot):
                 raise InputError(f"{what}.robot", name, f"the campaign's robot '{robot.name}'")

@@ -458,6 +458,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     case = _default_case(gains, args.case)
     out = args.out if args.out is not None else output_under("reports", robot.name, f"sim_{case}")
     check_output_folder(out, "--out", RUN_FILES)
+    gains.check_dimensions(robot.n_joints, robot.task_dim)
     n = robot.n_joints
     for name, values in (("--viscous", args.viscous), ("--coulomb", args.coulomb), ("--offset-deg", args.offset_deg)):
         if values is not None and values.shape != (n,):

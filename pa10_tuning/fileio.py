@@ -1,10 +1,11 @@
 """Atomic file output, output-path checks and provenance helpers shared by every stage that writes files.
 
 Every output goes through a temporary file in the target's folder (``.<name>.<random>.tmp``), held under an
-exclusive ``flock`` while it is written and renamed over the target at the end: a reader never sees a partial
+exclusive ``flock`` from its creation until it is renamed over the target: a reader never sees a partial
 file, and a failure leaves any earlier file untouched. A write that is killed leaves its temporary file
-behind; the next write into that folder removes such files once no process holds their lock (see
-:func:`remove_stale_temporaries`), and no reader takes them for results (they never have a result's name).
+behind, unlocked (the kernel drops a dead process's locks); the next write into that folder removes such
+files (see :func:`remove_stale_temporaries`), and no reader takes them for results (they never have a
+result's name).
 
 :func:`check_output_file` and :func:`check_output_folder` let a command refuse an unusable output path (a
 folder where a file is wanted, a path under a regular file, a folder it cannot write to) before any work.
@@ -28,12 +29,11 @@ from .errors import InputError
 
 try:  # POSIX: the lock tells a live writer's temporary file from a dead one's
     import fcntl
-except ImportError:  # pragma: no cover - Windows: stale means old (see STALE_UNLOCKED_AGE_S)
+except ImportError:  # pragma: no cover - Windows: stale means old (see STALE_AGE_WITHOUT_LOCKS_S)
     fcntl = None  # type: ignore[assignment]
 
-#: A temporary file younger than this [s] is left alone even when unlocked: it may be between its creation and
-#: its writer's lock. Without ``fcntl`` (no locks to ask), a temporary file is stale after an hour.
-STALE_UNLOCKED_AGE_S = 10.0 if fcntl is not None else 3600.0
+#: Without ``fcntl`` (no locks to ask whether a writer is alive), a temporary file is stale after an hour.
+STALE_AGE_WITHOUT_LOCKS_S = 3600.0
 TEMPORARY_SUFFIX = ".tmp"
 
 
@@ -63,14 +63,15 @@ def _lock(stream: IO[bytes], blocking: bool = True) -> bool:
     return True
 
 
-def remove_stale_temporaries(folder: str | Path, now: float | None = None) -> list[Path]:
-    """Remove the temporary files that killed writes left in ``folder``; return those removed.
+def remove_stale_temporaries(folder: str | Path) -> list[Path]:
+    """Remove the temporary files (``.*.tmp``) that killed writes left in ``folder``; return those removed.
 
-    A temporary file is stale when no process holds its lock (its writer is gone) and it is older than
-    :data:`STALE_UNLOCKED_AGE_S`. Files of writes still under way, in this process or another, stay.
+    A temporary file is stale when no process holds its lock: its writer is gone. (A writer that finds its
+    file removed between creating and locking it starts again; see :func:`_locked_temporary`.) Files of writes
+    still under way, in this process or another, stay.
     """
     folder = Path(folder)
-    now = time.time() if now is None else now
+    now = time.time()
     removed: list[Path] = []
     try:
         entries = list(os.scandir(folder))
@@ -81,7 +82,9 @@ def remove_stale_temporaries(folder: str | Path, now: float | None = None) -> li
             continue
         path = Path(entry.path)
         try:
-            if not entry.is_file(follow_symlinks=False) or now - entry.stat().st_mtime < STALE_UNLOCKED_AGE_S:
+            if not entry.is_file(follow_symlinks=False):
+                continue
+            if fcntl is None and now - entry.stat().st_mtime < STALE_AGE_WITHOUT_LOCKS_S:  # pragma: no cover
                 continue
             with open(path, "rb") as stream:
                 if not _lock(stream, blocking=False):
@@ -95,12 +98,28 @@ def remove_stale_temporaries(folder: str | Path, now: float | None = None) -> li
     return removed
 
 
+def _locked_temporary(folder: Path, name: str) -> tuple[Path, IO[bytes]]:
+    """A new temporary file in ``folder``, created and then locked by this process.
+
+    Between the creation and the lock, another process's :func:`remove_stale_temporaries` may find it unlocked
+    and remove it; after the lock, the file is checked to still be there, and made again if not.
+    """
+    while True:
+        handle, temporary = tempfile.mkstemp(prefix=f".{name}.", suffix=TEMPORARY_SUFFIX, dir=folder)
+        stream = os.fdopen(handle, "wb")
+        _lock(stream)
+        try:
+            if os.stat(temporary).st_ino == os.fstat(handle).st_ino:
+                return Path(temporary), stream
+        except FileNotFoundError:
+            pass
+        stream.close()
+
+
 def _write_temporary(folder: Path, name: str, data: bytes) -> tuple[Path, IO[bytes]]:
     """A locked, fsynced temporary file in ``folder`` holding ``data``; the caller renames it and closes it."""
-    handle, temporary = tempfile.mkstemp(prefix=f".{name}.", suffix=TEMPORARY_SUFFIX, dir=folder)
-    stream = os.fdopen(handle, "wb")
+    temporary, stream = _locked_temporary(folder, name)
     try:
-        _lock(stream)
         stream.write(data)
         stream.flush()
         os.fsync(stream.fileno())

@@ -258,9 +258,9 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         raise SchemaError(f"{where}inner_loop", "one of Kp, Ki is null", "both Kp and Ki given, or both null (unknown)")
     if Kp is not None and Ki is not None and Kp.size != Ki.size:  # which one is wrong needs the robot: name both
         raise SchemaError(
-            f"{where}inner_loop.Kp_Nm_s_per_rad and Ki_Nm_per_rad",
+            f"{where}inner_loop.Kp_Nm_s_per_rad/Ki_Nm_per_rad",
             f"{Kp.size} and {Ki.size} numbers",
-            "as many K_i as K_p entries: one number each (one gain for every joint) or one per joint each",
+            "the same count in both: one number each (a gain for every joint) or one per joint",
         )
     if Kp is None and location == "controller":
         raise SchemaError(f"{where}inner_loop.Kp_Nm_s_per_rad", None, "known gains when the PI runs in the controller")

@@ -348,7 +348,7 @@ class Problem:
             reason = "" if ok else ("; ".join(summary["flags"]) or summary["ended"])
             candidate = Candidate(
                 parameters, gains, ok, 0.0 if ok else 1e-3, score if ok else 0.5 + score, 1e3 * rms_p, rms_phi,
-                radius, reason, {k: v for k, v in summary.items() if k not in ("chapter_table_3",)},
+                radius, reason, {k: v for k, v in summary.items() if k not in ("chapter_table_3", "inputs")},
             )  # fmt: skip
         self.history.append(candidate)
         return candidate
@@ -501,7 +501,7 @@ def _chapter_point(problem: Problem) -> Candidate | None:
         {}, gains, violation == 0 and bool(summary["success"]), violation, math.nan,
         1e3 * summary["rms_position_error_m"], summary["rms_orientation_error_rad"], radius,
         reason or ("; ".join(summary["flags"]) or summary["ended"] if not summary["success"] else ""),
-        {k: v for k, v in summary.items() if k not in ("chapter_table_3",)}, margin,
+        {k: v for k, v in summary.items() if k not in ("chapter_table_3", "inputs")}, margin,
     )  # fmt: skip
 
 

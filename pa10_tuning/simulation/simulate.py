@@ -209,6 +209,16 @@ class LossyLink:
         self.link.advance(duration_s)
 
 
+def run_inputs(robot: Robot, gains: GainSet, task: Task) -> dict[str, Any]:
+    """Provenance of a run: the robot files simulated, and the files of the gains and the task with the robot each
+    names (resolved: a path in a gain or task file is relative to that file)."""
+    return {
+        "robot": {"name": robot.name, "files": [str(p) for p in robot.files], "model_hash": robot.model_hash},
+        "gains": {"name": gains.name, "source": gains.source, "robot": gains.robot},
+        "task": {"name": task.name, "source": task.source, "robot": task.robot},
+    }
+
+
 def simulate(
     robot: Robot,
     gains: GainSet,
@@ -308,6 +318,7 @@ def simulate(
     }
     log = session.arrays(n, m)
     extra = {
+        "inputs": run_inputs(robot, gains, task),
         "frames": frames,
         "controller_period_s": gains.controller_period_s,
         "frame_period_s": period,
@@ -383,7 +394,9 @@ def simulate_ideal(
         )
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         empty = SessionLog().arrays(n, m)
-        return SimulationResult(empty, summarise(empty, robot, task, "ideal", f"diverged: {exc}", certificate))
+        ended = f"diverged: {exc}"
+        inputs = {"inputs": run_inputs(robot, gains, task)}
+        return SimulationResult(empty, summarise(empty, robot, task, "ideal", ended, certificate, inputs))
     if solution.status == 1:
         ended = f"diverged at t = {solution.t_events[0][0]:.3f} s: a joint reached its limit"
     elif solution.status != 0:
@@ -396,7 +409,8 @@ def simulate_ideal(
             step = ControlStep(float(t), state[:n], state[n : 2 * n], x_error, v_d, v_error, xi, tau)
             session.add(step, xi, tau)
     log = session.arrays(n, m)
-    extra = {"integrator": "scipy Radau (rtol 1e-7, atol 1e-9)", "function_evaluations": int(solution.nfev),
+    extra = {"inputs": run_inputs(robot, gains, task),
+             "integrator": "scipy Radau (rtol 1e-7, atol 1e-9)", "function_evaluations": int(solution.nfev),
              "friction": None, "sampling": "none (continuous time, Eq. (27))"}  # fmt: skip
     return SimulationResult(log, summarise(log, robot, task, "ideal", ended, certificate, extra))
 

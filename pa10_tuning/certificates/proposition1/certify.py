@@ -200,7 +200,7 @@ def certify(
     if robot is None and isinstance(bounds, ModelBounds):
         robot = robot_of_bounds(bounds)
     task_c = task_constants(task, gains, robot)
-    provenance: dict[str, Any] = {"task": task.describe(), "gains_source": gains.source}
+    provenance: dict[str, Any] = {"task": task.describe(), "gains_source": gains.source, "gains_robot": gains.robot}
     if not isinstance(bounds, ModelConstants):
         provenance["bounds_model_hash"] = bounds.model_hash
         provenance["robot"] = bounds.robot.get("name")
