@@ -87,13 +87,13 @@ def _command(name: str, bounds: Path, tmp: Path, path: Path) -> list[str]:
     """The command line of ``name`` with its output option set to ``path``."""
     planar = ["--gains", str(PLANAR / "gains_high.yaml"), "--task", str(PLANAR / "task.yaml")]
     pa10 = ["--gains", "paper_case_b", "--task", "paper_line"]
+    tune = ["tune", "--bounds", str(bounds), "--task", str(PLANAR / "task.yaml")]
     return {
         "bounds --out": ["bounds", "--robot", str(PLANAR), "--out", str(path)],
         "certify --json": ["certify", "--bounds", str(bounds), *planar, "--json", str(path)],
         "verify --json": ["verify", "--bounds", str(bounds), *planar, "--json", str(path)],
-        "tune --out-dir": ["tune", "--bounds", str(bounds), "--task", str(PLANAR / "task.yaml"), "--out-dir", str(path)],
-        "tune --json": ["tune", "--bounds", str(bounds), "--task", str(PLANAR / "task.yaml"),
-                        "--out-dir", str(tmp / "gains"), "--json", str(path)],
+        "tune --out-dir": [*tune, "--out-dir", str(path)],
+        "tune --json": [*tune, "--out-dir", str(tmp / "gains"), "--json", str(path)],
         "simulate --out": ["simulate", *pa10, "--out", str(path)],
         "campaign --out": ["campaign", *pa10, "--uncertainty", "pa10_default", "--runs", "2", "--out", str(path)],
         "control --out": ["control", *pa10, "--out", str(path)],
@@ -176,8 +176,9 @@ def _option_cases():
     campaign = ["campaign", "--gains", "paper_case_b", "--task", "paper_line", "--uncertainty", "pa10_default",
                 "--out", "{tmp}/c"]  # fmt: skip
     bounds = ["bounds", "--robot", str(PLANAR), "--out", "{tmp}/b.json"]
-    verify = ["verify", "--bounds", "{bounds}", "--gains", str(PLANAR / "gains_high.yaml"),
-              "--task", str(PLANAR / "task.yaml")]  # fmt: skip
+    planar = ["--gains", str(PLANAR / "gains_high.yaml"), "--task", str(PLANAR / "task.yaml")]
+    verify = ["verify", "--bounds", "{bounds}", *planar]
+    ideal = ["simulate", *planar, "--case", "ideal", "--out", "{tmp}/s"]
     return [
         ([*bounds, "--samples", "0"], "--samples"),
         ([*bounds, "--batch-size", "0"], "--batch-size"),
@@ -186,8 +187,7 @@ def _option_cases():
         ([*bounds, "--c-min", "2"], "--c-min"),
         ([*bounds, "--joint-speed-bound", "-1"], "--joint-speed-bound"),
         ([*bounds, "--workers", "0"], "--workers"),
-        (["certify", "--bounds", "{bounds}", "--gains", str(PLANAR / "gains_high.yaml"),
-          "--task", str(PLANAR / "task.yaml"), "--theta", "2"], "--theta"),  # fmt: skip
+        (["certify", "--bounds", "{bounds}", *planar, "--theta", "2"], "--theta"),
         ([*verify, "--configurations", "-1"], "--configurations"),
         ([*verify, "--rho-max", "2"], "--rho-max"),
         ([*verify, "--gain-margin", "1"], "--gain-margin"),
@@ -209,8 +209,7 @@ def _option_cases():
         ([*simulate, "--viscous=nan,0,0,0,0,0,0"], "--viscous"),
         ([*simulate, "--coulomb=0,0,inf,0,0,0,0"], "--coulomb"),
         ([*simulate, "--offset-deg=nan,0,0,0,0,0,0"], "--offset-deg"),
-        (["simulate", "--gains", str(PLANAR / "gains_high.yaml"), "--task", str(PLANAR / "task.yaml"),
-          "--case", "ideal", "--viscous=1,1", "--out", "{tmp}/s"], "--viscous"),  # fmt: skip
+        ([*ideal, "--viscous=1,1"], "--viscous"),
         ([*campaign, "--runs", "0"], "--runs"),
         ([*campaign, "--runs", "2", "--chunk-size", "0"], "--chunk-size"),
         ([*campaign, "--runs", "2", "--duration-s", "1e9"], "--duration-s"),
@@ -390,7 +389,7 @@ def test_logs_with_pickled_objects_are_refused_and_never_unpickled(tmp_path):
     damaged = tmp_path / "damaged.npz"
     damaged.write_bytes(good.read_bytes()[:40])
     for path in (pickled, plain_pickle, damaged):
-        with pytest.raises(SchemaError, match="a log.npz of numeric arrays written by pa10-tune"):
+        with pytest.raises(SchemaError, match=r"a log\.npz of numeric arrays written by pa10-tune"):
             load_log(path)
     with pytest.raises(SchemaError, match="pickled objects, which are never loaded"):
         _logs({"simulations": {"x": {"log": "sim/x/log.npz"}}}, tmp_path)
