@@ -573,11 +573,11 @@ def _run_control(args: argparse.Namespace) -> int:
     from .gains import load_gains
     from .robot import load_robot
     from .runtime import TwoLoopController, run_session
-    from .simulation import SimulationResult, format_summary, summarise
+    from .simulation import RUN_FILES, SimulationResult, format_summary, summarise
     from .task import load_task
 
     if args.out is not None:
-        check_output_folder(args.out, "--out", ("log.npz", "summary.json"))
+        check_output_folder(args.out, "--out", RUN_FILES)
     gains, task = load_gains(args.gains), load_task(args.task)
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
     case = _default_case(gains, args.case)

@@ -37,7 +37,7 @@ import yaml
 from .errors import InputError, SchemaError
 from .fileio import yaml_number
 from .names import check_name
-from .robot import resolve_robot_reference
+from .robot import read_robot_reference
 
 GAINS_SCHEMA = "pa10_tuning.gains"
 GAINS_SCHEMA_VERSION = 1
@@ -277,11 +277,6 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
     notes = data.get("notes") or []
     if not isinstance(notes, list):
         raise SchemaError(f"{where}notes", notes, "a list of sentences")
-    robot = data.get("robot") or ""
-    if not isinstance(robot, str):
-        raise SchemaError(
-            f"{where}robot", robot, "a shipped robot's name or a path to its files (relative to this file)"
-        )
     return GainSet(
         name=check_name(str(data["name"]) if "name" in data else Path(source).stem, f"{where}name"),
         K=K,
@@ -291,7 +286,7 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         inner_period_s=inner_period,
         controller_period_s=controller_period,
         null_space_gain=float(gain),
-        robot=resolve_robot_reference(robot, source) if Path(source).is_file() else robot,
+        robot=read_robot_reference(data.get("robot"), f"{where}robot", source),
         description=str(data.get("description") or ""),
         source=source,
         notes=tuple(str(n).strip() for n in notes),

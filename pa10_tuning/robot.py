@@ -224,6 +224,22 @@ def resolve_robot_reference(spec: str, relative_to: str | Path) -> str:
     return spec
 
 
+def read_robot_reference(value: Any, field: str, source: str) -> str:
+    """The ``robot`` key of a gain or task file, checked and resolved (see :func:`resolve_robot_reference`).
+
+    Args:
+        value: The key's value (None or "" when no robot is named).
+        field: Its name in error messages.
+        source: The file it was read from; when that is not a file (a mapping built in code), paths stay as
+            they are.
+    """
+    if not value:
+        return ""
+    if not isinstance(value, str):
+        raise RobotModelError(field, value, "a shipped robot's name or a path to its files (relative to this file)")
+    return resolve_robot_reference(value, source) if Path(source).is_file() else value
+
+
 def names_robot(spec: str, robot: Robot) -> bool:
     """True when a gain or task file's (resolved) robot reference names ``robot``: its name, or its files."""
     if not names_robot_by_path(spec):

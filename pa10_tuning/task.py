@@ -20,7 +20,7 @@ import yaml
 from .errors import InputError, SchemaError
 from .fileio import yaml_number
 from .names import check_name
-from .robot import TASK_COORDINATES, resolve_robot_reference
+from .robot import TASK_COORDINATES, read_robot_reference
 
 TASK_SCHEMA = "pa10_tuning.task"
 TASK_SCHEMA_VERSION = 1
@@ -142,7 +142,7 @@ class Task:
         return start_pose + delta * phi, delta * phi_dot, delta * phi_ddot
 
     def describe(self) -> dict[str, Any]:
-        """JSON-ready summary for result files (``robot``: as resolved, a path relative to the task file)."""
+        """JSON-ready summary for result files (``robot`` as resolved: a path in the task file made absolute)."""
         return {
             "name": self.name,
             "robot": self.robot,
@@ -254,14 +254,9 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
     assumptions = data.get("assumptions") or []
     if not isinstance(assumptions, list):
         raise SchemaError(f"{where}assumptions", assumptions, "a list of sentences")
-    robot = data.get("robot") or ""
-    if not isinstance(robot, str):
-        raise SchemaError(
-            f"{where}robot", robot, "a shipped robot's name or a path to its files (relative to this file)"
-        )
     return Task(
         name=check_name(str(data["name"]) if "name" in data else Path(source).stem, f"{where}name"),
-        robot=resolve_robot_reference(robot, source) if Path(source).is_file() else robot,
+        robot=read_robot_reference(data.get("robot"), f"{where}robot", source),
         duration_s=duration,
         start_configuration_rad=start,
         displacement=moves,

@@ -118,13 +118,18 @@ def _unusable(kind: str, tmp: Path, wants_folder: bool) -> Path:
     return UNWRITABLE / "out"
 
 
-@pytest.mark.parametrize("kind", ["the wrong kind", "under a regular file", "not writable"])
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "the wrong kind",
+        "under a regular file",
+        pytest.param("not writable", marks=pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")),
+    ],
+)
 @pytest.mark.parametrize("name", FILE_OUTPUTS + FOLDER_OUTPUTS)
 def test_every_output_option_refuses_an_unusable_path_before_any_work(
     planar_bounds, tmp_path, capsys, no_work, name, kind
 ):
-    if kind == "not writable" and not Path("/proc").is_dir():
-        pytest.skip("needs Linux's /proc")
     path = _unusable(kind, tmp_path, name in FOLDER_OUTPUTS)
     before = _tree(tmp_path)
     _refused(capsys, _command(name, planar_bounds, tmp_path, path), name.split()[1])
