@@ -220,7 +220,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         for name, (gains, sim_options, certificate) in runs.items():
             result = simulate(robot, gains, task, sim_options, certificate)
             result.save(out / "sim" / name)
-            summaries[name] = dict(result.summary) | {"gains": gains.name, "log": f"sim/{name}/log.npz"}
+            summaries[name] = _summary(result, out) | {"gains": gains.name, "log": f"sim/{name}/log.npz"}
         return summaries
 
     results["simulations"] = stages.run("simulate", run_simulations)
@@ -250,9 +250,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
                 table[label] = {}
                 for mode in ("rigorous", "paper"):
                     document = certify(bounds, task, gains, CertificateOptions(mode=mode), robot).to_json()
-                    source = document["provenance"].get("gains_source")
-                    if source and Path(source).resolve().is_relative_to(out.resolve()):  # the folder moves whole
-                        document["provenance"]["gains_source"] = str(Path(source).resolve().relative_to(out.resolve()))
+                    document["provenance"]["gains_source"] = _in_run(document["provenance"].get("gains_source"), out)
                     table[label][mode] = document
             return table
 
@@ -298,6 +296,22 @@ def _tracking(
             document["proposition1"] = proposition1
         documents[case] = document
     return documents
+
+
+def _in_run(path: str | None, out: Path) -> str | None:
+    """``path`` relative to the run folder when it lies inside it (the folder moves whole), else as it is."""
+    if path and Path(path).resolve().is_relative_to(out.resolve()):
+        return str(Path(path).resolve().relative_to(out.resolve()))
+    return path
+
+
+def _summary(result: Any, out: Path) -> dict[str, Any]:
+    """A simulation's summary for results.json, the gain file it names relative to the run folder when inside."""
+    summary = dict(result.summary)
+    inputs = summary.get("inputs")
+    if inputs:
+        summary["inputs"] = inputs | {"gains": inputs["gains"] | {"source": _in_run(inputs["gains"]["source"], out)}}
+    return summary
 
 
 def _tracking_options(options: PipelineOptions, case: str) -> Any:
@@ -381,7 +395,7 @@ def _simulate_sets(
         result = simulate(arm, gains, task, SimulationOptions(case=case, duration_s=options.duration_s,  # type: ignore[arg-type]
                                                               engine=options.engine))  # fmt: skip
         result.save(out / "sim" / name)
-        summary = dict(result.summary) | {"gains": gains.name, "log": f"sim/{name}/log.npz"}
+        summary = _summary(result, out) | {"gains": gains.name, "log": f"sim/{name}/log.npz"}
         if name.endswith("_perturbed"):
             summary["arm"] = PERTURBED_LABEL
         summaries[name] = summary
