@@ -47,7 +47,7 @@ Location = Literal["controller", "drives"]
 #: 1 kN m, and K = 1e12 1/s is a picosecond time constant. The certificate's arithmetic (products of gains and
 #: model constants) stays finite far above it; at 1e300 it overflows.
 GAIN_MAX = 1e12
-_GAIN_RULE = f"a positive number <= {GAIN_MAX:g} (larger gains are no controller's)"
+_GAIN_RULE = f"a positive number <= {GAIN_MAX:g} (no controller runs larger gains)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,9 +214,7 @@ def _outer_gain(value: Any, where: str) -> np.ndarray:
                 raise SchemaError(where, value, "finite numbers [1/s]")
         matrix = np.diag(np.array(entries, dtype=float))
     if np.abs(matrix).max() > GAIN_MAX:
-        raise SchemaError(
-            where, value, f"entries of magnitude <= {GAIN_MAX:g} [1/s] (larger gains are no controller's)"
-        )
+        raise SchemaError(where, value, f"entries of magnitude <= {GAIN_MAX:g} [1/s] (no controller runs larger gains)")
     eigenvalues = np.linalg.eigvalsh(matrix)
     if eigenvalues[0] <= 0:
         raise SchemaError(

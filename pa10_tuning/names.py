@@ -32,10 +32,16 @@ def printable(text: str) -> str:
     return "".join(c for c in text if c in _KEEP or not is_control(c))
 
 
-def check_robot_name(value: Any, field: str) -> str:
-    """``value`` if it is a plain identifier (see :data:`ROBOT_NAME`); else :class:`SchemaError` naming ``field``."""
+def check_robot_name(value: Any, field: str, hint: str = "") -> str:
+    """``value`` if it is a plain identifier (see :data:`ROBOT_NAME`); else :class:`SchemaError` naming ``field``.
+
+    Args:
+        value: The name.
+        field: Where it was read, for the message.
+        hint: How to fix it, appended to the message.
+    """
     if not isinstance(value, str) or not ROBOT_NAME.fullmatch(value):
-        raise SchemaError(field, value, ROBOT_NAME_RULE)
+        raise SchemaError(field, value, ROBOT_NAME_RULE + (f" ({hint})" if hint else ""))
     return value
 
 

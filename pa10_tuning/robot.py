@@ -379,7 +379,8 @@ def load_robot(spec: str | Path = DEFAULT_ROBOT, *, tip_frame: str | None = None
     if sidecar.get("name") is not None:
         name = check_robot_name(sidecar["name"], f"{sidecar_path}: name")
     else:
-        name = check_robot_name(full.name or urdf_path.stem, f"{urdf_path}: robot name")
+        hint = "or give the robot a sidecar robot.yaml whose name is one"
+        name = check_robot_name(full.name or urdf_path.stem, f"{urdf_path}: robot name", hint)
 
     return Robot(
         name=name,
