@@ -18,12 +18,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import SchemaError
+from .errors import InputError, SchemaError
 from .fileio import yaml_number
-from .robot import TASK_COORDINATES
+from .names import check_name
+from .robot import TASK_COORDINATES, read_robot_reference
 
 TASK_SCHEMA = "pa10_tuning.task"
 TASK_SCHEMA_VERSION = 1
+#: Longest task (and simulated time) accepted [s]: one hour. A task is one motion of the arm (the chapter's
+#: line takes 20 s); an hour of it is 360 000 controller periods of 10 ms, whose log (about 40 numbers per
+#: period) already takes over 100 MB, and a 0.3 m cycloid over an hour moves at 0.2 mm/s at most.
+DURATION_MAX_S = 3600.0
 
 
 def cycloid(t: np.ndarray | float, duration_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -85,8 +90,10 @@ class Task:
 
     Attributes:
         name: Task name.
-        robot: Name (or path) of the robot the task is written for.
-        robots: Names of the robot models the task fits (the same kinematic chain; default ``(robot,)``).
+        robot: The robot the task is written for: a shipped robot's name, or the absolute path of its files (a
+            path in the task file is relative to that file; see :func:`~pa10_tuning.robot.resolve_robot_reference`).
+        robots: Names of the robot models the task fits (the same kinematic chain; default ``(robot,)`` for a
+            robot named by its name).
         duration_s: T of Eq. (54) [s]; also the RMS window of the chapter's Table 3.
         start_configuration_rad: q0 [rad], (n,); the trajectory starts at the pose h(q0).
         displacement: ``s_f - s_i`` per moving task coordinate [m or rad]; the others stay constant.
@@ -144,7 +151,7 @@ class Task:
         return start_pose + delta * phi, delta * phi_dot, delta * phi_ddot
 
     def describe(self) -> dict[str, Any]:
-        """JSON-ready summary for result files."""
+        """JSON-ready summary for result files (``robot`` as resolved: a path in the task file made absolute)."""
         return {
             "name": self.name,
             "robot": self.robot,
@@ -158,6 +165,26 @@ class Task:
             "secondary_task": self.secondary is not None,
             "assumptions": list(self.assumptions),
         }
+
+
+def duration_rule() -> str:
+    """What a valid duration is, for error messages (see :data:`DURATION_MAX_S`)."""
+    return (
+        f"a positive duration <= {DURATION_MAX_S:g} s (one hour: a task is one motion of the arm, and the"
+        " simulation logs every controller period)"
+    )
+
+
+def check_duration(value: object, field: str) -> float:
+    """``value`` [s] if it is a positive, finite duration of at most :data:`DURATION_MAX_S`; else InputError."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not math.isfinite(value)
+        or not 0 < value <= DURATION_MAX_S
+    ):
+        raise InputError(field, value, duration_rule())
+    return float(value)
 
 
 def _number(
@@ -202,6 +229,8 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
             "'cycloid' (chapter Eq. (54))",
         )
     duration = _number(trajectory, "duration_s", f"{where}trajectory", positive=True)
+    if duration > DURATION_MAX_S:
+        raise SchemaError(f"{where}trajectory.duration_s", duration, duration_rule())
     displacement = trajectory.get("displacement")
     if not isinstance(displacement, Mapping) or not displacement:
         raise SchemaError(
@@ -237,8 +266,8 @@ def task_from_dict(data: Mapping[str, Any], source: str = "task") -> Task:
         raise SchemaError(f"{where}assumptions", assumptions, "a list of sentences")
     robots = robot_names(data.get("robots"), f"{where}robots")
     return Task(
-        name=str(data.get("name", Path(source).stem)),
-        robot=str(data.get("robot", "")),
+        name=check_name(str(data["name"]) if "name" in data else Path(source).stem, f"{where}name"),
+        robot=read_robot_reference(data.get("robot"), f"{where}robot", source),
         duration_s=duration,
         start_configuration_rad=start,
         displacement=moves,

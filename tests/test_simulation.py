@@ -205,7 +205,7 @@ def test_cli_simulate_a_limit_cycle_is_a_failed_run(tmp_path, capsys):
     [
         (["--case", "C"], "Case C (RMRC in the cabinet's motion-control board) is not modelled"),
         (["--viscous", "1,2"], "--viscous = [1.0, 2.0]: expected 7 comma-separated numbers"),
-        (["--duration-s", "-1"], "duration_s = -1.0: expected a positive duration"),
+        (["--duration-s", "-1"], "--duration-s = -1.0: expected a positive duration"),
         (["--case", "A", "--gains", "paper_case_b"], "known PI gains for torque mode"),
     ],
 )
