@@ -210,9 +210,20 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
                        f"{'met' if met else 'NOT met'} ({format_number(a['rms_position_error_mm'])} mm).")  # fmt: skip
     if b and chapter_b:
         limit = 1.5 * chapter_b["rms_position_error_mm"]
-        met = b.get("success") and b["rms_position_error_mm"] <= limit
-        targets.append(f"Case B target, RMS(p̃) ≤ 1.5 x the chapter's Case B ({format_number(limit)} mm) with the margins: "
-                       f"{'met' if met else 'NOT met'} ({format_number(b['rms_position_error_mm'])} mm).")  # fmt: skip
+        tracks = b.get("success") and b["rms_position_error_mm"] <= limit
+        certified = bool(b.get("verify_certified"))
+        targets.append(
+            f"Case B target, RMS(p̃) ≤ 1.5 x the chapter's Case B ({format_number(limit)} mm) with the margins: tracking "
+            f"{'met' if tracks else 'NOT met'} ({format_number(b['rms_position_error_mm'])} mm), margins and certificate "
+            f"{'met' if certified else 'NOT met (see the frozen-configuration certificate)'}."
+        )
+    recommended = [row for row in (a, b) if row]
+    if recommended:
+        certified_all = all(row.get("verify_certified") for row in recommended)
+        targets.append(
+            "Target: every recommended set certified by the frozen-configuration certificate: "
+            f"{'met' if certified_all else 'NOT met'}."
+        )
     for case in ("A", "B"):
         document = results.get("tracking", {}).get(case, {})
         if document:
