@@ -700,9 +700,11 @@ def _run_control(args: argparse.Namespace) -> int:
     from .robot import load_robot
     from .runtime import StartPoseError, TwoLoopController, run_session
     from .simulation import RUN_FILES, SimulationResult, format_summary, summarise
-    from .task import load_task
+    from .task import check_duration, load_task
     from .taskfit import check_fits
 
+    if args.duration_s is not None:  # a session is one motion, as a task: at most an hour
+        check_duration(args.duration_s, "--duration-s")
     if args.out is not None:
         check_output_folder(args.out, "--out", RUN_FILES)
     gains, task = load_gains(args.gains), load_task(args.task)

@@ -277,3 +277,11 @@ def test_output_to_a_closed_stdout_ends_with_exit_141(pa10, q0, monkeypatch, cap
         stdout.flush()
         monkeypatch.undo()
     assert commands(server, "E") == 1 and capsys.readouterr().err == ""
+
+
+def test_control_refuses_a_session_longer_than_an_hour(capsys):
+    from pa10_tuning.cli import main
+
+    assert main(["control", "--gains", "paper_case_b", "--task", "paper_line", "--duration-s", "7200"]) == 2
+    error = capsys.readouterr().err
+    assert "--duration-s = 7200" in error and error.count("\n") == 1
