@@ -31,21 +31,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _angles(text: str) -> np.ndarray:
+def _angles(text: str, unit: str = "rad") -> np.ndarray:
     try:
-        return np.array([float(v) for v in text.split(",")], dtype=float)
+        values = np.array([float(v) for v in text.split(",")], dtype=float)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of angles [rad]") from exc
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of angles [{unit}]") from exc
+    if unit == "deg" and not np.all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected finite angles [deg]")
+    return values
 
 
 def _angles_deg(text: str) -> np.ndarray:
-    try:
-        values = np.deg2rad(np.array([float(v) for v in text.split(",")], dtype=float))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of angles [deg]") from exc
-    if not np.all(np.isfinite(values)):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected finite angles [deg]")
-    return values
+    """Angles given in degrees (as in task files), returned in radians."""
+    return np.deg2rad(_angles(text, "deg"))
 
 
 def _displacement(text: str) -> dict[str, float]:

@@ -44,6 +44,22 @@ def file_hash(path: str | Path) -> str:
     return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _origin(
+    written_by: str, note: str, bounds: ModelBounds, bounds_path: str | Path | None, task: Any
+) -> dict[str, Any]:
+    """Where a gain file comes from: the command, the bounds file (path and hash), the model and the task."""
+    return {
+        "written_by": written_by,
+        "note": note,
+        "bounds_file": None if bounds_path is None else str(bounds_path),
+        "bounds_file_hash": None if bounds_path is None else file_hash(bounds_path),
+        "model_hash": bounds.model_hash,
+        "robot": bounds.robot.get("name"),
+        "task": task.name,
+        "task_source": task.source,
+    }
+
+
 def gain_document(
     item: SynthesizedSet, bounds: ModelBounds, bounds_path: str | Path | None, task: Task, note: str
 ) -> dict[str, Any]:
@@ -55,15 +71,8 @@ def gain_document(
     """
     certificate = item.certificate
     provenance = {
-        "written_by": "pa10-tune tune",
-        "note": note,
-        "bounds_file": None if bounds_path is None else str(bounds_path),
-        "bounds_file_hash": None if bounds_path is None else file_hash(bounds_path),
-        "model_hash": bounds.model_hash,
-        "robot": bounds.robot.get("name"),
+        **_origin("pa10-tune tune", note, bounds, bounds_path, task),
         "mode": certificate.mode,
-        "task": task.name,
-        "task_source": task.source,
         "versions": package_versions(
             ("pa10-tuning", "pin", "numpy", "scipy", "casadi", "cvxpy", "clarabel", "control")
         ),
@@ -224,14 +233,7 @@ def write_tracking_gain_files(
                      and all(v["certified"] for v in result.perturbed_certificates.values()))  # fmt: skip
     summary = recommended.summary
     provenance = {
-        "written_by": "pa10-tune tune --objective tracking",
-        "note": result.statement,
-        "bounds_file": None if bounds_path is None else str(bounds_path),
-        "bounds_file_hash": None if bounds_path is None else file_hash(bounds_path),
-        "model_hash": bounds.model_hash,
-        "robot": bounds.robot.get("name"),
-        "task": task.name,
-        "task_source": task.source,
+        **_origin("pa10-tune tune --objective tracking", result.statement, bounds, bounds_path, task),
         "case": result.case,
         "versions": package_versions(("pa10-tuning", "pin", "numpy", "scipy", "cvxpy", "clarabel", "control")),
         "parameters": recommended.parameters,

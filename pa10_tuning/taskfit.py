@@ -153,13 +153,14 @@ def check_fits(
     s_min: float = 0.1,
     c_min: float = 0.5,
     check_names_too: bool = True,
+    arm: ArmModel | None = None,
 ) -> TaskFit:
     """Raise :class:`InputError` unless ``task`` (and ``gains``) fit ``robot``; return what the path reaches.
 
     Checks, in order: the files' robot names, the gains' dimensions, one start angle per joint, the start
     configuration inside the joint limits, the displaced coordinates among the robot's task coordinates,
     and along the kinematic RMRC path σmin(J_A) ≥ ``s_min``, |cos β| ≥ ``c_min`` and the joints inside
-    their limits (docs/theory.md §7).
+    their limits (docs/theory.md §7). ``arm`` reuses a model of ``robot`` across calls.
     """
     where = task.source or task.name
     if check_names_too:
@@ -189,7 +190,7 @@ def check_fits(
         raise InputError(
             f"{where}: trajectory.displacement", sorted(task.displacement), f"{', '.join(robot.task_coordinates)}"
         ) from exc
-    fit, _ = kinematic_path(robot, task, gains)
+    fit, _ = kinematic_path(robot, task, gains, arm)
     if fit.sigma_min < s_min:
         raise InputError(
             f"{where}: trajectory",
@@ -301,7 +302,7 @@ def make_task(
     for q0 in pool[np.argsort(start_sigma)[::-1]]:  # the whole path from the best starts first
         try:
             candidate = task_from_dict(document(q0, "", None), source="candidate")
-            fit = check_fits(robot, candidate, s_min=s_min, c_min=c_min)
+            fit = check_fits(robot, candidate, s_min=s_min, c_min=c_min, arm=arm)
         except (InputError, np.linalg.LinAlgError):
             continue
         if best is None or fit.sigma_min > best[0]:
