@@ -59,6 +59,8 @@ class PipelineOptions:
         verify_configurations: Domain configurations of the frozen-configuration certificates (a quarter as many
             along the task's path).
         verify_lyapunov: Search their common Lyapunov functions (seconds to minutes each; without, none certifies).
+        tracking_refinement_rounds: Constraint-generation rounds of each tracking synthesis (each verifies the best
+            candidate on four arms and searches again with a third of ``tracking_evaluations``).
     """
 
     robot: str = "pa10_7ce"
@@ -76,6 +78,7 @@ class PipelineOptions:
     tracking_evaluations: int = 60
     verify_configurations: int = 200
     verify_lyapunov: bool = True
+    tracking_refinement_rounds: int = 4
 
     def __post_init__(self) -> None:
         from .simulation import check_engine
@@ -85,6 +88,9 @@ class PipelineOptions:
         if self.duration_s is not None:
             check_duration(self.duration_s, "duration_s")
         check_engine(self.engine)
+        rounds = self.tracking_refinement_rounds
+        if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
+            raise InputError("tracking_refinement_rounds", rounds, "a whole number of rounds >= 0")
 
 
 class _Stages:
@@ -346,6 +352,8 @@ def _tracking_options(options: PipelineOptions, case: str) -> Any:
         case=case,  # type: ignore[arg-type]
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
         verify_configurations=options.verify_configurations, verify_lyapunov=options.verify_lyapunov,
+        refinement_rounds=options.tracking_refinement_rounds,
+        refinement_evaluations=max(5, options.tracking_evaluations // 3),
     )  # fmt: skip
 
 

@@ -31,10 +31,22 @@ quantisation and saturation, not a formula. casadi/Ipopt would need smooth surro
 derivatives; a derivative-free simplex needs neither and, with two to five parameters, converges in a few
 dozen evaluations (``bench/bench_tune.py`` measures it against a random search scored by the same checks).
 
-The best feasible candidates are then verified in full (:func:`~pa10_tuning.certificates.linear.verify` with
-the Lyapunov program) on the nominal arm and the three perturbed ones; the first that passes is recommended.
-Every evaluated candidate that met the constraints, with its uniform gain margin in K along the task, forms
-the trade-off (the Pareto front of RMS(p̃) against the margin), with the chapter's set of the same case on it.
+**Constraint generation.** The simplex's check configurations are few (they are evaluated for every
+candidate); the certificate samples hundreds. So the best candidate is then verified in full
+(:func:`~pa10_tuning.certificates.linear.verify`, the same configurations on the nominal arm and the three
+perturbed ones, margins at every breaking point, first without the Lyapunov program): the configurations where
+it is unstable or short of its margins join that arm's checks, margins included, the other candidates are
+re-judged there (their simulations stand), and the simplex searches again from the best that still passes,
+for up to ``refinement_rounds`` rounds. A candidate that passes every screen gets the Lyapunov program on
+every arm; the first certified on all four is recommended. On the PA10's default task this takes Case B from
+the simplex's 0.433 mm set, which the full verification finds at a gain margin of 1.25 on the payload arm,
+to a set certified on every arm at 0.506 mm in three rounds (630 s on one core).
+
+**Evidence.** The recommended set's tightest loops (arm, breaking point, joint, gain and phase margins) and
+the same set with every loop 25 % faster, simulated and checked (:func:`why_not_better`): what it would gain
+and which constraint it breaks. Every evaluated candidate that met the constraints, with its uniform gain
+margin in K along the task, forms the trade-off (the Pareto front of RMS(p̃) against the margin), with the
+chapter's set of the same case on it.
 """
 
 from __future__ import annotations
@@ -42,7 +54,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -80,9 +92,14 @@ class TrackingOptions:
         controller_period_s: RMRC period [s]; inner_period_s: PI period in torque mode [s] (default: the same).
         engine: Tick engine of the simulations.
         seed: Seed of the domain check configurations.
-        final_candidates: Best feasible candidates verified in full before one is recommended.
-        verify_configurations: Domain configurations of that full verification (a quarter as many on the path).
+        final_candidates: Candidates that pass the full screen and get the Lyapunov program (each costs seconds
+            to minutes per arm) before the synthesis gives up and recommends the best one, not certified.
+        verify_configurations: Domain configurations of the full verification (a quarter as many on the path),
+            the same on every arm.
         verify_lyapunov: Search the Lyapunov function in it (without, nothing is certified).
+        refinement_rounds: Constraint-generation rounds: the configurations where the full verification finds
+            the best candidate short of its margins join the constraints, and the simplex searches again.
+        refinement_evaluations: Candidates of each of those searches.
     """
 
     case: Case = "A"
@@ -97,10 +114,12 @@ class TrackingOptions:
     inner_period_s: float | None = None
     engine: str = "fast"
     seed: int = 0
-    final_candidates: int = 1
+    final_candidates: int = 2
     payload_kg: float = 2.0
     verify_configurations: int = 200
     verify_lyapunov: bool = True
+    refinement_rounds: int = 4
+    refinement_evaluations: int = 20
 
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
@@ -109,6 +128,11 @@ class TrackingOptions:
             raise InputError("orientation_weight_m", self.orientation_weight_m, "a weight >= 0 [m/rad]")
         if isinstance(self.evaluations, bool) or not isinstance(self.evaluations, int) or self.evaluations < 5:
             raise InputError("evaluations", self.evaluations, "a whole number >= 5")
+        for name in ("refinement_rounds", "refinement_evaluations", "final_candidates"):
+            value = getattr(self, name)
+            least = 1 if name == "final_candidates" else 0
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise InputError(name, value, f"a whole number >= {least}")
         if not (math.isfinite(self.null_space_gain) and self.null_space_gain >= 0):
             raise InputError("null_space_gain", self.null_space_gain, "a number >= 0")
         tick = DriveSettings().velocity_period_s  # the cabinet exchanges frames on drive ticks
@@ -174,6 +198,8 @@ class TrackingResult:
     wall_time_s: float
     evaluations: int
     limits: tuple[str, ...] = ()
+    refinement: tuple[dict[str, Any], ...] = ()
+    limiting: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         from .fileio import jsonable
@@ -195,6 +221,8 @@ class TrackingResult:
                 "evaluations": self.evaluations,
                 "wall_time_s": self.wall_time_s,
                 "out_of_reach": list(self.limits),
+                "refinement": list(self.refinement),
+                "limiting": self.limiting,
                 "payload_kg": self.options.payload_kg,
                 "options": {
                     "case": self.options.case,
@@ -261,6 +289,7 @@ class Problem:
         self.configurations = np.vstack([path, domain])
         self.arms = {"nominal": robot} | (perturbed_arms(robot, options.payload_kg) if options.robust else {})
         self.arm_models = {name: ArmModel(arm) for name, arm in self.arms.items()}
+        self.added: dict[str, list[np.ndarray]] = {name: [] for name in self.arms}
         self.history: list[Candidate] = []
 
     # --- parameters -> gains ---------------------------------------------------------------------------------
@@ -270,6 +299,10 @@ class Problem:
         if self.options.case == "A":
             return ("omega_arm_rad_s", "omega_wrist_rad_s", "alpha_per_s", "K_position_per_s", "K_orientation_per_s")
         return ("K_position_per_s", "K_orientation_per_s")
+
+    def point(self, candidate: Candidate) -> np.ndarray:
+        """A candidate's parameters as the simplex's coordinates (logarithms)."""
+        return np.log([candidate.parameters[name] for name in self.names])
 
     def start(self) -> np.ndarray:
         """The simplex's first vertex (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
@@ -291,14 +324,21 @@ class Problem:
 
     # --- constraints and objective ------------------------------------------------------------------------------
 
-    def constraints(self, gains: GainSet) -> tuple[float, float, str]:
+    def constraints(
+        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None
+    ) -> tuple[float, float, str]:
         """``(violation, worst spectral radius, reason)``: 0 violation when every check passes. The spectral
         radius is checked at every check configuration of every arm; the margins at every check configuration
-        of the nominal arm (the full certificate checks them on all arms afterwards)."""
+        of the nominal arm, and on each arm at the configurations the full verification added for it
+        (:meth:`add_configurations`). ``only``: check just these configurations per arm, margins included."""
         worst, violation = 0.0, 0.0
         reasons: list[str] = []
         for name, arm in self.arms.items():
-            for q in self.configurations:
+            if only is not None:
+                checks = [(q, True) for q in only.get(name, ())]
+            else:
+                checks = [(q, name == "nominal") for q in self.configurations] + [(q, True) for q in self.added[name]]
+            for q, with_margins in checks:
                 loop = linear.frozen_loop(arm, gains, self.task, q, self.check_options, arm=self.arm_models[name])
                 radius = linear.spectral_radius(loop.A)
                 worst = max(worst, radius)
@@ -306,12 +346,42 @@ class Problem:
                     violation += 10.0 + 100.0 * (radius - 1.0)
                     if not reasons or not reasons[-1].startswith(f"unstable on the {name}"):
                         reasons.append(f"unstable on the {name} arm (ρ = {radius:.4g})")
-                elif name == "nominal":
+                elif with_margins:
                     margin = self.margin_violation(loop)
-                    if margin > 0 and "margins below the requirement" not in reasons:
-                        reasons.append("margins below the requirement")
+                    text = f"margins below the requirement on the {name} arm"
+                    if margin > 0 and text not in reasons:
+                        reasons.append(text)
                     violation += margin
         return violation, worst, "; ".join(reasons)
+
+    def add_configurations(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
+        """Constraint generation: configurations where the full verification found a candidate short of its
+        margins (or unstable) join that arm's checks, margins included. Returns how many were new."""
+        count = 0
+        for name, configurations in found.items():
+            for q in configurations:
+                q = np.asarray(q, dtype=float)
+                if not any(np.allclose(q, known, atol=1e-9) for known in self.added[name]):
+                    self.added[name].append(q)
+                    count += 1
+        return count
+
+    def recheck(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
+        """Re-judge the feasible candidates of the history at newly added configurations (their simulations
+        stand); returns how many stay feasible."""
+        kept = 0
+        for index, c in enumerate(self.history):
+            if not c.feasible:
+                continue
+            violation, radius, reason = self.constraints(c.gains, only=found)
+            if violation > 0:
+                self.history[index] = dataclasses.replace(
+                    c, feasible=False, violation=violation, objective=1.0 + 100.0 * violation, reason=reason,
+                    spectral_radius=max(radius, c.spectral_radius or 0.0),
+                )  # fmt: skip
+            else:
+                kept += 1
+        return kept
 
     def margin_violation(self, loop: linear.FrozenLoop) -> float:
         """How far the loop is from keeping stability with each channel's gain ×GM and ÷GM and phase ±PM."""
@@ -366,8 +436,11 @@ class Problem:
 def pareto_front(candidates: Sequence[Candidate]) -> list[Candidate]:
     """The feasible candidates that no other beats in both RMS(p̃) (lower) and uniform gain margin (higher)."""
     points = [c for c in candidates if c.feasible and c.uniform_K_gain_margin is not None and c.rms_position_mm]
-    front = []
+    front: list[Candidate] = []
     for c in points:
+        if any(o.rms_position_mm == c.rms_position_mm and o.uniform_K_gain_margin == c.uniform_K_gain_margin
+               for o in front):  # fmt: skip
+            continue  # the simplex evaluated the same point twice
         dominated = any(
             o.rms_position_mm <= c.rms_position_mm  # type: ignore[operator]
             and o.uniform_K_gain_margin >= c.uniform_K_gain_margin  # type: ignore[operator]
@@ -410,57 +483,213 @@ def synthesize_tracking(
             break
         best = min(problem.history, key=lambda c: c.violation)
         limits.append(_limit_analysis(problem, best, payload))
-    feasible = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
+    recommended, certificate, perturbed, refinement = _refine_and_verify(problem, options, minimize, progress, started)
     candidates = []
     for c in problem.history:
         margin = problem.uniform_margin(c.gains) if c.feasible else None
         candidates.append(dataclasses.replace(c, uniform_K_gain_margin=margin))
+    if recommended is not None:
+        margin = problem.uniform_margin(recommended.gains)
+        recommended = dataclasses.replace(recommended, uniform_K_gain_margin=margin)
     chapter = _chapter_point(problem)
-    recommended, certificate, perturbed = None, None, {}
-    for c in feasible[: options.final_candidates]:
-        count = options.verify_configurations
-        full = linear.verify(
-            robot,
-            c.gains,
-            task,
-            bounds.domain,
-            linear.VerifyOptions(
-                case=options.case,
-                margins=options.margins,
-                configurations=count,
-                task_configurations=max(4, count // 4),
-                lyapunov_configurations=3,
-                lyapunov_rounds=2,
-                lyapunov_steps=0,
-                lyapunov=options.verify_lyapunov,
-            ),
-        )
-        checks = {
-            name: linear.verify(arm, c.gains, task, bounds.domain, linear.VerifyOptions(
-                case=options.case, margins=options.margins, configurations=max(4, count // 4),
-                task_configurations=max(4, count // 10), margin_configurations=10, lyapunov_configurations=2,
-                lyapunov_rounds=1, lyapunov_steps=0, predict=False, lyapunov=options.verify_lyapunov)).to_json()
-            for name, arm in problem.arms.items() if name != "nominal"
-        }  # fmt: skip
-        summary_checks = {
-            k: {"certified": v["certified"], "reasons": v["reasons"], "spectral_radius": v["spectral_radius"]["max"]}
-            for k, v in checks.items()
-        }
-        margin = next(x.uniform_K_gain_margin for x in candidates if x.gains is c.gains)
-        chosen = dataclasses.replace(c, uniform_K_gain_margin=margin)
-        if full.certified and all(v["certified"] for v in checks.values()):
-            recommended, certificate, perturbed = chosen, full, summary_checks
-            break
-        if recommended is None:  # keep the best so far, said to be not certified, if none passes
-            recommended, certificate, perturbed = chosen, full, summary_checks
+    evidence = why_not_better(problem, recommended) if recommended is not None else {}
     front = pareto_front(candidates)
     statement = _statement(problem.options, recommended, certificate, perturbed, chapter)
     if limits:
         statement = " ".join(limits) + " " + statement
     return TrackingResult(
         options.case, recommended, certificate, perturbed, tuple(candidates), tuple(front), chapter, problem.options,
-        statement, time.perf_counter() - started, len(problem.history), tuple(limits),
+        statement, time.perf_counter() - started, len(problem.history), tuple(limits), tuple(refinement), evidence,
     )  # fmt: skip
+
+
+def binding_margins(problem: Problem, gains: GainSet) -> list[dict[str, Any]]:
+    """Which loop limits a gain set: per arm and breaking point, its smallest gain and phase margins over the
+    problem's check configurations (those the full verification added included), and the joint (channel)
+    where each is reached. Loop at a time, as the certificate's margins."""
+    rows = []
+    for name, arm in problem.arms.items():
+        loops = [linear.frozen_loop(arm, gains, problem.task, q, problem.check_options, arm=problem.arm_models[name])
+                 for q in [*problem.configurations, *problem.added[name]]]  # fmt: skip
+        loops = [loop for loop in loops if linear.spectral_radius(loop.A) < 1.0]
+        if not loops:
+            rows.append({"arm": name, "unstable": True})
+            continue
+        for point in loops[0].breaks:
+            gm, gm_joint, pm, pm_joint = math.inf, 0, math.inf, 0
+            for loop in loops:
+                channels, build = loop.breaks[point]
+                for i in range(channels):
+                    A_open, b, c = build(i)
+                    lower, upper = linear.gain_interval(A_open, b, c, marginal=point == "drive torque")
+                    factor = min(upper, 1.0 / lower if lower > 0 else math.inf)
+                    phase = linear.phase_margin_deg(A_open, b, c, marginal=point == "drive torque")
+                    if factor < gm:
+                        gm, gm_joint = factor, i + 1
+                    if phase < pm:
+                        pm, pm_joint = phase, i + 1
+            rows.append({"arm": name, "breaking_point": point, "gain_margin": gm, "gain_margin_channel": gm_joint,
+                         "phase_margin_deg": pm, "phase_margin_channel": pm_joint})  # fmt: skip
+    return rows
+
+
+def why_not_better(problem: Problem, best: Candidate, factor: float = 1.25) -> dict[str, Any]:
+    """The evidence of what stops the recommended set from tracking better: its tightest margins (which loop,
+    which arm, which joint) against the requirement, and the same set with every loop ``factor`` faster (the
+    bandwidths and K; the integral ratio kept), simulated and checked: how much better it would track, and
+    which constraint it breaks."""
+    requirement = problem.options.margins
+    rows = binding_margins(problem, best.gains)
+    stable = [r for r in rows if not r.get("unstable")]
+    scaled = {k: v * (1.0 if k == "alpha_per_s" else factor) for k, v in best.parameters.items()}
+    bolder = problem.evaluate(np.log([scaled[name] for name in problem.names]))
+    problem.history.pop()  # an analysis point, not a candidate of the search
+    tight = sorted(stable, key=lambda r: min(r["gain_margin"] / requirement.gain_margin,
+                                             r["phase_margin_deg"] / requirement.phase_margin_deg))[:3]  # fmt: skip
+    loop_text = "; ".join(
+        f"the {r['breaking_point']} breaking point on the {r['arm']} arm: gain margin "
+        f"{r['gain_margin']:.3g} (joint {r['gain_margin_channel']}), phase margin {r['phase_margin_deg']:.3g}° (joint "
+        f"{r['phase_margin_channel']})"
+        for r in tight
+    )
+    if bolder.rms_position_mm is not None:
+        outcome = f"would track at RMS(p̃) = {bolder.rms_position_mm:.3g} mm" + (
+            "" if bolder.feasible else f" but fails the constraints ({bolder.reason})"
+        )
+    else:
+        outcome = f"fails the constraints ({bolder.reason}) before it is simulated"
+    text = (f"Tightest loops of the recommended set (required: gain margin {requirement.gain_margin:g}, phase margin "
+            f"{requirement.phase_margin_deg:g}°): {loop_text}. With every loop {100 * (factor - 1):.0f} % faster it "
+            f"{outcome}.")  # fmt: skip
+    return {"margins": rows, "tightest": tight, "faster_by": factor, "faster_parameters": scaled,
+            "faster_rms_position_mm": bolder.rms_position_mm, "faster_feasible": bolder.feasible,
+            "faster_reason": bolder.reason, "statement": text}  # fmt: skip
+
+
+def _verify_options(options: TrackingOptions, lyapunov: bool, predict: bool) -> linear.VerifyOptions:
+    """The full verification of the synthesis: the same configurations on every arm."""
+    count = options.verify_configurations
+    return linear.VerifyOptions(
+        case=options.case, margins=options.margins, configurations=count, task_configurations=max(4, count // 4),
+        seed=options.seed, lyapunov_configurations=4, lyapunov_rounds=3, lyapunov_steps=0, predict=predict,
+        lyapunov=lyapunov,
+    )  # fmt: skip
+
+
+def _short_of(certificate: linear.LinearCertificate, limit: int = 3) -> list[np.ndarray]:
+    """The configurations where a certificate found the loop unstable or short of its margins (the worst
+    ``limit`` of each kind)."""
+    found = []
+    radii = np.asarray(certificate.per_configuration.get("spectral_radius", []))
+    if radii.size and radii.max() >= 1.0:
+        found.append(np.asarray(certificate.spectral_radius["at_q"]))
+    entries = certificate.margins.get("below_requirement", [])
+    below = sorted(entries, key=lambda e: (e["gain_margin"], e["phase_margin_deg"]))
+    below_phase = sorted(entries, key=lambda e: e["phase_margin_deg"])
+    for entry in below[:limit] + below_phase[:limit]:
+        found.append(np.asarray(entry["q"]))
+    return found
+
+
+def _refine_and_verify(
+    problem: Problem,
+    options: TrackingOptions,
+    minimize: Callable[..., Any],
+    progress: Callable[[str], None] | None,
+    started: float,
+) -> tuple[Candidate | None, linear.LinearCertificate | None, dict[str, dict[str, Any]], list[dict[str, Any]]]:
+    """Verify the best candidate in full on every arm; where that finds it unstable or short of its margins,
+    add those configurations to the constraints (constraint generation), re-judge the other candidates there,
+    and let the simplex search again from the best that still passes. A candidate that passes every screen gets
+    the Lyapunov program on every arm; the first certified on all is recommended (else the best screened one,
+    said to be not certified)."""
+    screen_options = _verify_options(options, lyapunov=False, predict=False)
+    refinement: list[dict[str, Any]] = []
+    fallback: tuple[Candidate, linear.LinearCertificate, dict[str, dict[str, Any]]] | None = None
+    lyapunov_tries = 0
+    screened: set[int] = set()
+    for round_index in range(options.refinement_rounds + 1):
+        feasible = sorted((c for c in problem.history if c.feasible and id(c) not in screened),
+                          key=lambda c: c.objective)  # fmt: skip
+        if not feasible:
+            break
+        best = feasible[0]
+        screened.add(id(best))
+        screens = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
+                   for name, arm in problem.arms.items()}  # fmt: skip
+        found = {name: _short_of(c) for name, c in screens.items()}
+        found = {name: qs for name, qs in found.items() if qs}
+        entry: dict[str, Any] = {
+            "round": round_index, "rms_position_mm": best.rms_position_mm, "parameters": best.parameters,
+            "short_on": {name: [r for r in screens[name].reasons if not r.startswith("the common Lyapunov")]
+                         for name in found},
+        }  # fmt: skip
+        if found:
+            added = problem.add_configurations(found)
+            kept = problem.recheck(found)
+            entry |= {"configurations_added": added, "candidates_still_feasible": kept}
+            refinement.append(entry)
+            if progress:
+                progress(f"case {options.case}, round {round_index + 1}: the best candidate "
+                         f"({best.rms_position_mm:.3g} mm) falls short on {', '.join(found)}; {added} configurations "
+                         f"added, {kept} candidates still pass ({time.perf_counter() - started:.0f} s)")  # fmt: skip
+            if round_index < options.refinement_rounds:
+                still = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
+                x0 = problem.point(still[0] if still else best)
+                step = 0.15 if still else -0.15  # from an infeasible start, towards gentler gains
+                simplex = np.vstack([x0] + [x0 + step * e for e in np.eye(x0.size)])
+                minimize(
+                    lambda x: problem.evaluate(x).objective, x0, method="Nelder-Mead",
+                    options={"maxfev": options.refinement_evaluations, "initial_simplex": simplex, "xatol": 0.01,
+                             "fatol": 2e-6},
+                )  # fmt: skip
+            continue
+        # every screen passes: the Lyapunov program on every arm decides
+        lyapunov_tries += 1
+        full = linear.verify(problem.robot, best.gains, problem.task, problem.bounds.domain,
+                             _verify_options(options, lyapunov=options.verify_lyapunov, predict=True))  # fmt: skip
+        checks = {
+            name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain,
+                                _verify_options(options, lyapunov=options.verify_lyapunov, predict=False))
+            for name, arm in problem.arms.items() if name != "nominal"
+        }  # fmt: skip
+        summary = {name: _arm_verdict(c) for name, c in checks.items()}
+        certified = full.certified and all(v.certified for v in checks.values())
+        failed = [name for name, c in ({"nominal": full} | checks).items() if not c.certified]
+        entry |= {"screens_passed": True, "certified": certified, "lyapunov_failed_on": failed}
+        refinement.append(entry)
+        if progress:
+            progress(f"case {options.case}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
+                     f" passes every screen; {'CERTIFIED' if certified else 'not certified'} on every arm "
+                     f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
+        if certified:
+            return best, full, summary, refinement
+        if fallback is None:
+            fallback = (best, full, summary)
+        if lyapunov_tries >= options.final_candidates:
+            break
+    if fallback is not None:
+        return (*fallback, refinement)
+    feasible = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
+    if not feasible:
+        return None, None, {}, refinement
+    best = feasible[0]  # the refinement ran out of rounds: the best left, with its full (not certified) verdict
+    full = linear.verify(problem.robot, best.gains, problem.task, problem.bounds.domain,
+                         _verify_options(options, lyapunov=False, predict=True))  # fmt: skip
+    checks = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
+              for name, arm in problem.arms.items() if name != "nominal"}  # fmt: skip
+    return best, full, {name: _arm_verdict(c) for name, c in checks.items()}, refinement
+
+
+def _arm_verdict(certificate: linear.LinearCertificate) -> dict[str, Any]:
+    """A perturbed arm's verdict, as the gain file's provenance and the report show it."""
+    return {
+        "certified": certificate.certified, "reasons": list(certificate.reasons),
+        "spectral_radius": certificate.spectral_radius["max"],
+        "gain_margin_min": certificate.margins["gain_margin_min"],
+        "phase_margin_deg_min": certificate.margins["phase_margin_deg_min"],
+        "lyapunov_rho": certificate.common_lyapunov["rho"] if certificate.common_lyapunov["found"] else None,
+    }  # fmt: skip
 
 
 def _limit_analysis(problem: Problem, best: Candidate, payload_kg: float) -> str:
@@ -546,4 +775,10 @@ def format_tracking(result: TrackingResult) -> str:
         c = result.chapter
         lines.append(f"    chapter's set: {c.rms_position_mm:.4g} mm, margin {c.uniform_K_gain_margin:.3g}"
                      + ("" if c.feasible else f" (fails: {c.reason})"))  # fmt: skip
+    for entry in result.refinement:
+        verdict = ("passes every screen, " + ("certified" if entry.get("certified") else "not certified")
+                   if entry.get("screens_passed") else f"short on {', '.join(entry.get('short_on', {}))}")  # fmt: skip
+        lines.append(f"  refinement round {entry['round'] + 1}: best {entry['rms_position_mm']:.3g} mm, {verdict}")
+    if result.limiting:
+        lines.append("  What limits it: " + result.limiting["statement"])
     return "\n".join(lines)

@@ -29,7 +29,7 @@ def run_folder(tmp_path_factory) -> Path:
     options = PipelineOptions(
         out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS,
         tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
-        verify_lyapunov=False,
+        verify_lyapunov=False, tracking_refinement_rounds=1,
     )  # fmt: skip
     return run_pipeline(options)
 
@@ -116,7 +116,7 @@ def test_same_inputs_give_the_same_numbers_and_no_campaign_skips_only_it(tmp_pat
         PipelineOptions(
             out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False,
             campaign_runs=0, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
-            verify_lyapunov=False,
+            verify_lyapunov=False, tracking_refinement_rounds=1,
         )
     )  # fmt: skip
     second = json.loads((again / "results.json").read_text())

@@ -2,16 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
 
 from pa10_tuning.bounds import SamplingOptions, compute_model_bounds
+from pa10_tuning.certificates import linear
 from pa10_tuning.gainfiles import write_tracking_gain_files
 from pa10_tuning.gains import load_gains
 from pa10_tuning.task import load_task
-from pa10_tuning.tracking import Candidate, Problem, TrackingOptions, pareto_front, perturbed_arms, synthesize_tracking
+from pa10_tuning.tracking import (
+    Candidate,
+    Problem,
+    TrackingOptions,
+    _short_of,
+    pareto_front,
+    perturbed_arms,
+    synthesize_tracking,
+    why_not_better,
+)
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +67,55 @@ def test_case_a_parameters_map_to_per_joint_gains_through_the_inertia(pa10, boun
     assert gains.location == "controller" and gains.null_space_gain == 2.5
 
 
+def test_configurations_where_the_full_verification_finds_a_set_short_join_the_constraints(pa10, bounds):
+    """Constraint generation: a set that passes the problem's few check configurations but not the full
+    verification's margins fails the constraints once those configurations are added, and a candidate of the
+    history with that set is re-judged infeasible there."""
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", path_configurations=1, domain_configurations=1, robust=False)
+    problem = Problem(pa10, bounds, task, options)
+    gains = dataclasses.replace(problem.template, K=1.2 * load_gains("paper_case_b").K)
+    check = linear.VerifyOptions(case="B", configurations=40, task_configurations=10, margin_configurations=10,
+                                 lyapunov=False, predict=False)  # fmt: skip
+    full = linear.verify(pa10, gains, task, bounds.domain, check)
+    found = _short_of(full)
+    assert full.margins["below_requirement"] and found  # the chapter's K x1.2 lacks the default margins somewhere
+    for entry in full.margins["below_requirement"]:
+        assert entry["gain_margin"] < 2.0 or entry["phase_margin_deg"] < 30.0
+    candidate = Candidate({"K_position_per_s": 1.0, "K_orientation_per_s": 1.0}, gains, True, 0.0, 1e-3, 0.5, 1e-3)
+    problem.history.append(candidate)
+    violation_before = problem.constraints(gains)[0]
+    assert problem.add_configurations({"nominal": found}) == len({tuple(q) for q in found})
+    assert problem.add_configurations({"nominal": found}) == 0  # known configurations are not added twice
+    violation_after, _, reason = problem.constraints(gains)
+    assert violation_after > violation_before and "margins below the requirement on the nominal arm" in reason
+    assert problem.recheck({"nominal": found}) == 0
+    assert not problem.history[-1].feasible and problem.history[-1].rms_position_mm == 0.5  # its simulation stands
+
+
+def test_the_evidence_names_the_tightest_loop_and_what_a_faster_set_breaks(pa10, bounds):
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", path_configurations=2, domain_configurations=2, robust=False)
+    problem = Problem(pa10, bounds, task, options)
+    x = np.log([12.0, 10.0])
+    best = problem.evaluate(x)
+    assert best.feasible
+    evidence = why_not_better(problem, best, factor=2.5)
+    assert len(problem.history) == 1  # the analysis point is not a candidate
+    tight = evidence["tightest"][0]
+    assert tight["arm"] == "nominal" and tight["breaking_point"] in ("velocity command", "drive torque")
+    assert 1 <= tight["gain_margin_channel"] <= 7 and tight["gain_margin"] > 2.0
+    assert evidence["faster_parameters"] == pytest.approx({"K_position_per_s": 30.0, "K_orientation_per_s": 25.0})
+    assert not evidence["faster_feasible"] and evidence["faster_reason"]  # K = 30 1/s breaks the margins
+    assert "gain margin" in evidence["statement"] and "150 % faster" in evidence["statement"]
+
+
 @pytest.mark.slow
 def test_a_short_case_b_synthesis_recommends_a_healthy_set_and_writes_its_files(pa10, bounds, tmp_path):
     task = load_task("paper_line")
     options = TrackingOptions(case="B", evaluations=8, path_configurations=3, domain_configurations=3,
-                              verify_configurations=8, verify_lyapunov=False)  # fmt: skip
+                              verify_configurations=8, verify_lyapunov=False, refinement_rounds=1,
+                              refinement_evaluations=5)  # fmt: skip
     result = synthesize_tracking(pa10, bounds, task, options)
     assert result.recommended is not None and result.recommended.feasible
     summary = result.recommended.summary

@@ -547,6 +547,13 @@ def common_lyapunov(
     move it towards the largest spectral radius ρ(A), a lower bound of any ρ. The states are scaled by a
     diagonal similarity (balancing the matrices' mean), which changes neither the radii nor the existence of P.
 
+    The program is a feasibility problem (no objective): the interior-point solver then returns a P inside the
+    feasible set rather than on its boundary, and such a P keeps decreasing at the matrices it did not see. On
+    the PA10's Case B path (50 matrices, 35 states, a self-motion mode at ρ ≈ 0.9989 whose direction turns
+    along the path) a P found from 4 of them holds on all 50, where minimising trace(P) gave a boundary P that
+    failed on the others and needed several more rounds: each Clarabel solve costs about 1.7 s per iteration
+    per 4 cones of 35 x 35 on one core, so rounds are what the certificate's time is made of.
+
     Returns:
         ``(found, rho, P)``: found when one P gives ρ < 1 on every matrix; rho is the ρ it achieves there.
     """
@@ -565,7 +572,7 @@ def common_lyapunov(
     def solve(rho: float, picks: Sequence[int]) -> np.ndarray | None:
         P = cp.Variable((size, size), symmetric=True)
         constraints = [P >> np.eye(size)] + [rho**2 * P - scaled[i].T @ P @ scaled[i] >> 0 for i in picks]
-        problem = cp.Problem(cp.Minimize(cp.trace(P) / size), constraints)
+        problem = cp.Problem(cp.Minimize(0), constraints)  # feasibility: an interior P, see the docstring
         try:
             problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
@@ -906,10 +913,11 @@ def _margins(loops: Sequence[FrozenLoop], picks: Sequence[int], options: VerifyO
     """Loop-at-a-time gain and phase margins at every breaking point, the smallest over ``picks``."""
     result: dict[str, Any] = {"gain_margin_min": None, "phase_margin_deg_min": None, "at_q": None,
                               "at_breaking_point": None, "phase_at_breaking_point": None, "per_breaking_point": {},
-                              "configurations": len(picks)}  # fmt: skip
+                              "configurations": len(picks), "below_requirement": []}  # fmt: skip
     if not picks:
         return result
     gm_min, pm_min = math.inf, math.inf
+    short: dict[int, dict[str, float]] = {}  # configuration index -> its smallest margins, where below the requirement
     for name in loops[0].breaks:
         point_gm, point_pm = math.inf, math.inf
         for index in picks:
@@ -925,9 +933,14 @@ def _margins(loops: Sequence[FrozenLoop], picks: Sequence[int], options: VerifyO
                 if pm < pm_min:
                     pm_min, result["phase_at_breaking_point"] = pm, name
                 point_gm, point_pm = min(point_gm, factor), min(point_pm, pm)
+                if factor < options.margins.gain_margin or pm < options.margins.phase_margin_deg:
+                    entry = short.setdefault(index, {"gain_margin": math.inf, "phase_margin_deg": math.inf})
+                    entry["gain_margin"] = min(entry["gain_margin"], factor)
+                    entry["phase_margin_deg"] = min(entry["phase_margin_deg"], pm)
         result["per_breaking_point"][name] = {"gain_margin_min": point_gm, "phase_margin_deg_min": point_pm}
     result["gain_margin_min"] = gm_min
     result["phase_margin_deg_min"] = pm_min
+    result["below_requirement"] = [{"q": loops[i].q.tolist()} | short[i] for i in sorted(short)]
     return result
 
 

@@ -228,6 +228,20 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
         document = results.get("tracking", {}).get(case, {})
         if document:
             targets.append(f"Tracking synthesis, case {case}: {document['statement']}")
+            rounds = document.get("refinement") or []
+            if rounds:
+                last = rounds[-1]
+                targets.append(
+                    f"Case {case} constraint generation: {len(rounds)} rounds of full verification on every arm; "
+                    + "; ".join(f"round {r['round'] + 1}, best {format_number(r['rms_position_mm'])} mm: "
+                                + ("passes every screen" + (", certified" if r.get("certified") else ", not certified")
+                                   if r.get("screens_passed") else "short on " + ", ".join(r.get("short_on", {})))
+                                for r in rounds)
+                    + ("." if last.get("screens_passed") else " (the rounds ran out).")
+                )  # fmt: skip
+            limiting = (document.get("limiting") or {}).get("statement")
+            if limiting:
+                targets.append(f"What limits the recommended case {case} set: {limiting}")
     if targets:
         blocks.append(Items(tuple(targets)))
     return blocks
