@@ -3,10 +3,12 @@
     python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60] [--skip-tracking] [--skip-proposition1]
 
 Tracking synthesis (``--objective tracking``, the default), for each case: the wall time of
-``synthesize_tracking`` (Nelder–Mead on the simulated tracking under the frozen-configuration constraints), then
-a bare random search over the same parameter box (log-uniform, a factor 4 around the simplex's start) scored by
-the same checks (the same :meth:`Problem.evaluate`: constraints, then the simulation), for the same number of
-candidates; the best score each reached and the time ratio.
+``synthesize_tracking`` (Nelder–Mead on the simulated tracking under the frozen-configuration constraints, the
+constraint-generation rounds and the full verification on four arms), then a bare random search over the same
+parameter box (log-uniform, a factor 4 around the simplex's start) scored by the same checks (the same
+:meth:`Problem.evaluate`: constraints, with the configurations the toolkit's rounds added, then the
+simulation), for the same number of candidates; the best score each reached and the time ratio. The random
+search's best is not verified in full: its score is what the toolkit's recommended set is compared with.
 
 Proposition 1 synthesis (``--objective ultimate-bound``):
 Prints, from one run: the wall time of ``synthesize`` (SDP bounds, Ipopt programs, re-certification)
@@ -54,8 +56,11 @@ def tracking(robot, bounds, task, seed: int) -> None:
         started = time.perf_counter()
         result = synthesize_tracking(robot, bounds, task, TrackingOptions(case=case))
         toolkit_s = time.perf_counter() - started
-        best = min((c.objective for c in result.candidates), default=math.inf)
+        best = result.recommended.objective if result.recommended is not None else math.inf
         problem = Problem(robot, bounds, task, TrackingOptions(case=case, payload_kg=result.options.payload_kg))
+        problem.add_configurations(
+            {name: [np.asarray(q) for q in qs] for name, qs in result.added_configurations.items()}
+        )
         rng = np.random.default_rng(seed)
         start = problem.start()
         started = time.perf_counter()
@@ -66,8 +71,10 @@ def tracking(robot, bounds, task, seed: int) -> None:
             )
         baseline_s = time.perf_counter() - started
         score = lambda v: f"{1e3 * v:.4g} mm" if v < 0.5 else "no feasible candidate"  # noqa: E731
+        verdict = "certified on every arm" if result.certified else "not certified"
         print(
-            f"tracking synthesis, case {case} ({result.evaluations} candidates): {toolkit_s:8.1f} s, best {score(best)}"
+            f"tracking synthesis, case {case} ({result.evaluations} candidates): {toolkit_s:8.1f} s, recommended "
+            f"{score(best)} ({verdict})"
         )
         print(f"bare random search, same box and checks, as many: {baseline_s:8.1f} s, best {score(random_best)}")
         print(

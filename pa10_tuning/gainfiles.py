@@ -229,8 +229,7 @@ def write_tracking_gain_files(
     if recommended is None:
         return []
     certificate = result.certificate
-    certified = bool(certificate is not None and certificate.certified
-                     and all(v["certified"] for v in result.perturbed_certificates.values()))  # fmt: skip
+    certified = result.certified
     summary = recommended.summary
     provenance = {
         **_origin("pa10-tune tune --objective tracking", result.statement, bounds, bounds_path, task),
@@ -269,7 +268,12 @@ def write_tracking_gain_files(
     verdict = "CERTIFIED (frozen-configuration certificate)" if certified else "NOT certified"
     header = (
         "Gain set written by pa10-tune (schema pa10_tuning.gains v1; see README).\n"
-        f"Tracking synthesis, case {result.case}: {verdict}. Not certified is not unstable."
+        f"Tracking synthesis, case {result.case}: {verdict}"
+        + (
+            " on the nominal and perturbed arms, at sampled frozen configurations (see provenance)."
+            if certified
+            else ". Not certified is not unstable."
+        )
     )
     joints = list(bounds.robot.get("joint_names") or [f"joint{j + 1}" for j in range(int(bounds.robot["n_joints"]))])
     effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)

@@ -200,6 +200,16 @@ class TrackingResult:
     limits: tuple[str, ...] = ()
     refinement: tuple[dict[str, Any], ...] = ()
     limiting: dict[str, Any] = field(default_factory=dict)
+    added_configurations: dict[str, list[list[float]]] = field(default_factory=dict)
+
+    @property
+    def certified(self) -> bool:
+        """The recommended set is certified by the frozen-configuration certificate on every arm."""
+        return (
+            self.certificate is not None
+            and self.certificate.certified
+            and all(v["certified"] for v in self.perturbed_certificates.values())
+        )
 
     def to_json(self) -> dict[str, Any]:
         from .fileio import jsonable
@@ -207,6 +217,7 @@ class TrackingResult:
         return jsonable(
             {
                 "schema": "pa10_tuning.tracking_synthesis",
+                "certified": self.certified,
                 "schema_version": 1,
                 "case": self.case,
                 "statement": self.statement,
@@ -223,6 +234,7 @@ class TrackingResult:
                 "out_of_reach": list(self.limits),
                 "refinement": list(self.refinement),
                 "limiting": self.limiting,
+                "added_configurations": self.added_configurations,
                 "payload_kg": self.options.payload_kg,
                 "options": {
                     "case": self.options.case,
@@ -468,6 +480,7 @@ def synthesize_tracking(
     started = time.perf_counter()
     limits: list[str] = []
     payloads = [options.payload_kg, options.payload_kg / 2, 0.0] if options.robust and options.payload_kg > 0 else [0.0]
+    kept: tuple[Any, ...] | None = None  # the best not-certified outcome, if no payload gives a certified one
     for payload in payloads:
         problem = Problem(robot, bounds, task, dataclasses.replace(options, payload_kg=payload))
         x0 = problem.start()
@@ -479,11 +492,31 @@ def synthesize_tracking(
         if progress:
             progress(f"case {options.case}, payload {payload:g} kg: {len(problem.history)} candidates evaluated in "
                      f"{time.perf_counter() - started:.0f} s")  # fmt: skip
-        if any(c.feasible for c in problem.history):
+        if not any(c.feasible for c in problem.history):
+            best = min(problem.history, key=lambda c: c.violation)
+            limits.append(_limit_analysis(problem, best, payload))
+            continue
+        outcome = _refine_and_verify(problem, options, minimize, progress, started)
+        recommended, certificate = outcome[0], outcome[1]
+        if (
+            recommended is not None
+            and certificate is not None
+            and certificate.certified
+            and all(v["certified"] for v in outcome[2].values())
+        ):
+            kept = (problem, *outcome)
             break
-        best = min(problem.history, key=lambda c: c.violation)
-        limits.append(_limit_analysis(problem, best, payload))
-    recommended, certificate, perturbed, refinement = _refine_and_verify(problem, options, minimize, progress, started)
+        limits.append(
+            f"Out of reach with a {payload:g} kg payload in case {options.case}: after {len(outcome[3])} rounds of "
+            "full verification on every arm no candidate was certified on all of them"
+            + (f" (the best, {recommended.rms_position_mm:.3g} mm: {'; '.join(certificate.reasons)})."
+               if recommended is not None and certificate is not None else ".")
+        )  # fmt: skip
+        if kept is None or (recommended is not None and kept[1] is None):
+            kept = (problem, *outcome)
+    if kept is None:  # no payload gave any feasible candidate: the last problem's history stands
+        kept = (problem, None, None, {}, [])
+    problem, recommended, certificate, perturbed, refinement = kept
     candidates = []
     for c in problem.history:
         margin = problem.uniform_margin(c.gains) if c.feasible else None
@@ -500,6 +533,7 @@ def synthesize_tracking(
     return TrackingResult(
         options.case, recommended, certificate, perturbed, tuple(candidates), tuple(front), chapter, problem.options,
         statement, time.perf_counter() - started, len(problem.history), tuple(limits), tuple(refinement), evidence,
+        {name: [q.tolist() for q in qs] for name, qs in problem.added.items() if qs},
     )  # fmt: skip
 
 
@@ -608,11 +642,21 @@ def _refine_and_verify(
     fallback: tuple[Candidate, linear.LinearCertificate, dict[str, dict[str, Any]]] | None = None
     lyapunov_tries = 0
     screened: set[int] = set()
+    searched_blind = False  # the last search started where nothing passed
     for round_index in range(options.refinement_rounds + 1):
         feasible = sorted((c for c in problem.history if c.feasible and id(c) not in screened),
                           key=lambda c: c.objective)  # fmt: skip
         if not feasible:
-            break
+            if round_index == options.refinement_rounds or not problem.history or searched_blind:
+                break  # a search from an infeasible start found nothing that passes: the rounds stop
+            # nothing passes the grown constraints: search again from the least violating, towards gentler gains
+            least = min(problem.history, key=lambda c: c.violation)
+            _search(problem, options, minimize, problem.point(least), -0.3, 2 * options.refinement_evaluations)
+            searched_blind = True
+            refinement.append({"round": round_index, "rms_position_mm": None, "parameters": least.parameters,
+                               "short_on": {}, "searched_from_least_violating": least.reason})  # fmt: skip
+            continue
+        searched_blind = False
         best = feasible[0]
         screened.add(id(best))
         screens = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
@@ -635,14 +679,11 @@ def _refine_and_verify(
                          f"added, {kept} candidates still pass ({time.perf_counter() - started:.0f} s)")  # fmt: skip
             if round_index < options.refinement_rounds:
                 still = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
-                x0 = problem.point(still[0] if still else best)
-                step = 0.15 if still else -0.15  # from an infeasible start, towards gentler gains
-                simplex = np.vstack([x0] + [x0 + step * e for e in np.eye(x0.size)])
-                minimize(
-                    lambda x: problem.evaluate(x).objective, x0, method="Nelder-Mead",
-                    options={"maxfev": options.refinement_evaluations, "initial_simplex": simplex, "xatol": 0.01,
-                             "fatol": 2e-6},
-                )  # fmt: skip
+                if still:
+                    _search(problem, options, minimize, problem.point(still[0]), 0.15, options.refinement_evaluations)
+                else:  # from an infeasible start, towards gentler gains, with a longer budget
+                    _search(problem, options, minimize, problem.point(best), -0.3, 2 * options.refinement_evaluations)
+                    searched_blind = True
             continue
         # every screen passes: the Lyapunov program on every arm decides
         lyapunov_tries += 1
@@ -679,6 +720,18 @@ def _refine_and_verify(
     checks = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
               for name, arm in problem.arms.items() if name != "nominal"}  # fmt: skip
     return best, full, {name: _arm_verdict(c) for name, c in checks.items()}, refinement
+
+
+def _search(
+    problem: Problem, options: TrackingOptions, minimize: Callable[..., Any], x0: np.ndarray, step: float,
+    evaluations: int,
+) -> None:  # fmt: skip
+    """A Nelder–Mead search from ``x0`` (logarithms), its first simplex ``step`` along each parameter."""
+    simplex = np.vstack([x0] + [x0 + step * e for e in np.eye(x0.size)])
+    minimize(
+        lambda x: problem.evaluate(x).objective, x0, method="Nelder-Mead",
+        options={"maxfev": evaluations, "initial_simplex": simplex, "xatol": 0.01, "fatol": 2e-6},
+    )  # fmt: skip
 
 
 def _arm_verdict(certificate: linear.LinearCertificate) -> dict[str, Any]:
@@ -758,6 +811,19 @@ def _statement(
     )  # fmt: skip
 
 
+def refinement_text(entry: Mapping[str, Any]) -> str:
+    """One constraint-generation round in words."""
+    if entry.get("rms_position_mm") is None:
+        return "nothing passed the grown constraints; searched again from the least violating candidate"
+    if entry.get("screens_passed"):
+        failed = ", ".join(entry.get("lyapunov_failed_on", []))
+        verdict = "certified on every arm" if entry.get("certified") else f"not certified on {failed}"
+        verdict = f"passes every screen, {verdict}"
+    else:
+        verdict = "short on the " + ", ".join(entry.get("short_on", {})) + " arms"
+    return f"best {entry['rms_position_mm']:.3g} mm, {verdict}"
+
+
 def format_tracking(result: TrackingResult) -> str:
     """Plain-text report: the statement, the recommended gains and the Pareto front."""
     lines = [result.statement, f"  {result.evaluations} candidates in {result.wall_time_s:.0f} s"]
@@ -776,9 +842,7 @@ def format_tracking(result: TrackingResult) -> str:
         lines.append(f"    chapter's set: {c.rms_position_mm:.4g} mm, margin {c.uniform_K_gain_margin:.3g}"
                      + ("" if c.feasible else f" (fails: {c.reason})"))  # fmt: skip
     for entry in result.refinement:
-        verdict = ("passes every screen, " + ("certified" if entry.get("certified") else "not certified")
-                   if entry.get("screens_passed") else f"short on {', '.join(entry.get('short_on', {}))}")  # fmt: skip
-        lines.append(f"  refinement round {entry['round'] + 1}: best {entry['rms_position_mm']:.3g} mm, {verdict}")
+        lines.append(f"  refinement round {entry['round'] + 1}: {refinement_text(entry)}")
     if result.limiting:
         lines.append("  What limits it: " + result.limiting["statement"])
     return "\n".join(lines)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ..simulation import load_log
+from ..tracking import refinement_text
 from . import figures
 
 
@@ -233,11 +234,8 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
                 last = rounds[-1]
                 targets.append(
                     f"Case {case} constraint generation: {len(rounds)} rounds of full verification on every arm; "
-                    + "; ".join(f"round {r['round'] + 1}, best {format_number(r['rms_position_mm'])} mm: "
-                                + ("passes every screen" + (", certified" if r.get("certified") else ", not certified")
-                                   if r.get("screens_passed") else "short on " + ", ".join(r.get("short_on", {})))
-                                for r in rounds)
-                    + ("." if last.get("screens_passed") else " (the rounds ran out).")
+                    + "; ".join(f"round {r['round'] + 1}: {refinement_text(r)}" for r in rounds)
+                    + ("." if last.get("screens_passed") else " (the rounds stopped there).")
                 )  # fmt: skip
             limiting = (document.get("limiting") or {}).get("statement")
             if limiting:
