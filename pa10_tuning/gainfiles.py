@@ -260,6 +260,8 @@ def write_tracking_gain_files(
         },
         "perturbed_arms": result.perturbed_certificates,
         "certified_on_all_arms": certified,
+        "what_limits_it": result.limiting.get("statement"),
+        "constraint_generation_rounds": len(result.refinement),
         "proposition1": dict(proposition1),
     }
     document = recommended.gains.to_dict()

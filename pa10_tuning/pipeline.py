@@ -314,7 +314,8 @@ def _tracking(
 
     documents = {}
     for case in ("A", "B"):
-        result = synthesize_tracking(robot, bounds, task, _tracking_options(options, case))
+        report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
+        result = synthesize_tracking(robot, bounds, task, _tracking_options(options, case), progress=report)
         document = result.to_json()
         if result.recommended is not None:
             proposition1 = {}

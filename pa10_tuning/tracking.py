@@ -506,12 +506,18 @@ def synthesize_tracking(
         ):
             kept = (problem, *outcome)
             break
-        limits.append(
-            f"Out of reach with a {payload:g} kg payload in case {options.case}: after {len(outcome[3])} rounds of "
-            "full verification on every arm no candidate was certified on all of them"
-            + (f" (the best, {recommended.rms_position_mm:.3g} mm: {'; '.join(certificate.reasons)})."
-               if recommended is not None and certificate is not None else ".")
+        if any(entry.get("screens_passed") for entry in outcome[3]):
+            kept = (problem, *outcome)  # the margins hold on every arm: a lighter payload would not change that
+            break
+        last = next((e for e in reversed(outcome[3]) if e.get("short_on")), None)
+        detail = "" if last is None else (
+            f" (the last one verified, {last['rms_position_mm']:.3g} mm, fell short on the "
+            + "; ".join(f"{arm} arm: {', '.join(reasons)}" for arm, reasons in last["short_on"].items()) + ")"
         )  # fmt: skip
+        limits.append(
+            f"Out of reach with a {payload:g} kg payload in case {options.case}: in {len(outcome[3])} rounds of full "
+            f"verification on every arm no candidate kept its margins on all of them{detail}."
+        )
         if kept is None or (recommended is not None and kept[1] is None):
             kept = (problem, *outcome)
     if kept is None:  # no payload gave any feasible candidate: the last problem's history stands
