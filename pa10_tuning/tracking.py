@@ -521,8 +521,8 @@ def synthesize_tracking(
         if kept is None or (recommended is not None and kept[1] is None):
             kept = (problem, *outcome)
     if kept is None:  # no payload gave any feasible candidate: the last problem's history stands
-        kept = (problem, None, None, {}, [])
-    problem, recommended, certificate, perturbed, refinement = kept
+        kept = (problem, None, None, {}, [], {})
+    problem, recommended, certificate, perturbed, refinement, certificates = kept
     candidates = []
     for c in problem.history:
         margin = problem.uniform_margin(c.gains) if c.feasible else None
@@ -531,7 +531,7 @@ def synthesize_tracking(
         margin = problem.uniform_margin(recommended.gains)
         recommended = dataclasses.replace(recommended, uniform_K_gain_margin=margin)
     chapter = _chapter_point(problem)
-    evidence = why_not_better(problem, recommended) if recommended is not None else {}
+    evidence = why_not_better(problem, recommended, certificates) if recommended is not None else {}
     front = pareto_front(candidates)
     statement = _statement(problem.options, recommended, certificate, perturbed, chapter)
     if limits:
@@ -543,44 +543,32 @@ def synthesize_tracking(
     )  # fmt: skip
 
 
-def binding_margins(problem: Problem, gains: GainSet) -> list[dict[str, Any]]:
-    """Which loop limits a gain set: per arm and breaking point, its smallest gain and phase margins over the
-    problem's check configurations (those the full verification added included), and the joint (channel)
-    where each is reached. Loop at a time, as the certificate's margins."""
+def binding_margins(certificates: Mapping[str, linear.LinearCertificate]) -> list[dict[str, Any]]:
+    """Which loop limits a gain set: per arm and breaking point, the smallest gain and phase margins its full
+    verification found, and the joint (channel) where each is reached. Loop at a time, as the certificate's."""
     rows = []
-    for name, arm in problem.arms.items():
-        loops = [linear.frozen_loop(arm, gains, problem.task, q, problem.check_options, arm=problem.arm_models[name])
-                 for q in [*problem.configurations, *problem.added[name]]]  # fmt: skip
-        loops = [loop for loop in loops if linear.spectral_radius(loop.A) < 1.0]
-        if not loops:
-            rows.append({"arm": name, "unstable": True})
-            continue
-        for point in loops[0].breaks:
-            gm, gm_joint, pm, pm_joint = math.inf, 0, math.inf, 0
-            for loop in loops:
-                channels, build = loop.breaks[point]
-                for i in range(channels):
-                    A_open, b, c = build(i)
-                    lower, upper = linear.gain_interval(A_open, b, c, marginal=point == "drive torque")
-                    factor = min(upper, 1.0 / lower if lower > 0 else math.inf)
-                    phase = linear.phase_margin_deg(A_open, b, c, marginal=point == "drive torque")
-                    if factor < gm:
-                        gm, gm_joint = factor, i + 1
-                    if phase < pm:
-                        pm, pm_joint = phase, i + 1
-            rows.append({"arm": name, "breaking_point": point, "gain_margin": gm, "gain_margin_channel": gm_joint,
-                         "phase_margin_deg": pm, "phase_margin_channel": pm_joint})  # fmt: skip
+    for name, certificate in certificates.items():
+        points = certificate.margins.get("per_breaking_point") or {}
+        if not points:
+            rows.append({"arm": name, "unstable": certificate.spectral_radius["max"] >= 1.0})
+        for point, values in points.items():
+            rows.append({"arm": name, "breaking_point": point, "gain_margin": values["gain_margin_min"],
+                         "gain_margin_channel": values["gain_margin_channel"],
+                         "phase_margin_deg": values["phase_margin_deg_min"],
+                         "phase_margin_channel": values["phase_margin_channel"]})  # fmt: skip
     return rows
 
 
-def why_not_better(problem: Problem, best: Candidate, factor: float = 1.25) -> dict[str, Any]:
+def why_not_better(
+    problem: Problem, best: Candidate, certificates: Mapping[str, linear.LinearCertificate], factor: float = 1.25
+) -> dict[str, Any]:
     """The evidence of what stops the recommended set from tracking better: its tightest margins (which loop,
     which arm, which joint) against the requirement, and the same set with every loop ``factor`` faster (the
     bandwidths and K; the integral ratio kept), simulated and checked: how much better it would track, and
     which constraint it breaks."""
     requirement = problem.options.margins
-    rows = binding_margins(problem, best.gains)
-    stable = [r for r in rows if not r.get("unstable")]
+    rows = binding_margins(certificates)
+    stable = [r for r in rows if "breaking_point" in r]
     scaled = {k: v * (1.0 if k == "alpha_per_s" else factor) for k, v in best.parameters.items()}
     bolder = problem.evaluate(np.log([scaled[name] for name in problem.names]))
     problem.history.pop()  # an analysis point, not a candidate of the search
@@ -607,12 +595,13 @@ def why_not_better(problem: Problem, best: Candidate, factor: float = 1.25) -> d
 
 
 def _verify_options(options: TrackingOptions, lyapunov: bool, predict: bool) -> linear.VerifyOptions:
-    """The full verification of the synthesis: the same configurations on every arm."""
+    """The full verification of the synthesis: the same configurations on every arm; the Lyapunov program
+    only for a candidate that passes every other check there."""
     count = options.verify_configurations
     return linear.VerifyOptions(
         case=options.case, margins=options.margins, configurations=count, task_configurations=max(4, count // 4),
         seed=options.seed, lyapunov_configurations=4, lyapunov_rounds=3, lyapunov_steps=0, predict=predict,
-        lyapunov=lyapunov,
+        lyapunov=lyapunov, lyapunov_after_failure=False,
     )  # fmt: skip
 
 
@@ -637,15 +626,21 @@ def _refine_and_verify(
     minimize: Callable[..., Any],
     progress: Callable[[str], None] | None,
     started: float,
-) -> tuple[Candidate | None, linear.LinearCertificate | None, dict[str, dict[str, Any]], list[dict[str, Any]]]:
+) -> tuple[
+    Candidate | None, linear.LinearCertificate | None, dict[str, dict[str, Any]], list[dict[str, Any]],
+    dict[str, linear.LinearCertificate],
+]:  # fmt: skip
     """Verify the best candidate in full on every arm; where that finds it unstable or short of its margins,
     add those configurations to the constraints (constraint generation), re-judge the other candidates there,
     and let the simplex search again from the best that still passes. A candidate that passes every screen gets
     the Lyapunov program on every arm; the first certified on all is recommended (else the best screened one,
     said to be not certified)."""
-    screen_options = _verify_options(options, lyapunov=False, predict=False)
+    screen_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=False)
     refinement: list[dict[str, Any]] = []
-    fallback: tuple[Candidate, linear.LinearCertificate, dict[str, dict[str, Any]]] | None = None
+    fallback: (
+        tuple[Candidate, linear.LinearCertificate, dict[str, dict[str, Any]], dict[str, linear.LinearCertificate]]
+        | None
+    ) = None
     lyapunov_tries = 0
     screened: set[int] = set()
     searched_blind = False  # the last search started where nothing passed
@@ -665,8 +660,11 @@ def _refine_and_verify(
         searched_blind = False
         best = feasible[0]
         screened.add(id(best))
-        screens = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
-                   for name, arm in problem.arms.items()}  # fmt: skip
+        screens = {
+            name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain,
+                                dataclasses.replace(screen_options, predict=name == "nominal"))
+            for name, arm in problem.arms.items()
+        }  # fmt: skip
         found = {name: _short_of(c) for name, c in screens.items()}
         found = {name: qs for name, qs in found.items() if qs}
         entry: dict[str, Any] = {
@@ -691,15 +689,10 @@ def _refine_and_verify(
                     _search(problem, options, minimize, problem.point(best), -0.3, 2 * options.refinement_evaluations)
                     searched_blind = True
             continue
-        # every screen passes: the Lyapunov program on every arm decides
+        # every screen passes: the Lyapunov program, run on every arm with them, decides
         lyapunov_tries += 1
-        full = linear.verify(problem.robot, best.gains, problem.task, problem.bounds.domain,
-                             _verify_options(options, lyapunov=options.verify_lyapunov, predict=True))  # fmt: skip
-        checks = {
-            name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain,
-                                _verify_options(options, lyapunov=options.verify_lyapunov, predict=False))
-            for name, arm in problem.arms.items() if name != "nominal"
-        }  # fmt: skip
+        full = screens["nominal"]
+        checks = {name: c for name, c in screens.items() if name != "nominal"}
         summary = {name: _arm_verdict(c) for name, c in checks.items()}
         certified = full.certified and all(v.certified for v in checks.values())
         failed = [name for name, c in ({"nominal": full} | checks).items() if not c.certified]
@@ -710,22 +703,22 @@ def _refine_and_verify(
                      f" passes every screen; {'CERTIFIED' if certified else 'not certified'} on every arm "
                      f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
         if certified:
-            return best, full, summary, refinement
+            return best, full, summary, refinement, {"nominal": full} | checks
         if fallback is None:
-            fallback = (best, full, summary)
+            fallback = (best, full, summary, {"nominal": full} | checks)
         if lyapunov_tries >= options.final_candidates:
             break
     if fallback is not None:
-        return (*fallback, refinement)
+        return fallback[0], fallback[1], fallback[2], refinement, fallback[3]
     feasible = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
     if not feasible:
-        return None, None, {}, refinement
-    best = feasible[0]  # the refinement ran out of rounds: the best left, with its full (not certified) verdict
+        return None, None, {}, refinement, {}
+    best = feasible[0]  # the refinement ran out of rounds: the best left, with its full verdict
     full = linear.verify(problem.robot, best.gains, problem.task, problem.bounds.domain,
-                         _verify_options(options, lyapunov=False, predict=True))  # fmt: skip
+                         _verify_options(options, lyapunov=options.verify_lyapunov, predict=True))  # fmt: skip
     checks = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
               for name, arm in problem.arms.items() if name != "nominal"}  # fmt: skip
-    return best, full, {name: _arm_verdict(c) for name, c in checks.items()}, refinement
+    return best, full, {name: _arm_verdict(c) for name, c in checks.items()}, refinement, {"nominal": full} | checks
 
 
 def _search(

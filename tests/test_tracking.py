@@ -100,7 +100,9 @@ def test_the_evidence_names_the_tightest_loop_and_what_a_faster_set_breaks(pa10,
     x = np.log([12.0, 10.0])
     best = problem.evaluate(x)
     assert best.feasible
-    evidence = why_not_better(problem, best, factor=2.5)
+    check = linear.VerifyOptions(case="B", configurations=6, task_configurations=4, lyapunov=False, predict=False)
+    certificates = {"nominal": linear.verify(pa10, best.gains, task, bounds.domain, check)}
+    evidence = why_not_better(problem, best, certificates, factor=2.5)
     assert len(problem.history) == 1  # the analysis point is not a candidate
     tight = evidence["tightest"][0]
     assert tight["arm"] == "nominal" and tight["breaking_point"] in ("velocity command", "drive torque")

@@ -89,6 +89,8 @@ class VerifyOptions:
         margin_configurations: Configurations at which margins are computed (the worst by ρ, then the task's).
         predict: Compute the predicted peak error along the task.
         lyapunov: Search the common quadratic Lyapunov function (without it nothing can be certified).
+        lyapunov_after_failure: Search it also when another check already fails (its ρ is still reported); off,
+            such a certificate says the program was skipped (the tracking synthesis screens candidates so).
     """
 
     case: Case = "B"
@@ -106,6 +108,7 @@ class VerifyOptions:
     margin_configurations: int = 20
     predict: bool = True
     lyapunov: bool = True
+    lyapunov_after_failure: bool = True
 
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
@@ -780,6 +783,8 @@ DOES_NOT_COVER = (
     "large errors: the loop is linearised at each frozen configuration; the velocity-dependent terms (Coriolis, "
     "∂M/∂q q̇) and the variation of M, J, g between configurations are dropped",
     "configurations between the samples (the domain's and the path's configurations are sampled, not all of D_q)",
+    "margins away from their configurations: they are computed at the domain configurations with the largest "
+    "spectral radius and evenly along the path (margin_configurations in all), not at every sampled one",
     "torque saturation, integrator wind-up, Coulomb friction and the wire's count quantisation",
     "the predicted peak error rests on the frozen-configuration approximation along the path",
 )
@@ -852,14 +857,20 @@ def verify(
     margins["uniform_K_gain_margin"] = min(along + over_domain) if along or over_domain else None
 
     lyapunov_set = path_indices or list(range(len(configurations)))
-    if stable and options.lyapunov:
+    skipped = bool(reasons) and not options.lyapunov_after_failure
+    if skipped:
+        found, rho = False, math.inf
+        reasons.append("the common Lyapunov function was not searched (another check already fails)")
+    elif stable and options.lyapunov:
         found, rho, _ = common_lyapunov(
             [loops[i].A for i in lyapunov_set], initial=options.lyapunov_configurations,
             rounds=options.lyapunov_rounds, steps=options.lyapunov_steps,
         )  # fmt: skip
     else:
         found, rho = False, math.inf
-    if stable and not options.lyapunov:
+    if skipped:
+        pass
+    elif stable and not options.lyapunov:
         reasons.append("the common Lyapunov function was not searched (lyapunov off)")
     elif stable and not found:
         reasons.append("no common quadratic Lyapunov function with ρ < 1 over the task path's configurations")
@@ -919,7 +930,7 @@ def _margins(loops: Sequence[FrozenLoop], picks: Sequence[int], options: VerifyO
     gm_min, pm_min = math.inf, math.inf
     short: dict[int, dict[str, float]] = {}  # configuration index -> its smallest margins, where below the requirement
     for name in loops[0].breaks:
-        point_gm, point_pm = math.inf, math.inf
+        point_gm, point_pm, gm_channel, pm_channel = math.inf, math.inf, 0, 0
         for index in picks:
             loop = loops[index]
             channels, build = loop.breaks[name]
@@ -932,12 +943,18 @@ def _margins(loops: Sequence[FrozenLoop], picks: Sequence[int], options: VerifyO
                     gm_min, result["at_q"], result["at_breaking_point"] = factor, loop.q.tolist(), name
                 if pm < pm_min:
                     pm_min, result["phase_at_breaking_point"] = pm, name
-                point_gm, point_pm = min(point_gm, factor), min(point_pm, pm)
+                if factor < point_gm:
+                    point_gm, gm_channel = factor, i + 1
+                if pm < point_pm:
+                    point_pm, pm_channel = pm, i + 1
                 if factor < options.margins.gain_margin or pm < options.margins.phase_margin_deg:
                     entry = short.setdefault(index, {"gain_margin": math.inf, "phase_margin_deg": math.inf})
                     entry["gain_margin"] = min(entry["gain_margin"], factor)
                     entry["phase_margin_deg"] = min(entry["phase_margin_deg"], pm)
-        result["per_breaking_point"][name] = {"gain_margin_min": point_gm, "phase_margin_deg_min": point_pm}
+        result["per_breaking_point"][name] = {
+            "gain_margin_min": point_gm, "phase_margin_deg_min": point_pm,
+            "gain_margin_channel": gm_channel, "phase_margin_channel": pm_channel,
+        }  # fmt: skip
     result["gain_margin_min"] = gm_min
     result["phase_margin_deg_min"] = pm_min
     result["below_requirement"] = [{"q": loops[i].q.tolist()} | short[i] for i in sorted(short)]
