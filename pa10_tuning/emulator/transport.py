@@ -107,6 +107,10 @@ class LockstepLink:
         self._cabinet.advance(duration_s)
 
 
+#: Largest number of drive ticks the server advances the cabinet by between two checks of its stop flag.
+_CATCH_UP_TICKS = 250
+
+
 class UdpCabinetServer:
     """Serves a cabinet over UDP, paced by the wall clock.
 
@@ -260,10 +264,15 @@ class UdpCabinetServer:
             origin_tick = self._cabinet.tick
 
         def catch_up(until: float) -> None:
+            # in chunks of at most _CATCH_UP_TICKS, so that a stop request is honoured within one chunk even
+            # when the engine runs slower than real time (a loaded machine, the reference engine)
             with self._lock:
                 due = math.floor((until - origin_s) / period_s) - (self._cabinet.tick - origin_tick)
-                if due > 0:
-                    self._cabinet.advance_ticks(due)
+            while due > 0 and not self._stop_requested.is_set():
+                step = min(due, _CATCH_UP_TICKS)
+                with self._lock:
+                    self._cabinet.advance_ticks(step)
+                due -= step
 
         while not self._stop_requested.is_set():
             now = time.perf_counter()
