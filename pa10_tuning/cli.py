@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 import functools
 import math
+import signal
 import sys
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import redirect_stdout
 from pathlib import Path
@@ -675,6 +677,10 @@ def _run_emulate(args: argparse.Namespace) -> int:
         server = UdpCabinetServer(cabinet, host=args.host, port=args.port)
     except OSError as exc:
         raise InputError("--port", args.port, f"a free UDP port on {args.host} ({exc})") from exc
+    if threading.current_thread() is threading.main_thread():
+        # SIGINT stops the emulator even when it was started with SIGINT ignored (a background job of a
+        # script, a test runner's worker): Python then installs no KeyboardInterrupt handler of its own
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     with server:
         host, port = server.address
         degrees = ", ".join(f"{v:.4g}" for v in np.degrees(q0))
