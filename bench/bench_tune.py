@@ -58,9 +58,7 @@ def tracking(robot, bounds, task, seed: int) -> None:
         toolkit_s = time.perf_counter() - started
         best = result.recommended.objective if result.recommended is not None else math.inf
         problem = Problem(robot, bounds, task, TrackingOptions(case=case, payload_kg=result.options.payload_kg))
-        problem.add_configurations(
-            {name: [np.asarray(q) for q in qs] for name, qs in result.added_configurations.items()}
-        )
+        problem.add_configurations(result.added_configurations)  # type: ignore[arg-type]  # lists of angles
         rng = np.random.default_rng(seed)
         start = problem.start()
         started = time.perf_counter()

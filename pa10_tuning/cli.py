@@ -487,7 +487,7 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     options = TrackingOptions(
         case=args.case, orientation_weight_m=args.orientation_weight_m,
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
-        refinement_rounds=args.refinement_rounds, refinement_evaluations=max(5, args.evaluations // 3),
+        refinement_rounds=args.refinement_rounds,
         null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
         controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
     )  # fmt: skip

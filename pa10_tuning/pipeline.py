@@ -354,7 +354,6 @@ def _tracking_options(options: PipelineOptions, case: str) -> Any:
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
         verify_configurations=options.verify_configurations, verify_lyapunov=options.verify_lyapunov,
         refinement_rounds=options.tracking_refinement_rounds,
-        refinement_evaluations=max(5, options.tracking_evaluations // 3),
     )  # fmt: skip
 
 

@@ -99,7 +99,8 @@ class TrackingOptions:
         verify_lyapunov: Search the Lyapunov function in it (without, nothing is certified).
         refinement_rounds: Constraint-generation rounds: the configurations where the full verification finds
             the best candidate short of its margins join the constraints, and the simplex searches again.
-        refinement_evaluations: Candidates of each of those searches.
+        refinement_evaluations: Candidates of each of those searches (default: a third of ``evaluations``, at
+            least 5); see :attr:`refinement_budget`.
     """
 
     case: Case = "A"
@@ -119,7 +120,14 @@ class TrackingOptions:
     verify_configurations: int = 200
     verify_lyapunov: bool = True
     refinement_rounds: int = 4
-    refinement_evaluations: int = 20
+    refinement_evaluations: int | None = None
+
+    @property
+    def refinement_budget(self) -> int:
+        """Candidates of each constraint-generation search."""
+        if self.refinement_evaluations is not None:
+            return self.refinement_evaluations
+        return max(5, self.evaluations // 3)
 
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
@@ -130,6 +138,8 @@ class TrackingOptions:
             raise InputError("evaluations", self.evaluations, "a whole number >= 5")
         for name in ("refinement_rounds", "refinement_evaluations", "final_candidates"):
             value = getattr(self, name)
+            if value is None and name == "refinement_evaluations":
+                continue
             least = 1 if name == "final_candidates" else 0
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise InputError(name, value, f"a whole number >= {least}")
@@ -205,11 +215,7 @@ class TrackingResult:
     @property
     def certified(self) -> bool:
         """The recommended set is certified by the frozen-configuration certificate on every arm."""
-        return (
-            self.certificate is not None
-            and self.certificate.certified
-            and all(v["certified"] for v in self.perturbed_certificates.values())
-        )
+        return _certified_everywhere(self.certificate, self.perturbed_certificates)
 
     def to_json(self) -> dict[str, Any]:
         from .fileio import jsonable
@@ -414,6 +420,13 @@ class Problem:
         return total
 
     def evaluate(self, x: np.ndarray) -> Candidate:
+        """Score a point of the search (:meth:`score`) and keep it in the history."""
+        candidate = self.score(x)
+        self.history.append(candidate)
+        return candidate
+
+    def score(self, x: np.ndarray) -> Candidate:
+        """The constraints, then (when they hold) the simulated tracking, of the gains at ``x`` (logarithms)."""
         gains = self.gains(x)
         parameters = dict(zip(self.names, np.exp(x).tolist(), strict=True))
         violation, radius, reason = self.constraints(gains)
@@ -432,7 +445,6 @@ class Problem:
                 parameters, gains, ok, 0.0 if ok else 1e-3, score if ok else 0.5 + score, 1e3 * rms_p, rms_phi,
                 radius, reason, {k: v for k, v in summary.items() if k not in ("chapter_table_3", "inputs")},
             )  # fmt: skip
-        self.history.append(candidate)
         return candidate
 
     def uniform_margin(self, gains: GainSet) -> float:
@@ -480,15 +492,10 @@ def synthesize_tracking(
     started = time.perf_counter()
     limits: list[str] = []
     payloads = [options.payload_kg, options.payload_kg / 2, 0.0] if options.robust and options.payload_kg > 0 else [0.0]
-    kept: tuple[Any, ...] | None = None  # the best not-certified outcome, if no payload gives a certified one
+    kept: _Outcome | None = None  # the outcome that stands, if no payload gives a certified set
     for payload in payloads:
         problem = Problem(robot, bounds, task, dataclasses.replace(options, payload_kg=payload))
-        x0 = problem.start()
-        simplex = np.vstack([x0] + [x0 + 0.5 * e for e in np.eye(x0.size)])
-        minimize(
-            lambda x, problem=problem: problem.evaluate(x).objective, x0, method="Nelder-Mead",
-            options={"maxfev": options.evaluations, "initial_simplex": simplex, "xatol": 0.02, "fatol": 2e-6},
-        )  # fmt: skip
+        _search(problem, minimize, problem.start(), 0.5, options.evaluations, xatol=0.02)
         if progress:
             progress(f"case {options.case}, payload {payload:g} kg: {len(problem.history)} candidates evaluated in "
                      f"{time.perf_counter() - started:.0f} s")  # fmt: skip
@@ -497,41 +504,32 @@ def synthesize_tracking(
             limits.append(_limit_analysis(problem, best, payload))
             continue
         outcome = _refine_and_verify(problem, options, minimize, progress, started)
-        recommended, certificate = outcome[0], outcome[1]
-        if (
-            recommended is not None
-            and certificate is not None
-            and certificate.certified
-            and all(v["certified"] for v in outcome[2].values())
-        ):
-            kept = (problem, *outcome)
+        if outcome.certified or outcome.screens_passed:
+            # certified, or the margins hold on every arm (a lighter payload would not change that)
+            kept = outcome
             break
-        if any(entry.get("screens_passed") for entry in outcome[3]):
-            kept = (problem, *outcome)  # the margins hold on every arm: a lighter payload would not change that
-            break
-        last = next((e for e in reversed(outcome[3]) if e.get("short_on")), None)
+        last = next((e for e in reversed(outcome.refinement) if e.get("short_on")), None)
         detail = "" if last is None else (
             f" (the last one verified, {last['rms_position_mm']:.3g} mm, fell short on the "
             + "; ".join(f"{arm} arm: {', '.join(reasons)}" for arm, reasons in last["short_on"].items()) + ")"
         )  # fmt: skip
         limits.append(
-            f"Out of reach with a {payload:g} kg payload in case {options.case}: in {len(outcome[3])} rounds of full "
-            f"verification on every arm no candidate kept its margins on all of them{detail}."
+            f"Out of reach with a {payload:g} kg payload in case {options.case}: in {len(outcome.refinement)} rounds "
+            f"of full verification on every arm no candidate kept its margins on all of them{detail}."
         )
-        if kept is None or (recommended is not None and kept[1] is None):
-            kept = (problem, *outcome)
+        if kept is None or (outcome.recommended is not None and kept.recommended is None):
+            kept = outcome
     if kept is None:  # no payload gave any feasible candidate: the last problem's history stands
-        kept = (problem, None, None, {}, [], {})
-    problem, recommended, certificate, perturbed, refinement, certificates = kept
-    candidates = []
-    for c in problem.history:
-        margin = problem.uniform_margin(c.gains) if c.feasible else None
-        candidates.append(dataclasses.replace(c, uniform_K_gain_margin=margin))
+        kept = _Outcome(problem, None, {}, [])
+    problem, recommended, refinement = kept.problem, kept.recommended, kept.refinement
+    certificate, perturbed = kept.certificate, kept.perturbed
+    margins = {id(c): problem.uniform_margin(c.gains) for c in problem.history if c.feasible}
+    candidates = [dataclasses.replace(c, uniform_K_gain_margin=margins.get(id(c))) for c in problem.history]
     if recommended is not None:
-        margin = problem.uniform_margin(recommended.gains)
+        margin = margins[id(recommended)] if id(recommended) in margins else problem.uniform_margin(recommended.gains)
         recommended = dataclasses.replace(recommended, uniform_K_gain_margin=margin)
     chapter = _chapter_point(problem)
-    evidence = why_not_better(problem, recommended, certificates) if recommended is not None else {}
+    evidence = why_not_better(problem, recommended, kept.certificates) if recommended is not None else {}
     front = pareto_front(candidates)
     statement = _statement(problem.options, recommended, certificate, perturbed, chapter)
     if limits:
@@ -570,8 +568,7 @@ def why_not_better(
     rows = binding_margins(certificates)
     stable = [r for r in rows if "breaking_point" in r]
     scaled = {k: v * (1.0 if k == "alpha_per_s" else factor) for k, v in best.parameters.items()}
-    bolder = problem.evaluate(np.log([scaled[name] for name in problem.names]))
-    problem.history.pop()  # an analysis point, not a candidate of the search
+    bolder = problem.score(np.log([scaled[name] for name in problem.names]))  # an analysis point, not a candidate
     tight = sorted(stable, key=lambda r: min(r["gain_margin"] / requirement.gain_margin,
                                              r["phase_margin_deg"] / requirement.phase_margin_deg))[:3]  # fmt: skip
     loop_text = "; ".join(
@@ -620,27 +617,62 @@ def _short_of(certificate: linear.LinearCertificate, limit: int = 3) -> list[np.
     return found
 
 
+@dataclass(frozen=True, eq=False)
+class _Outcome:
+    """What the constraint generation of one payload leaves: the candidate it recommends (if any), that
+    candidate's full verification on every arm (``nominal`` first) and the rounds."""
+
+    problem: Problem
+    recommended: Candidate | None
+    certificates: dict[str, linear.LinearCertificate]
+    refinement: list[dict[str, Any]]
+
+    @property
+    def certificate(self) -> linear.LinearCertificate | None:
+        return self.certificates.get("nominal")
+
+    @property
+    def perturbed(self) -> dict[str, dict[str, Any]]:
+        return {name: _arm_verdict(c) for name, c in self.certificates.items() if name != "nominal"}
+
+    @property
+    def certified(self) -> bool:
+        return self.recommended is not None and _certified_everywhere(self.certificate, self.perturbed)
+
+    @property
+    def screens_passed(self) -> bool:
+        return any(entry.get("screens_passed") for entry in self.refinement)
+
+
+def _certified_everywhere(certificate: linear.LinearCertificate | None, perturbed: Mapping[str, Any]) -> bool:
+    """Certified on the nominal arm and on every perturbed one (their verdicts as :func:`_arm_verdict` gives)."""
+    return certificate is not None and certificate.certified and all(v["certified"] for v in perturbed.values())
+
+
+def _verify_all(problem: Problem, gains: GainSet, options: linear.VerifyOptions) -> dict[str, linear.LinearCertificate]:
+    """The full verification on every arm (the predicted peak error on the nominal arm only)."""
+    return {
+        name: linear.verify(arm, gains, problem.task, problem.bounds.domain,
+                            dataclasses.replace(options, predict=name == "nominal"))
+        for name, arm in problem.arms.items()
+    }  # fmt: skip
+
+
 def _refine_and_verify(
     problem: Problem,
     options: TrackingOptions,
     minimize: Callable[..., Any],
     progress: Callable[[str], None] | None,
     started: float,
-) -> tuple[
-    Candidate | None, linear.LinearCertificate | None, dict[str, dict[str, Any]], list[dict[str, Any]],
-    dict[str, linear.LinearCertificate],
-]:  # fmt: skip
+) -> _Outcome:
     """Verify the best candidate in full on every arm; where that finds it unstable or short of its margins,
     add those configurations to the constraints (constraint generation), re-judge the other candidates there,
     and let the simplex search again from the best that still passes. A candidate that passes every screen gets
     the Lyapunov program on every arm; the first certified on all is recommended (else the best screened one,
     said to be not certified)."""
-    screen_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=False)
+    verify_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=False)
     refinement: list[dict[str, Any]] = []
-    fallback: (
-        tuple[Candidate, linear.LinearCertificate, dict[str, dict[str, Any]], dict[str, linear.LinearCertificate]]
-        | None
-    ) = None
+    fallback: tuple[Candidate, dict[str, linear.LinearCertificate]] | None = None
     lyapunov_tries = 0
     screened: set[int] = set()
     searched_blind = False  # the last search started where nothing passed
@@ -652,7 +684,7 @@ def _refine_and_verify(
                 break  # a search from an infeasible start found nothing that passes: the rounds stop
             # nothing passes the grown constraints: search again from the least violating, towards gentler gains
             least = min(problem.history, key=lambda c: c.violation)
-            _search(problem, options, minimize, problem.point(least), -0.3, 2 * options.refinement_evaluations)
+            _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
             searched_blind = True
             refinement.append({"round": round_index, "rms_position_mm": None, "parameters": least.parameters,
                                "short_on": {}, "searched_from_least_violating": least.reason})  # fmt: skip
@@ -660,11 +692,7 @@ def _refine_and_verify(
         searched_blind = False
         best = feasible[0]
         screened.add(id(best))
-        screens = {
-            name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain,
-                                dataclasses.replace(screen_options, predict=name == "nominal"))
-            for name, arm in problem.arms.items()
-        }  # fmt: skip
+        screens = _verify_all(problem, best.gains, verify_options)
         found = {name: _short_of(c) for name, c in screens.items()}
         found = {name: qs for name, qs in found.items() if qs}
         entry: dict[str, Any] = {
@@ -684,52 +712,44 @@ def _refine_and_verify(
             if round_index < options.refinement_rounds:
                 still = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
                 if still:
-                    _search(problem, options, minimize, problem.point(still[0]), 0.15, options.refinement_evaluations)
+                    _search(problem, minimize, problem.point(still[0]), 0.15, options.refinement_budget)
                 else:  # from an infeasible start, towards gentler gains, with a longer budget
-                    _search(problem, options, minimize, problem.point(best), -0.3, 2 * options.refinement_evaluations)
+                    _search(problem, minimize, problem.point(best), -0.3, 2 * options.refinement_budget)
                     searched_blind = True
             continue
         # every screen passes: the Lyapunov program, run on every arm with them, decides
         lyapunov_tries += 1
-        full = screens["nominal"]
-        checks = {name: c for name, c in screens.items() if name != "nominal"}
-        summary = {name: _arm_verdict(c) for name, c in checks.items()}
-        certified = full.certified and all(v.certified for v in checks.values())
-        failed = [name for name, c in ({"nominal": full} | checks).items() if not c.certified]
-        entry |= {"screens_passed": True, "certified": certified, "lyapunov_failed_on": failed}
+        failed = [name for name, c in screens.items() if not c.certified]
+        entry |= {"screens_passed": True, "certified": not failed, "lyapunov_failed_on": failed}
         refinement.append(entry)
         if progress:
             progress(f"case {options.case}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
-                     f" passes every screen; {'CERTIFIED' if certified else 'not certified'} on every arm "
+                     f" passes every screen; {'not certified' if failed else 'CERTIFIED'} on every arm "
                      f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
-        if certified:
-            return best, full, summary, refinement, {"nominal": full} | checks
+        if not failed:
+            return _Outcome(problem, best, screens, refinement)
         if fallback is None:
-            fallback = (best, full, summary, {"nominal": full} | checks)
+            fallback = (best, screens)
         if lyapunov_tries >= options.final_candidates:
             break
     if fallback is not None:
-        return fallback[0], fallback[1], fallback[2], refinement, fallback[3]
+        return _Outcome(problem, fallback[0], fallback[1], refinement)
     feasible = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
     if not feasible:
-        return None, None, {}, refinement, {}
+        return _Outcome(problem, None, {}, refinement)
     best = feasible[0]  # the refinement ran out of rounds: the best left, with its full verdict
-    full = linear.verify(problem.robot, best.gains, problem.task, problem.bounds.domain,
-                         _verify_options(options, lyapunov=options.verify_lyapunov, predict=True))  # fmt: skip
-    checks = {name: linear.verify(arm, best.gains, problem.task, problem.bounds.domain, screen_options)
-              for name, arm in problem.arms.items() if name != "nominal"}  # fmt: skip
-    return best, full, {name: _arm_verdict(c) for name, c in checks.items()}, refinement, {"nominal": full} | checks
+    return _Outcome(problem, best, _verify_all(problem, best.gains, verify_options), refinement)
 
 
 def _search(
-    problem: Problem, options: TrackingOptions, minimize: Callable[..., Any], x0: np.ndarray, step: float,
-    evaluations: int,
+    problem: Problem, minimize: Callable[..., Any], x0: np.ndarray, step: float, evaluations: int,
+    xatol: float = 0.01,
 ) -> None:  # fmt: skip
     """A Nelder–Mead search from ``x0`` (logarithms), its first simplex ``step`` along each parameter."""
     simplex = np.vstack([x0] + [x0 + step * e for e in np.eye(x0.size)])
     minimize(
         lambda x: problem.evaluate(x).objective, x0, method="Nelder-Mead",
-        options={"maxfev": evaluations, "initial_simplex": simplex, "xatol": 0.01, "fatol": 2e-6},
+        options={"maxfev": evaluations, "initial_simplex": simplex, "xatol": xatol, "fatol": 2e-6},
     )  # fmt: skip
 
 
@@ -793,7 +813,7 @@ def _statement(
     if recommended is None:
         return (f"No candidate of case {options.case} met the frozen-configuration certificate's constraints and a "
                 "healthy simulated run: nothing to recommend (see the candidates' reasons).")  # fmt: skip
-    certified = certificate is not None and certificate.certified and all(v["certified"] for v in perturbed.values())
+    certified = _certified_everywhere(certificate, perturbed)
     chapter_text = ""
     if chapter is not None:
         chapter_text = (f" The chapter's case {options.case} set: RMS(p̃) = {chapter.rms_position_mm:.3g} mm, "

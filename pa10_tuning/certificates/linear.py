@@ -857,23 +857,18 @@ def verify(
     margins["uniform_K_gain_margin"] = min(along + over_domain) if along or over_domain else None
 
     lyapunov_set = path_indices or list(range(len(configurations)))
-    skipped = bool(reasons) and not options.lyapunov_after_failure
-    if skipped:
-        found, rho = False, math.inf
+    found, rho = False, math.inf
+    if reasons and not options.lyapunov_after_failure:
         reasons.append("the common Lyapunov function was not searched (another check already fails)")
-    elif stable and options.lyapunov:
+    elif stable and not options.lyapunov:
+        reasons.append("the common Lyapunov function was not searched (lyapunov off)")
+    elif stable:
         found, rho, _ = common_lyapunov(
             [loops[i].A for i in lyapunov_set], initial=options.lyapunov_configurations,
             rounds=options.lyapunov_rounds, steps=options.lyapunov_steps,
         )  # fmt: skip
-    else:
-        found, rho = False, math.inf
-    if skipped:
-        pass
-    elif stable and not options.lyapunov:
-        reasons.append("the common Lyapunov function was not searched (lyapunov off)")
-    elif stable and not found:
-        reasons.append("no common quadratic Lyapunov function with ρ < 1 over the task path's configurations")
+        if not found:
+            reasons.append("no common quadratic Lyapunov function with ρ < 1 over the task path's configurations")
     if found and options.rho_max is not None and rho > options.rho_max:
         reasons.append(f"the common Lyapunov function's ρ = {rho:.6g} is above the required {options.rho_max:g}")
     slowest_rho, kind = slowest_mode(loops[worst])
