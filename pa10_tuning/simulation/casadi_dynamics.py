@@ -23,6 +23,7 @@ the reference engine.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,8 +121,23 @@ def inertia_parameters(model: pin.Model) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
-def _skew(v: cs.SX) -> cs.SX:
+def _skew(v: Any) -> cs.SX:
     return cs.vertcat(cs.horzcat(0, -v[2], v[1]), cs.horzcat(v[2], 0, -v[0]), cs.horzcat(-v[1], v[0], 0))
+
+
+#: Placement entries closer than this to 0 or ±1 are taken as exactly 0 or ±1 [-]. A URDF's rpy of ±π/2 leaves
+#: entries such as 2.2e-16 where the rotation has a zero; rounding them changes every product by less than one
+#: rounding of the product itself, and lets the generated code drop the multiplications by them (a quarter of
+#: the tick's operations on the PA10).
+_SNAP = 1e-15
+
+
+def _snap(value: float) -> float:
+    if abs(value) < _SNAP:
+        return 0.0
+    if abs(abs(value) - 1.0) < _SNAP:
+        return math.copysign(1.0, value)
+    return value
 
 
 @dataclass
@@ -134,15 +150,28 @@ class _Kinematics:
     velocity: list[Any]
 
 
-def _joint_transform(joint: JointStructure, angle: cs.SX) -> tuple[Any, Any]:
+def _axis_rotation(axis: np.ndarray, angle: Any) -> cs.SX:
+    """exp(S q) of a revolute joint: Pinocchio's matrix with cos and sin in place for a coordinate axis, the
+    Rodrigues formula ``c I + s [a]x + (1 - c) a aᵀ`` (``toRotationMatrix``) for any other axis."""
+    cosine, sine = cs.cos(angle), cs.sin(angle)
+    for k in range(3):
+        if np.array_equal(axis, np.eye(3)[k]):
+            i, j = (k + 1) % 3, (k + 2) % 3
+            rows: list[list[Any]] = [[0.0] * 3 for _ in range(3)]
+            rows[k][k] = 1.0
+            rows[i][i], rows[i][j], rows[j][i], rows[j][j] = cosine, -sine, sine, cosine
+            return cs.vertcat(*[cs.horzcat(*row) for row in rows])
+    skew = cs.DM(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]))
+    return cosine * cs.DM.eye(3) + sine * skew + (1 - cosine) * cs.DM(np.outer(axis, axis))
+
+
+def joint_transform(joint: JointStructure, angle: Any) -> tuple[Any, Any]:
     """liMi = placement * exp(S q): rotation (3, 3) and translation (3,)."""
-    placement_rotation = cs.DM(np.array(joint.rotation))
+    placement_rotation = cs.DM(np.vectorize(_snap)(np.array(joint.rotation)))
     placement_translation = cs.DM(np.array(joint.translation))
     axis = np.array(joint.axis)
     if joint.kind == "revolute":
-        skew = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        motion = cs.DM.eye(3) + cs.sin(angle) * cs.DM(skew) + (1 - cs.cos(angle)) * cs.DM(skew @ skew)  # Rodrigues
-        return placement_rotation @ motion, placement_translation
+        return placement_rotation @ _axis_rotation(axis, angle), placement_translation
     return placement_rotation, placement_translation + placement_rotation @ (cs.DM(axis) * angle)
 
 
@@ -158,18 +187,13 @@ def _forward_kinematics(chain: tuple[JointStructure, ...], q: cs.SX, qdot: cs.SX
     subspaces: list[Any] = []
     velocities: list[Any] = []
     for k, joint in enumerate(chain):
-        rotation, translation = _joint_transform(joint, q[k])
+        rotation, translation = joint_transform(joint, q[k])
         subspace = _subspace(joint)
         joint_velocity = subspace * qdot[k]
         if joint.parent == 0:
             velocity = joint_velocity
         else:
-            parent = velocities[joint.parent - 1]
-            linear, angular = parent[:3], parent[3:]
-            velocity = (
-                cs.vertcat(rotation.T @ (linear - cs.cross(translation, angular)), rotation.T @ angular)
-                + joint_velocity
-            )  # v_i = liMi.actInv(v_parent) + S q̇
+            velocity = _motion_to_child(velocities[joint.parent - 1], rotation, translation) + joint_velocity
         rotations.append(rotation)
         translations.append(translation)
         subspaces.append(subspace)
@@ -177,32 +201,109 @@ def _forward_kinematics(chain: tuple[JointStructure, ...], q: cs.SX, qdot: cs.SX
     return _Kinematics(rotations, translations, subspaces, velocities)
 
 
-def _spatial_inertia(parameters: cs.SX) -> cs.SX:
-    """The 6x6 spatial inertia in the joint frame from (m, c, I_c) (Pinocchio's ``Inertia.matrix()``)."""
+def _motion_to_child(motion: Any, rotation: Any, translation: Any) -> cs.SX:
+    """liMi.actInv on a spatial motion (v, ω) of the parent's frame."""
+    linear, angular = motion[:3], motion[3:]
+    return cs.vertcat(rotation.T @ (linear - cs.cross(translation, angular)), rotation.T @ angular)
+
+
+def _symmetric(entry: Any) -> cs.SX:
+    """The symmetric matrix whose upper triangle is ``entry(i, j)`` (i <= j), mirrored below: each distinct entry
+    is computed once."""
+    upper = {(i, j): entry(i, j) for i in range(6) for j in range(i, 6)}
+    return cs.vertcat(*[cs.horzcat(*[upper[min(i, j), max(i, j)] for j in range(6)]) for i in range(6)])
+
+
+def _spatial_inertia(parameters: Any) -> cs.SX:
+    """The 6x6 spatial inertia in the joint frame from (m, c, I_c) (Pinocchio's ``Inertia.matrix()``):
+    ``[[m I, -m ĉ], [m ĉ, I_c - m ĉ ĉ]]``."""
     mass, com, tensor = parameters[0], parameters[1:4], parameters[4:10]
     inertia_com = cs.vertcat(
         cs.horzcat(tensor[0], tensor[1], tensor[3]),
         cs.horzcat(tensor[1], tensor[2], tensor[4]),
         cs.horzcat(tensor[3], tensor[4], tensor[5]),
     )
-    c_hat = _skew(com)
-    return cs.vertcat(
-        cs.horzcat(mass * cs.DM.eye(3), -mass * c_hat), cs.horzcat(mass * c_hat, inertia_com - mass * c_hat @ c_hat)
+    coupling = mass * _skew(com)  # m ĉ
+    # ĉ ĉ = c cᵀ - |c|² I, symmetric: its upper triangle, mirrored.
+    square = com[0] * com[0] + com[1] * com[1] + com[2] * com[2]
+    rotational = [[inertia_com[i, j] - mass * (com[i] * com[j] - (square if i == j else 0.0)) for j in range(3)]
+                  for i in range(3)]  # fmt: skip
+
+    def entry(i: int, j: int) -> Any:
+        if j < 3:
+            return mass if i == j else 0.0
+        if i < 3:
+            return -coupling[i, j - 3]
+        return rotational[min(i, j) - 3][max(i, j) - 3]
+
+    return _symmetric(entry)
+
+
+def _inertia_to_parent(inertia: Any, rotation: Any, translation: Any) -> cs.SX:
+    """A symmetric spatial inertia of joint i's frame expressed in its parent's frame (liMi.act), by blocks.
+
+    With ``I = [[A, B], [Bᵀ, D]]`` and R, t of liMi, the rotated blocks ``A_r = R A Rᵀ``, ``B_r = R B Rᵀ``,
+    ``D_r = R D Rᵀ`` and ``P = [t]x``: ``[[A_r, B_r - A_r P], [P A_r + B_rᵀ, D_r + P B_r + (P B_r)ᵀ - P A_r P]]``
+    (Pinocchio's ``SE3actOn`` of a 6x6 matrix). Only the upper triangles of the symmetric blocks are formed.
+    """
+    a_block, b_block, d_block = inertia[:3, :3], inertia[:3, 3:], inertia[3:, 3:]
+
+    def rotate(block: Any, symmetric: bool) -> list[list[Any]]:
+        left = rotation @ block
+        out: list[list[Any]] = [[None] * 3 for _ in range(3)]
+        for i in range(3):
+            for j in range(i if symmetric else 0, 3):
+                out[i][j] = left[i, 0] * rotation[j, 0] + left[i, 1] * rotation[j, 1] + left[i, 2] * rotation[j, 2]
+                if symmetric:
+                    out[j][i] = out[i][j]
+        return out
+
+    a_r, b_r, d_r = rotate(a_block, True), rotate(b_block, False), rotate(d_block, True)
+    t = [translation[0], translation[1], translation[2]]
+
+    def skew_times(matrix: list[list[Any]]) -> list[list[Any]]:  # P X, column by column: t x X[:, j]
+        columns = [[matrix[0][j], matrix[1][j], matrix[2][j]] for j in range(3)]
+        crossed = [[t[1] * c[2] - t[2] * c[1], t[2] * c[0] - t[0] * c[2], t[0] * c[1] - t[1] * c[0]] for c in columns]
+        return [[crossed[j][i] for j in range(3)] for i in range(3)]
+
+    pa = skew_times(a_r)
+    lower = [[pa[i][j] + b_r[j][i] for j in range(3)] for i in range(3)]  # P A_r + B_rᵀ, the lower-left block
+    pb = skew_times(b_r)
+    skew = [[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]]
+
+    def entry(i: int, j: int) -> Any:
+        if i < 3 and j < 3:
+            return a_r[i][j]
+        if i < 3:
+            return lower[j - 3][i]  # B' = (lower)ᵀ
+        r, c = i - 3, j - 3  # P A_r P, entry (r, c) = sum_k (P A_r)_rk P_kc
+        pap = pa[r][0] * skew[0][c] + pa[r][1] * skew[1][c] + pa[r][2] * skew[2][c]
+        return d_r[r][c] + pb[r][c] + pb[c][r] - pap
+
+    return _symmetric(entry)
+
+
+def _inertia_times_motion(parameters: Any, velocity: Any) -> cs.SX:
+    """The momentum I v of a link [N s, N m s] from (m, c, I_c): ``f = m (v - c x ω)``, ``n = I_c ω + c x f``
+    (Pinocchio's ``Inertia * Motion``)."""
+    mass, com, tensor = parameters[0], parameters[1:4], parameters[4:10]
+    linear, angular = velocity[:3], velocity[3:]
+    inertia_com = cs.vertcat(
+        cs.horzcat(tensor[0], tensor[1], tensor[3]),
+        cs.horzcat(tensor[1], tensor[2], tensor[4]),
+        cs.horzcat(tensor[3], tensor[4], tensor[5]),
     )
-
-
-def _inertia_to_parent(inertia: cs.SX, rotation: cs.SX, translation: cs.SX) -> cs.SX:
-    """A spatial inertia expressed in joint i's frame, expressed in its parent's frame (liMi.act)."""
-    inverse = cs.vertcat(
-        cs.horzcat(rotation.T, -rotation.T @ _skew(translation)), cs.horzcat(cs.DM.zeros(3, 3), rotation.T)
-    )  # liMi.actInv on motions
-    return inverse.T @ inertia @ inverse
+    force = mass * (linear - cs.cross(com, angular))
+    return cs.vertcat(force, inertia_com @ angular + cs.cross(com, force))
 
 
 def articulated_body_accelerations(
     model: pin.Model, q: cs.SX, qdot: cs.SX, tau: cs.SX, inertias: cs.SX, armature: cs.SX
 ) -> cs.SX:
     """Joint accelerations q̈ = M(q)⁻¹ (τ - C(q, q̇) q̇ - g(q)) [rad/s^2], (n,), by the articulated-body algorithm.
+
+    The steps of Pinocchio's ``aba``: per joint ``U = I^A S``, ``D⁻¹ = 1 / (Sᵀ U + armature)``, ``u = τ - Sᵀ p^A``;
+    the parent receives ``I^A - U D⁻¹ Uᵀ`` and ``p^A + I^a c + U D⁻¹ u``; then ``q̈ = D⁻¹ u - (U D⁻¹)ᵀ a``.
 
     Args:
         model: Pinocchio model of a fixed-base chain (structure and gravity are taken as constants).
@@ -226,26 +327,28 @@ def articulated_body_accelerations(
                 cs.cross(angular, joint_velocity[3:]),
             )
         )  # c_i = v_i x (S q̇)
-        inertia = _spatial_inertia(inertias[k, :].T)
-        momentum = inertia @ velocity
-        articulated.append(inertia)
+        parameters = inertias[k, :].T
+        momentum = _inertia_times_motion(parameters, velocity)
+        articulated.append(_spatial_inertia(parameters))
         bias.append(
             cs.vertcat(
                 cs.cross(angular, momentum[:3]), cs.cross(angular, momentum[3:]) + cs.cross(linear, momentum[:3])
             )
         )  # p_i = v_i x* (I_i v_i)
     projected: list[Any] = [None] * n
-    pivots: list[Any] = [None] * n
+    pivots_inverse: list[Any] = [None] * n
     forces: list[Any] = [None] * n
     for k in range(n - 1, -1, -1):
         subspace = kin.subspace[k]
         projected[k] = articulated[k] @ subspace  # U = I^A S
-        pivots[k] = subspace.T @ projected[k] + armature[k]  # D = S^T U + armature
-        forces[k] = tau[k] - subspace.T @ bias[k]  # u = τ - S^T p^A
+        pivots_inverse[k] = 1.0 / (subspace.T @ projected[k] + armature[k])  # D⁻¹
+        forces[k] = tau[k] - subspace.T @ bias[k]  # u = τ - Sᵀ p^A
         parent = chain[k].parent
         if parent > 0:
-            reduced = articulated[k] - projected[k] @ projected[k].T / pivots[k]
-            carried = bias[k] + reduced @ velocity_products[k] + projected[k] * (forces[k] / pivots[k])
+            scaled = projected[k] * pivots_inverse[k]  # U D⁻¹
+            inertia = articulated[k]
+            reduced = _symmetric(lambda i, j, a=inertia, s=scaled, u=projected[k]: a[i, j] - s[i] * u[j])
+            carried = bias[k] + reduced @ velocity_products[k] + scaled * forces[k]
             rotation, translation = kin.rotation[k], kin.translation[k]
             articulated[parent - 1] = articulated[parent - 1] + _inertia_to_parent(reduced, rotation, translation)
             force = rotation @ carried[:3]
@@ -259,13 +362,9 @@ def articulated_body_accelerations(
     for k in range(n):
         parent = chain[k].parent
         previous = base_acceleration if parent == 0 else accelerations[parent - 1]
-        rotation, translation = kin.rotation[k], kin.translation[k]
-        linear, angular = previous[:3], previous[3:]
-        acceleration = (
-            cs.vertcat(rotation.T @ (linear - cs.cross(translation, angular)), rotation.T @ angular)
-            + velocity_products[k]
-        )
-        qddot_k = (forces[k] - projected[k].T @ acceleration) / pivots[k]
+        acceleration = _motion_to_child(previous, kin.rotation[k], kin.translation[k]) + velocity_products[k]
+        scaled = projected[k] * pivots_inverse[k]
+        qddot_k = pivots_inverse[k] * forces[k] - scaled.T @ acceleration
         accelerations[k] = acceleration + kin.subspace[k] * qddot_k
         qddot.append(qddot_k)
     return cs.vertcat(*qddot)

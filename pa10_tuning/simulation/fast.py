@@ -28,12 +28,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import math
-import os
-import shutil
-import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,15 +38,14 @@ import pinocchio as pin
 
 from ..emulator import DriveBank
 from . import casadi_dynamics
+from .build import build_library, library_key, work_sizes
 from .casadi_dynamics import INERTIA_PARAMETERS_PER_LINK, UnsupportedModel, chain_structure, inertia_parameters
 from .plant import RigidBodyPlant
 
-#: Compiler flags: optimised, position independent, and no contraction into fused multiply-adds.
-COMPILER_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 _GENERATOR_VERSION = "2"
 
 
-def _tick_function(model: pin.Model, coulomb: bool) -> cs.Function:
+def tick_function(model: pin.Model, coulomb: bool) -> cs.Function:
     """One drive tick of the drives and the plant as a casadi function ``x_next = tick(x, u, p)``.
 
     ``x = [q, q̇, I, τ_applied]`` (4n): joint angles [rad], speeds [rad/s], the drives' PI integrators [N m]
@@ -150,42 +144,28 @@ int pa10_run_ticks(int count, int coulomb, casadi_real* q, casadi_real* qdot, ca
 """
 
 
-def _generate_source(model: pin.Model) -> str:
+def generate_source(model: pin.Model) -> str:
+    """The C source of the tick library: the two generated tick functions and the loop over ticks."""
     n = model.nv
     generator = cs.CodeGenerator("pa10_ticks.c", {"with_header": False})
-    generator.add(_tick_function(model, coulomb=False))
-    generator.add(_tick_function(model, coulomb=True))
+    generator.add(tick_function(model, coulomb=False))
+    generator.add(tick_function(model, coulomb=True))
     source: str = generator.dump()
     return source + f"\n#define N_JOINTS {n}\n" + _WRAPPER
 
 
-def cache_dir() -> Path:
-    """Where compiled tick libraries are kept."""
-    configured = os.environ.get("PA10_TUNING_CACHE_DIR")
-    if configured:
-        return Path(configured)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "pa10_tuning"
-
-
-def _compiler() -> str:
-    return os.environ.get("CC") or "cc"
-
-
 def structure_key(model: pin.Model) -> str:
-    """Hash of what the compiled code depends on: the kinematic structure, gravity, casadi, this generator."""
+    """Hash of what the compiled code depends on: the kinematic structure, gravity, this generator."""
     here = Path(__file__).resolve().parent
-    parts = [
-        repr(chain_structure(model)),
-        repr(tuple(np.asarray(model.gravity.vector).tolist())),
-        cs.CasadiMeta.version(),
-        _GENERATOR_VERSION,
-        (here / "fast.py").read_text(),
-        (here / "casadi_dynamics.py").read_text(),
-        _compiler(),
-        " ".join(COMPILER_FLAGS),
-    ]
-    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
+    return library_key(
+        [
+            repr(chain_structure(model)),
+            repr(tuple(np.asarray(model.gravity.vector).tolist())),
+            _GENERATOR_VERSION,
+            (here / "fast.py").read_text(),
+            (here / "casadi_dynamics.py").read_text(),
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -205,27 +185,10 @@ class TickLibrary:
     function: ctypes._CFuncPtr  # type: ignore[name-defined]
 
 
-def _compile(source: str, target: Path) -> None:
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent) as folder:
-        c_file = Path(folder) / "pa10_ticks.c"
-        c_file.write_text(source)
-        built = Path(folder) / target.name
-        command = [_compiler(), *COMPILER_FLAGS, str(c_file), "-o", str(built), "-lm"]
-        subprocess.run(command, check=True, capture_output=True, timeout=600)
-        os.replace(built, target)  # atomic: a concurrent process sees the old file or the complete new one
-
-
-def _work_sizes(library: ctypes.CDLL, name: str) -> tuple[int, int, int, int]:
-    sizes = [ctypes.c_longlong() for _ in range(4)]
-    getattr(library, f"{name}_work")(*[ctypes.byref(s) for s in sizes])
-    return tuple(int(s.value) for s in sizes)  # type: ignore[return-value]
-
-
 @functools.lru_cache(maxsize=16)
 def _load(key: str, n: int, library_path: str) -> TickLibrary:
     library = ctypes.CDLL(library_path)
-    sizes = [_work_sizes(library, name) for name in ("pa10_tick", "pa10_tick_coulomb")]
+    sizes = [work_sizes(library, name) for name in ("pa10_tick", "pa10_tick_coulomb")]
     function = library.pa10_run_ticks
     function.argtypes = [ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 8
     function.restype = ctypes.c_int
@@ -243,18 +206,9 @@ def load_tick_library(model: pin.Model) -> tuple[TickLibrary | None, str]:
         key = structure_key(model)
     except UnsupportedModel as exc:
         return None, f"the model is not supported by the compiled engine ({exc})"
-    target = cache_dir() / f"pa10_ticks_{key}.so"
-    if not target.exists():
-        compiler = _compiler()
-        if shutil.which(compiler) is None:
-            return None, f"no C compiler ({compiler!r} not found; set $CC)"
-        try:
-            _compile(_generate_source(model), target)
-        except subprocess.CalledProcessError as exc:
-            first = (exc.stderr or b"").decode(errors="replace").strip().splitlines()[:1]
-            return None, f"the C compiler {compiler!r} failed ({first[0] if first else exc})"
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            return None, f"the compiled engine could not be built ({exc})"
+    target, reason = build_library("pa10_ticks", key, lambda: generate_source(model))
+    if target is None:
+        return None, reason
     try:
         return _load(key, model.nv, str(target)), ""
     except OSError as exc:

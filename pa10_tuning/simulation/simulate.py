@@ -11,9 +11,11 @@
   certificate, |z(t)| is checked against σ and, after the reaching time T, against the ultimate bound.
 
 The plant (:mod:`.plant`) integrates Pinocchio's forward dynamics by semi-implicit Euler at the drive tick.
-Between frames, the drives and the plant run in a tick engine (:mod:`.engines`): ``fast`` (compiled, the
-default) or ``reference`` (the Python oracle); frames, the cabinet's state machine and the controller are the
-same code with either.
+Three engines run the sampled cases (:mod:`.engines`): ``compiled`` (the default: the whole session in one
+native call, :mod:`.compiled`), ``fast`` (this module's Python session with the drives and the plant compiled
+between frames, :mod:`.fast`) and ``reference`` (all Python, the oracle). Both Python engines run the same
+session, controller, codec and cabinet as the live path; the compiled twin reproduces them and is checked
+against them frame by frame (tests/test_compiled_engine.py).
 """
 
 from __future__ import annotations
@@ -29,15 +31,30 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from ..certificate import Certificate
-from ..emulator import Cabinet, CabinetSettings, CabinetState, DriveSettings, LockstepLink
+from ..emulator import (
+    Cabinet,
+    CabinetSettings,
+    CabinetState,
+    ControlCommand,
+    ControlReply,
+    DriveBank,
+    DriveSettings,
+    LockstepLink,
+    Scaling,
+    decode_command,
+    decode_reply,
+)
 from ..errors import InputError, SchemaError
 from ..fileio import jsonable, write_atomic, write_json_atomic
 from ..gains import GainSet
 from ..robot import Robot
 from ..runtime import ControlStep, SessionLog, TwoLoopController, run_session
 from ..task import Task, check_duration
-from .engines import check_engine, engine_label, make_engine
+from .compiled import WIRE_FIELDS, TwinLibrary, TwinRun, run_twin
+from .engines import DEFAULT_ENGINE, check_engine, choose_engine, engine_label, make_engine
+from .fast import tick_parameters
 from .plant import RigidBodyPlant
+from .schedule import JITTER_LIMIT_SHARE, frame_schedule, random_streams
 from .summary import format_summary as _format_summary
 from .summary import summarise
 
@@ -59,8 +76,9 @@ class SimulationOptions:
         watchdog_s: Cabinet watchdog; default the emulator's (lets a 10 ms period run).
         log_every: Log every k-th controller period (sampled cases) or output step (ideal).
         ideal_output_s: Output step of the ideal mode [s].
-        engine: Tick engine between frames: ``fast`` (compiled; falls back to ``reference`` with a notice when
-            it cannot be built) or ``reference`` (the Python oracle).
+        engine: ``compiled`` (the whole loop in one native call; default), ``fast`` (compiled ticks between
+            Python frames) or ``reference`` (the Python oracle); one that cannot be built falls back with a
+            notice (:mod:`.engines`).
         angle_quantum_rad: Extra quantisation step of the measured joint angles [rad] (0: the wire's counts only).
         velocity_noise_rad_s: Standard deviation of white noise on the measured joint speeds [rad/s].
         period_jitter_s: Standard deviation of the instants the frames are sent at [s] (truncated at 0.45 of a
@@ -79,7 +97,7 @@ class SimulationOptions:
     watchdog_s: float | None = None
     log_every: int = 1
     ideal_output_s: float = 0.01
-    engine: str = "fast"
+    engine: str = DEFAULT_ENGINE
     angle_quantum_rad: float = 0.0
     velocity_noise_rad_s: float = 0.0
     period_jitter_s: float = 0.0
@@ -126,11 +144,15 @@ class SimulationResult:
         log: Arrays keyed by name: ``t`` (N,), ``x_error`` (N, m), ``xi`` (N, n), ``v_error`` (N, n),
             ``z_norm`` (N,), ``tau`` (N, n), ``q`` (N, n), ``qdot`` (N, n) [SI].
         summary: RMS errors (chapter Table 3), max |z| against σ, tail |z| against the ultimate bound,
-            frame statistics, and how the run ended.
+            frame statistics, how the run ended, and the engine that ran.
+        wire: With ``simulate(..., record_wire=True)``: the counts of every 'C' that reached the cabinet and
+            of its reply, ``frame`` (K,) and, per :data:`~.compiled.WIRE_FIELDS`, (K, 7), and ``master_status``
+            (K,), int64; else None.
     """
 
     log: Mapping[str, np.ndarray]
     summary: Mapping[str, Any]
+    wire: Mapping[str, np.ndarray] | None = None
 
     @property
     def diverged(self) -> bool:
@@ -225,11 +247,17 @@ def simulate(
     task: Task,
     options: SimulationOptions | None = None,
     certificate: Certificate | None = None,
+    *,
+    record_wire: bool = False,
 ) -> SimulationResult:
     """Run one case (A, B or ideal) on the task; divergence ends the run with a summary, not an exception.
 
     The plant is ``robot``'s model (a campaign passes a perturbed copy); the controller uses only its
     kinematics, which a perturbation of masses, inertias and payload leaves unchanged.
+
+    Args:
+        record_wire: Also keep the counts of every 'C' that reached the cabinet and of its reply
+            (:attr:`SimulationResult.wire`), whatever the engine (sampled cases only).
     """
     options = options or SimulationOptions()
     if options.case == "ideal":
@@ -248,23 +276,104 @@ def simulate(
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
     )  # fmt: skip
     drive_settings = DriveSettings()
-    engine = make_engine(options.engine, plant.model)
-    cabinet = Cabinet(plant, settings, drive_settings, engine=engine)
-    seeds = np.random.SeedSequence(options.noise_seed).spawn(3)
-    noise_rng, jitter_rng, loss_rng = (np.random.default_rng(seed) for seed in seeds)
-    lockstep = LockstepLink(cabinet)
-    lossy = options.lost_frame_probability > 0
-    link: Any = LossyLink(lockstep, options.lost_frame_probability, loss_rng) if lossy else lockstep
     controller = TwoLoopController(robot, gains, task, options.case)  # type: ignore[arg-type]
-    n, m = robot.n_joints, robot.task_dim
+    n = robot.n_joints
     period = controller.period_s  # the frame period: the PI's in torque mode, the RMRC's in velocity mode
     drive_ki = np.array(drive_settings.velocity_ki_Nm_per_rad)[:n]
     ki_divisor = np.where(drive_ki > 0, drive_ki, 1.0)
+    choice = choose_engine(options.engine, robot)
+    if choice.twin is not None:
+        run = _run_compiled(choice.twin, controller, plant, settings, drive_settings, duration, options, ki_divisor,
+                            record_wire)  # fmt: skip
+        log, ended, frames, wire, engine_name = run.log, run.ended, run.frames, run.wire, "compiled"
+    else:
+        log, ended, frames, wire, engine_name = _run_python(
+            choice.name, controller, plant, settings, drive_settings, duration, options, ki_divisor, record_wire
+        )
+    extra = {
+        "inputs": run_inputs(robot, gains, task),
+        "frames": frames,
+        "controller_period_s": gains.controller_period_s,
+        "frame_period_s": period,
+        "drive_tick_s": drive_settings.velocity_period_s,
+        "integrator": "semi-implicit Euler at the drive tick",
+        "friction": {"viscous_Nm_s_per_rad": plant.viscous.tolist(), "coulomb_Nm": plant.coulomb.tolist()},
+        "engine": engine_name,
+        "disturbances": {
+            "angle_quantum_rad": options.angle_quantum_rad,
+            "velocity_noise_rad_s": options.velocity_noise_rad_s,
+            "period_jitter_s": options.period_jitter_s,
+            "lost_frame_probability": options.lost_frame_probability,
+            "noise_seed": options.noise_seed,
+            "start_offset_rad": list(options.initial_offset_rad) if options.initial_offset_rad else None,
+        },
+    }
+    effort = Scaling().effort_limit_Nm[:n]  # the cabinet's: its drives saturate there
+    summary = summarise(
+        log, robot, task, options.case, ended, certificate, extra, effort_limit_Nm=effort, frame_period_s=period
+    )
+    return SimulationResult(log, summary, wire)
+
+
+def _run_compiled(
+    twin: TwinLibrary,
+    controller: TwoLoopController,
+    plant: RigidBodyPlant,
+    settings: CabinetSettings,
+    drive_settings: DriveSettings,
+    duration: float,
+    options: SimulationOptions,
+    ki_divisor: np.ndarray,
+    record_wire: bool,
+) -> TwinRun:
+    """The session in the compiled twin, with the draws of the Python path's streams (:mod:`.schedule`)."""
+    period, tick = controller.period_s, drive_settings.velocity_period_s
+    schedule = frame_schedule(
+        frames=round(duration / period) + 1, period_s=period, tick_s=tick, jitter_s=options.period_jitter_s,
+        lost_frame_probability=options.lost_frame_probability, velocity_noise_rad_s=options.velocity_noise_rad_s,
+        n=controller.robot.n_joints, noise_seed=options.noise_seed,
+    )  # fmt: skip
+    return run_twin(
+        twin, controller, plant, tick_parameters(DriveBank(drive_settings), plant, tick), duration_s=duration,
+        schedule=schedule, watchdog_ticks=math.floor(settings.watchdog_s / tick + 1e-9),  # as Cabinet counts them
+        log_every=options.log_every, angle_quantum_rad=options.angle_quantum_rad,
+        lost_frame_probability=options.lost_frame_probability, ki_divisor=ki_divisor, scaling=Scaling(),
+        record_wire=record_wire,
+    )  # fmt: skip
+
+
+def _run_python(
+    engine_name: str,
+    controller: TwoLoopController,
+    plant: RigidBodyPlant,
+    settings: CabinetSettings,
+    drive_settings: DriveSettings,
+    duration: float,
+    options: SimulationOptions,
+    ki_divisor: np.ndarray,
+    record_wire: bool,
+) -> tuple[dict[str, np.ndarray], str, dict[str, Any], dict[str, np.ndarray] | None, str]:
+    """The session in Python: :func:`~pa10_tuning.runtime.run_session` against the emulated cabinet, the ticks in
+    the ``fast`` or ``reference`` tick engine. Returns the log, how it ended, the frame counters, the wire record
+    and the tick engine that ran."""
+    robot = controller.robot
+    n, m = robot.n_joints, robot.task_dim
+    engine = make_engine(engine_name, plant.model)
+    cabinet = Cabinet(plant, settings, drive_settings, engine=engine)
+    noise_rng, jitter_rng, loss_rng = random_streams(options.noise_seed)
+    lockstep = LockstepLink(cabinet)
+    recorder = WireRecorder(lockstep, settings.reply_length) if record_wire else None
+    inner: Any = recorder if recorder is not None else lockstep
+    lossy = options.lost_frame_probability > 0
+    link: Any = LossyLink(inner, options.lost_frame_probability, loss_rng) if lossy else inner
+    period = controller.period_s
     lower, upper = robot.lower_limit_rad.tolist(), robot.upper_limit_rad.tolist()
-    jitter_limit = 0.45 * period
+    jitter_limit = JITTER_LIMIT_SHARE * period
     offsets = [0.0]
 
-    def between(_: int) -> bool:
+    def between(k: int) -> bool:
+        if recorder is not None:
+            recorder.frame = k + 1
         if options.period_jitter_s > 0:  # the next frame leaves at (k + 1) T + e_{k+1}
             following = float(np.clip(jitter_rng.normal(0.0, options.period_jitter_s), -jitter_limit, jitter_limit))
             link.advance(period + following - offsets[0])
@@ -316,30 +425,45 @@ def simulate(
         "commands": dict(stats.commands),
         "lost": getattr(link, "lost", 0),
     }
-    log = session.arrays(n, m)
-    extra = {
-        "inputs": run_inputs(robot, gains, task),
-        "frames": frames,
-        "controller_period_s": gains.controller_period_s,
-        "frame_period_s": period,
-        "drive_tick_s": drive_settings.velocity_period_s,
-        "integrator": "semi-implicit Euler at the drive tick",
-        "friction": {"viscous_Nm_s_per_rad": plant.viscous.tolist(), "coulomb_Nm": plant.coulomb.tolist()},
-        "engine": engine_label(engine),
-        "disturbances": {
-            "angle_quantum_rad": options.angle_quantum_rad,
-            "velocity_noise_rad_s": options.velocity_noise_rad_s,
-            "period_jitter_s": options.period_jitter_s,
-            "lost_frame_probability": options.lost_frame_probability,
-            "noise_seed": options.noise_seed,
-            "start_offset_rad": list(options.initial_offset_rad) if options.initial_offset_rad else None,
-        },
-    }
-    effort = cabinet.scaling.effort_limit_Nm[:n]
-    summary = summarise(
-        log, robot, task, options.case, session.ended, certificate, extra, effort_limit_Nm=effort, frame_period_s=period
-    )
-    return SimulationResult(log, summary)
+    wire = recorder.record() if recorder is not None else None
+    return session.arrays(n, m), session.ended, frames, wire, engine_label(engine)
+
+
+class WireRecorder:
+    """A link that records the counts of every 'C' that reaches the cabinet and of its reply.
+
+    The record is what :attr:`SimulationResult.wire` holds: ``frame`` (the session's frame index k) and, per
+    :data:`~.compiled.WIRE_FIELDS`, the seven axes' counts and status words, and ``master_status``.
+
+    Args:
+        link: The lockstep link to the cabinet.
+        reply_length: The 'C' reply's data length.
+    """
+
+    def __init__(self, link: LockstepLink, reply_length: int) -> None:
+        self.link, self.reply_length, self.frame, self.rows = link, reply_length, 0, []  # type: ignore[var-annotated]
+
+    def exchange(self, packet: Any) -> Any:
+        reply = self.link.exchange(packet)
+        if packet.data[1:2] == b"C" and reply is not None:
+            command, answer = decode_command(packet.data), decode_reply(reply.data, self.reply_length)
+            if isinstance(command, ControlCommand) and isinstance(answer, ControlReply):
+                self.rows.append([self.frame, *command.statuses, *command.torque_counts, *command.speed_counts,
+                                  *answer.statuses, *answer.angle_counts, *answer.speed_counts,
+                                  *answer.torque_counts, answer.master_status])  # fmt: skip
+        return reply
+
+    def advance(self, duration_s: float) -> None:
+        self.link.advance(duration_s)
+
+    def record(self) -> dict[str, np.ndarray]:
+        """The record as arrays (int64)."""
+        table = np.array(self.rows, dtype=np.int64).reshape(len(self.rows), 1 + 7 * len(WIRE_FIELDS) + 1)
+        record = {"frame": table[:, 0]}
+        for i, name in enumerate(WIRE_FIELDS):
+            record[name] = table[:, 1 + 7 * i : 8 + 7 * i]
+        record["master_status"] = table[:, -1]
+        return record
 
 
 def simulate_ideal(
