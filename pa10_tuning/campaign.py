@@ -8,9 +8,11 @@ RMS and peak errors, the peak torque and saturation share, the frame statistics,
 whether it was a success (completed, no saturation, no limit cycle, speeds within limits; see
 :mod:`pa10_tuning.simulation.summary`).
 
-Runs are grouped in fixed chunks (the chunking is part of the campaign's identity, not of the cluster), each
-chunk a Dask task. The client writes each chunk's rows as they arrive, as one Parquet file, atomically
-(``chunks/chunk_000012.parquet``), so that:
+Runs are grouped in fixed chunks (the chunking is part of the campaign's identity, not of the cluster). A Dask
+task runs one chunk, or several consecutive ones when a chunk is short (:func:`task_groups`: each task carries
+at least :data:`TASK_SIMULATED_S_MIN` of simulated time, about 0.1 s of work with the compiled engine against
+Dask's millisecond per task, while every worker still gets several tasks). The client writes each chunk's
+rows as they arrive, as one Parquet file, atomically (``chunks/chunk_000012.parquet``), so that:
 
 * the same seed gives the same table whatever the number of workers or the order the chunks finish in;
 * ``resume`` after a kill (even ``kill -9``) runs only the chunks without a file;
@@ -41,6 +43,7 @@ from .fileio import is_temporary, jsonable, remove_stale_temporaries, write_atom
 from .gains import GainSet
 from .robot import Robot, names_robot
 from .simulation import SimulationOptions, SimulationResult, check_engine, simulate
+from .simulation.engines import DEFAULT_ENGINE
 from .task import Task, check_duration
 from .uncertainty import Perturbation, UncertaintyModel
 
@@ -69,7 +72,8 @@ class CampaignSpec:
         duration_s: Simulated time per run [s]; None for the task's duration.
         seed: Campaign seed; run i draws from ``numpy.random.SeedSequence([seed, i])``.
         chunk_size: Runs per chunk.
-        engine: Tick engine (``fast`` or ``reference``); it does not change the numbers (to round-off).
+        engine: Simulation engine (``compiled``, the default, ``fast`` or ``reference``); it does not change
+            the numbers (to round-off: the compiled twin gives the reference's wire counts).
     """
 
     runs: int
@@ -77,7 +81,7 @@ class CampaignSpec:
     duration_s: float | None = None
     seed: int = 0
     chunk_size: int = DEFAULT_CHUNK_SIZE
-    engine: str = "fast"
+    engine: str = DEFAULT_ENGINE
 
     def __post_init__(self) -> None:
         if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
@@ -229,8 +233,41 @@ def run_row(inputs: CampaignInputs, index: int) -> dict[str, Any]:
 
 
 def run_chunk(inputs: CampaignInputs, indices: Sequence[int]) -> list[dict[str, Any]]:
-    """The rows of the runs ``indices`` (one Dask task)."""
+    """The rows of the runs ``indices`` (one chunk)."""
     return [run_row(inputs, int(i)) for i in indices]
+
+
+def run_chunks(
+    inputs: CampaignInputs, chunks: Sequence[tuple[int, Sequence[int]]]
+) -> list[tuple[int, list[dict[str, Any]]]]:
+    """``(chunk index, rows)`` of consecutive chunks (one Dask task)."""
+    return [(index, run_chunk(inputs, runs)) for index, runs in chunks]
+
+
+#: Least simulated time a Dask task carries [s] when the chunks allow: about 0.1 s of work with the compiled
+#: engine (≈ 250 simulated s per wall s), a hundred times Dask's overhead per task (≈ 1 ms).
+TASK_SIMULATED_S_MIN = 30.0
+#: Tasks per worker below which chunks are not grouped (the last tasks must not leave workers idle for long).
+TASKS_PER_WORKER_MIN = 4
+
+
+def task_groups(
+    inputs: CampaignInputs, chunks: Sequence[tuple[int, range]], workers: int
+) -> list[list[tuple[int, range]]]:
+    """The chunks to run, grouped into Dask tasks: consecutive chunks until a task carries
+    :data:`TASK_SIMULATED_S_MIN`, but never so few tasks that a worker gets fewer than
+    :data:`TASKS_PER_WORKER_MIN` (a chunk is never split: it is the unit of the files and of resume).
+
+    Args:
+        inputs: The campaign (its spec's chunk size and duration).
+        chunks: ``(chunk index, run indices)`` still to run.
+        workers: Workers of the cluster.
+    """
+    duration = inputs.spec.duration_s or inputs.task.duration_s
+    per_chunk_s = inputs.spec.chunk_size * duration
+    size = max(1, math.ceil(TASK_SIMULATED_S_MIN / per_chunk_s))
+    size = max(1, min(size, len(chunks) // (TASKS_PER_WORKER_MIN * max(1, workers))))
+    return [list(chunks[start : start + size]) for start in range(0, len(chunks), size)]
 
 
 # --- Files -------------------------------------------------------------------------------------------------------
@@ -431,14 +468,15 @@ def run_campaign(
         client, cluster = _client(scheduler, workers)
         try:
             shipped = client.scatter(inputs, broadcast=True)
-            futures = [client.submit(run_chunk, shipped, list(runs), pure=False) for _, runs in todo]
-            index_of = {future.key: index for future, (index, _) in zip(futures, todo, strict=True)}
+            groups = task_groups(inputs, todo, sum(client.nthreads().values()))
+            payloads = [[(index, list(runs)) for index, runs in group] for group in groups]
+            futures = [client.submit(run_chunks, shipped, payload, pure=False) for payload in payloads]
             for future in as_completed(futures):
-                rows = future.result()
-                write_chunk(_chunk_path(folder, index_of[future.key]), rows, columns)
-                counts.runs += len(rows)
-                counts.failures += sum(1 for row in rows if not row["success"])
-                bar.update(len(rows))
+                for index, rows in future.result():
+                    write_chunk(_chunk_path(folder, index), rows, columns)
+                    counts.runs += len(rows)
+                    counts.failures += sum(1 for row in rows if not row["success"])
+                    bar.update(len(rows))
                 bar.set_postfix(failures=counts.failures)
         finally:
             client.close()
@@ -449,10 +487,13 @@ def run_campaign(
 
 
 def _warm_compiled_engine(inputs: CampaignInputs) -> None:
-    """Compile (or load) the tick library once in the client, so local workers find it in the cache."""
-    if inputs.spec.engine == "fast":
-        from .simulation.engines import make_engine
+    """Compile (or load) the engine's library once in the client, so local workers find it in the cache (and the
+    notice of a fallback is printed once, here)."""
+    from .simulation.engines import choose_engine, make_engine
 
+    if inputs.spec.engine == "compiled":
+        choose_engine("compiled", inputs.robot)
+    elif inputs.spec.engine == "fast":
         make_engine("fast", inputs.robot.model)
 
 
@@ -623,7 +664,7 @@ def rerun(
     """Simulate row ``row`` of a campaign table again, with its logs (the perturbation from its columns).
 
     Args:
-        engine: The tick engine (default the campaign's); the numbers are the same to round-off.
+        engine: The simulation engine (default the campaign's); the numbers are the same to round-off.
     """
     if engine is not None and engine != inputs.spec.engine:
         from dataclasses import replace

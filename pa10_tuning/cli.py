@@ -75,6 +75,19 @@ def _add_engine_argument(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+#: pa10_tuning.simulation.engines.ENGINES and DEFAULT_ENGINE (a test checks), spelled out so that building the
+#: parser does not import the simulator (casadi, Pinocchio: seconds).
+SIMULATION_ENGINES, DEFAULT_SIMULATION_ENGINE = ("compiled", "fast", "reference"), "compiled"
+
+
+def _add_simulation_engine_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--engine", choices=SIMULATION_ENGINES, default=DEFAULT_SIMULATION_ENGINE,
+        help="compiled (the whole loop in one native call, default), fast (compiled drives and plant between"
+        " Python frames) or reference (all Python, the oracle)",
+    )  # fmt: skip
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pa10-tune", description=__doc__.splitlines()[0])
     from . import __version__
@@ -171,7 +184,7 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--coulomb", type=_angles, default=None, help="Coulomb friction per joint [N m]")
     simulate.add_argument("--offset-deg", type=_angles, default=None, help="start offset from the task's q0 [deg]")
     simulate.add_argument("--out", type=Path, default=None, help="output folder (default reports/<robot>/sim_<case>)")
-    _add_engine_argument(simulate)
+    _add_simulation_engine_argument(simulate)
     simulate.add_argument("--campaign", type=Path, default=None, help="a campaign folder: re-run one of its runs")
     simulate.add_argument("--campaign-row", type=int, default=None, help="the row of the campaign table to re-run")
     simulate.set_defaults(handler=_run_simulate)
@@ -190,7 +203,7 @@ def _build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--robot", default=None, help="robot (default: the task's)")
     campaign.add_argument("--out", type=Path, default=None, help="folder (default reports/<robot>/campaign_<gains>)")
     campaign.add_argument("--resume", action="store_true", help="finish a campaign started in --out")
-    _add_engine_argument(campaign)
+    _add_simulation_engine_argument(campaign)
     campaign.set_defaults(handler=_run_campaign)
 
     emulate = commands.add_parser(

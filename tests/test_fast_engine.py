@@ -236,7 +236,8 @@ def test_without_a_compiler_the_fast_engine_falls_back_with_a_notice(pa10, line_
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     library, reason = fast.load_tick_library(pa10.model)
     assert library is None and "no C compiler" in reason
-    result = simulate(pa10, load_gains("paper_case_b"), line_task, SimulationOptions(case="B", duration_s=0.3))
+    options = SimulationOptions(case="B", duration_s=0.3, engine="fast")
+    result = simulate(pa10, load_gains("paper_case_b"), line_task, options)
     assert result.summary["ended"] == "completed" and result.summary["engine"] == "reference"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "notice: the fast engine is not available (no C compiler" in err
@@ -256,5 +257,5 @@ def test_a_failing_compiler_falls_back_too(pa10, tmp_path, monkeypatch):
 def test_engine_option_is_validated():
     from pa10_tuning.errors import InputError
 
-    with pytest.raises(InputError, match="engine = 'turbo': expected fast"):
+    with pytest.raises(InputError, match="engine = 'turbo': expected compiled .*, fast .* or reference"):
         SimulationOptions(engine="turbo")
