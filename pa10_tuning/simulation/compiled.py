@@ -70,7 +70,7 @@ import pinocchio as pin
 from ..emulator import AxisReply, CabinetState, ControlReply, EmulatorError, Scaling, protocol
 from ..robot import Robot
 from ..runtime import TwoLoopController, reply_alarm
-from .build import build_library, library_key, work_sizes
+from .build import build_library, compiler, library_key, work_sizes
 from .casadi_dynamics import UnsupportedModel, chain_structure
 from .casadi_kinematics import kinematics_function
 from .fast import parameter_count, tick_function
@@ -172,7 +172,7 @@ def twin_key(robot: Robot) -> str:
     placements = np.array([p.homogeneous for p in model.jointPlacements]).tobytes()
     tip = (int(frame.parentJoint), np.asarray(frame.placement.homogeneous).tobytes())
     fingerprint = (names, tuple(model.parents), placements, np.asarray(model.gravity.vector).tobytes(), tip,
-                   tuple(robot.task_rows))  # fmt: skip
+                   tuple(robot.task_rows), compiler())  # fmt: skip
     cacheable = set(names[1:]) <= _ALIGNED_JOINTS
     key = _KEYS.get(fingerprint) if cacheable else None
     if key is None:
