@@ -1,18 +1,21 @@
-"""Benchmark of the simulator: Case B on the default task, both engines against a bare loop of the same dynamics.
+"""Benchmark of the simulator: Case B on the default task, the three engines against a bare loop of the same dynamics.
 
     python bench/bench_sim.py [--duration-s 20] [--repeat 3]
 
 Prints, from one run (each figure the best of ``--repeat`` runs, all interleaved so that a change of machine
 speed hits them alike), simulated seconds per wall second of:
 
-* :func:`pa10_tuning.simulation.simulate` with ``engine="fast"``: RMRC at 10 ms exchanging encoded ARCNET
-  frames with the emulated cabinet, the drives' velocity PI and the rigid-body plant at the 400 µs tick in one
-  compiled call per frame;
+* :func:`pa10_tuning.simulation.simulate` with ``engine="compiled"`` (the default): the whole session in one
+  native call, the RMRC at 10 ms, the cabinet, the counts on the wire, the drives' velocity PI and the
+  rigid-body plant at the 400 µs tick;
+* the same with ``engine="fast"``: the session, controller, codec and cabinet in Python, the drives and the
+  plant in one compiled call per frame;
 * the same with ``engine="reference"``: drives and Pinocchio's ABA in Python at every tick (the oracle);
-* a bare loop that integrates the same Pinocchio dynamics with the same velocity PI and the same RMRC law,
-  without frames, cabinet, drives' modes or logging;
+* a bare loop that integrates the same Pinocchio dynamics with the same velocity PI and the same RMRC law in
+  Python, without frames, cabinet, drives' modes or logging;
 
-and the ratios fast / bare and fast / reference. One core: the simulation is single-threaded.
+and the ratios to the compiled engine. One core: the simulation is single-threaded. The issue's target: the
+compiled engine at >= 200 simulated s per wall s and >= 8x the reference in the same run.
 """
 
 from __future__ import annotations
@@ -115,25 +118,31 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="runs of each; the best is reported (default 3)")
     args = parser.parse_args()
 
-    toolkit(0.1, "fast")  # compile (or load) the tick library before timing
-    fast, reference, bare = 0.0, 0.0, 0.0
+    toolkit(0.1, "compiled")  # compile (or load) the libraries before timing
+    toolkit(0.1, "fast")
+    compiled, fast, reference, bare = 0.0, 0.0, 0.0, 0.0
+    parts: dict[str, float] = {}
     for _ in range(args.repeat):
+        rate, compiled_ended = toolkit(args.duration_s, "compiled")
+        compiled = max(compiled, rate)
         rate, fast_ended = toolkit(args.duration_s, "fast")
         fast = max(fast, rate)
         rate, reference_ended = toolkit(args.duration_s, "reference")
         reference = max(reference, rate)
         bare = max(bare, bare_loop(args.duration_s))
+        for name, value in frame_breakdown(min(args.duration_s, 10.0)).items():  # the least of each part
+            parts[name] = min(parts.get(name, value), value)
     print(f"Case B, {args.duration_s:g} s of the default task, drive tick 400 us, frames every 10 ms,")
     print(f"best of {args.repeat} interleaved runs each, one core")
-    print(f"toolkit simulate, fast engine (compiled ticks) : {fast:8.1f} simulated s per wall s ({fast_ended})")
-    print(
-        f"toolkit simulate, reference engine (Python)   : {reference:8.1f} simulated s per wall s",
-        f"({reference_ended})",
-    )
-    print(f"bare loop of the same dynamics and laws        : {bare:8.1f} simulated s per wall s")
-    print(f"ratio fast / bare                              : {fast / bare:8.2f}")
-    print(f"ratio fast / reference                         : {fast / reference:8.2f}")
-    parts = frame_breakdown(min(args.duration_s, 10.0))
+    print(f"simulate, compiled engine (the whole loop)  : {compiled:8.1f} simulated s per wall s ({compiled_ended})")
+    print(f"simulate, fast engine (compiled ticks)      : {fast:8.1f} simulated s per wall s ({fast_ended})")
+    print(f"simulate, reference engine (Python)         : {reference:8.1f} simulated s per wall s ({reference_ended})")
+    print(f"bare Python loop of the same dynamics, laws : {bare:8.1f} simulated s per wall s")
+    print(f"ratio compiled / reference                  : {compiled / reference:8.2f}  (target >= 8)")
+    print(f"ratio compiled / fast                       : {compiled / fast:8.2f}")
+    print(f"ratio compiled / bare                       : {compiled / bare:8.2f}")
+    print(f"ratio fast / reference                      : {fast / reference:8.2f}")
+    print(f"compiled engine: {1e6 / (100 * compiled):.1f} us per 10 ms frame (target: >= 200 simulated s per wall s)")
     print(f"per frame of the fast path ({1e6 / (100 * fast):.0f} us in all, 10 ms simulated each):")
     for name, value in parts.items():
         print(f"  {name:45s}: {value:7.1f} us")

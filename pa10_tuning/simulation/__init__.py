@@ -2,11 +2,16 @@
 
 * :mod:`.simulate`: Cases A and B against the cabinet, the continuous-time ideal mode, run summaries;
 * :mod:`.plant`: the Pinocchio rigid-body plant (the reference mechanics);
-* :mod:`.engines`: the tick engines between frames, ``fast`` (compiled) and ``reference`` (Python);
-* :mod:`.fast`, :mod:`.casadi_dynamics`: the compiled engine and the casadi dynamics it is generated from.
+* :mod:`.engines`: the three engines, ``compiled`` (the default), ``fast`` and ``reference`` (the oracle);
+* :mod:`.compiled` (with ``twin.c``): the compiled twin of the whole loop, one native call per run;
+* :mod:`.fast`: the compiled tick engine, drives and plant between Python frames;
+* :mod:`.casadi_dynamics`, :mod:`.casadi_kinematics`: the casadi expressions the C code is generated from;
+* :mod:`.schedule`: a run's random streams and, drawn ahead, its frame schedule;
+* :mod:`.build`: compiling and caching the C libraries;
+* :mod:`.summary`: what a run's summary says, and what makes it a failure.
 """
 
-from .engines import ENGINES, EngineName, check_engine, make_engine
+from .engines import DEFAULT_ENGINE, ENGINES, EngineName, check_engine, choose_engine, make_engine
 from .plant import RigidBodyPlant
 from .simulate import (
     RUN_FILES,
@@ -21,6 +26,7 @@ from .simulate import (
 )
 
 __all__ = [
+    "DEFAULT_ENGINE",
     "ENGINES",
     "RUN_FILES",
     "EngineName",
@@ -29,6 +35,7 @@ __all__ = [
     "SimulationOptions",
     "SimulationResult",
     "check_engine",
+    "choose_engine",
     "format_summary",
     "load_log",
     "make_engine",

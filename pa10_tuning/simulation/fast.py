@@ -4,9 +4,10 @@ Why this mechanism (measured on the 2-core development machine, PA10-7CE, one 10
 
 * the reference engine (Python: the drives' numpy PI, ``pinocchio.aba`` per tick) costs about 1.3 ms per
   frame, most of it Python and numpy call overhead around a 1 µs C++ ABA;
-* the same tick as a casadi expression (:mod:`.casadi_dynamics`, ~4300 operations with common
-  subexpressions eliminated), generated as C by casadi and compiled with the system's C compiler, costs
-  about 2 µs per tick; a 25-tick loop in one ``ctypes`` call costs about 55 µs per frame, 25 times less;
+* the same tick as a casadi expression (:mod:`.casadi_dynamics`, about 2500 operations with common
+  subexpressions eliminated, 3100 with Coulomb friction), generated as C by casadi and compiled with the
+  system's C compiler, costs about 1.5 µs per tick (2 µs with Coulomb friction); a 25-tick loop in one
+  ``ctypes`` call costs about 40-70 µs per frame, 20 times less;
 * calling casadi ``Function`` objects from Python instead (virtual machine or compiled, through casadi's own
   argument conversion) costs 0.3-1.5 ms per call, no better than the reference, so the loop over ticks is
   a small C function beside the generated code and is called through ``ctypes`` with preallocated buffers.
@@ -19,9 +20,9 @@ no fused multiply-add changes the rounding.
 
 The link inertias and armature are inputs of the compiled function, not constants: the campaign's perturbed
 models reuse one library. Libraries are cached on disk by a hash of the kinematic structure, the generator's
-source and the compiler (``$PA10_TUNING_CACHE_DIR``, else ``$XDG_CACHE_HOME/pa10_tuning``, else
-``~/.cache/pa10_tuning``). Without a working C compiler (``$CC``, else ``cc``), :func:`load_tick_library`
-returns None with the reason, and the simulator runs the reference engine with a one-line notice.
+source and the compiler (:mod:`.build`). Without a working C compiler (``$CC``, else ``cc``),
+:func:`load_tick_library` returns None with the reason, and the simulator runs the reference engine with a
+one-line notice. The compiled twin of the whole loop (:mod:`.compiled`) runs the same generated tick.
 """
 
 from __future__ import annotations
