@@ -270,3 +270,25 @@ def test_cli_simulate_runs_the_compiled_engine_by_default_and_takes_the_others(t
     assert main([*base, "--out", str(tmp_path / "bad"), "--engine", "turbo"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "invalid choice: 'turbo'" in err and "compiled" in err
+
+
+def test_rare_endings_are_worded_as_the_python_path_words_them(pa10, line_task):
+    # A start at the stretched arm (J loses rank): the RMRC's Cholesky solve fails at the first frame.
+    singular = dataclasses.replace(line_task, start_configuration_rad=np.zeros(7))
+    options = SimulationOptions(case="B", duration_s=1.0)
+    gains = load_gains("paper_case_b")
+    twin, reference = (run(pa10, gains, singular, options, engine) for engine in ("compiled", "reference"))
+    assert "singular configuration, no RMRC reference: J Jᵀ is not positive definite" in twin.summary["ended"]
+    assert_same_summary(twin.summary, reference.summary)
+    assert_same_wire(twin.wire, reference.wire)
+    # Joint limits so wide that the diverging chapter Case A runs until its state is not finite: the reply cannot
+    # be encoded (the codec's InvalidField, a link error). Chaotic by then, so compared with the same ticks.
+    wide = dataclasses.replace(pa10, lower_limit_rad=np.full(7, -1e12), upper_limit_rad=np.full(7, 1e12))
+    options = SimulationOptions(case="A", duration_s=12.0)
+    twin, fast = (run(wide, load_gains("paper_case_a"), line_task, options, e) for e in ("compiled", "fast"))
+    assert twin.summary["ended"].startswith("link error at t = ") and "expected finite numbers" in twin.summary["ended"]
+    assert twin.summary["frames"]["frames_received"] == twin.summary["frames"]["replies_sent"] + 1  # no reply
+    assert_same_wire(twin.wire, fast.wire)
+    # ξ integrates the RMRC's round-off over 1000 frames of speeds at the wire's limit (|ξ| ~ 1e6): 1e-6 here.
+    assert_same_summary(twin.summary, fast.summary, rtol=1e-6)
+    assert_same_logs(twin.log, fast.log, rtol=1e-6)
