@@ -191,3 +191,23 @@ def test_clopper_pearson_matches_the_exact_interval(successes, trials, low, high
     # Reference values: the exact binomial interval (R's binom.test, 95 %), to 5 digits.
     got = clopper_pearson(successes, trials)
     assert got == pytest.approx((low, high), abs=1e-5)
+
+
+def test_dask_tasks_group_short_chunks_and_keep_every_worker_busy(pa10):
+    # A task carries at least TASK_SIMULATED_S_MIN simulated seconds when the chunks allow (Dask's overhead is
+    # about 1 ms per task; a compiled 20 s run about 0.1 s), but each worker keeps at least four tasks.
+    from pa10_tuning.campaign import TASK_SIMULATED_S_MIN, TASKS_PER_WORKER_MIN, task_groups
+
+    def groups(runs, duration, chunk, workers):
+        spec = CampaignSpec(runs=runs, case="B", duration_s=duration, chunk_size=chunk)
+        inputs = CampaignInputs(pa10, load_gains("paper_case_b"), load_task("paper_line"),
+                                load_uncertainty("pa10_default"), spec)  # fmt: skip
+        grouped = task_groups(inputs, spec.chunks, workers)
+        assert [c for group in grouped for c in group] == spec.chunks  # every chunk once, in order, none split
+        return [len(group) for group in grouped]
+
+    assert groups(1000, 20.0, 10, 2) == [1] * 100  # 200 simulated s per chunk already
+    assert groups(1000, 1.0, 10, 2) == [3] * 33 + [1]  # 10 s per chunk: three to a task
+    assert 3 * 10 * 1.0 >= TASK_SIMULATED_S_MIN
+    assert groups(20, 0.5, 3, 2) == [1] * 7  # too few chunks to group: 7 < 4 tasks x 2 workers
+    assert len(groups(400, 0.5, 1, 4)) >= TASKS_PER_WORKER_MIN * 4
