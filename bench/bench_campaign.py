@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pa10_tuning.campaign import (
     CampaignInputs,
     CampaignSpec,
+    local_cluster,
     read_table,
     run_campaign,
     run_campaign_serially,
@@ -63,10 +64,10 @@ def main() -> None:
         run_campaign_serially(baseline, Path(folder) / "serial")
         single = args.baseline_runs / (time.perf_counter() - started)
 
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client
 
         started = time.perf_counter()
-        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, dashboard_address=None, silence_logs=40)
+        cluster = local_cluster(args.workers)  # the campaign's own local cluster
         client = Client(cluster)
         client.run(lambda: __import__("pa10_tuning.simulation"))  # workers import the toolkit before timing
         startup = time.perf_counter() - started

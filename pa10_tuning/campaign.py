@@ -422,18 +422,35 @@ class CampaignProgress:
     started: float = field(default_factory=time.perf_counter)
 
 
+#: Dask settings of the local cluster's workers. The workers' statistical profiler (a stack sample every 10 ms on
+#: each worker's event loop) took a quarter of the throughput when two workers filled the two cores (measured:
+#: 130 ms per compiled 20 s run against 102 ms without it, and 101 ms in one process without Dask); a campaign
+#: does not read the profiles.
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
+def local_cluster(workers: int | None = None) -> Any:
+    """A ``dask.distributed.LocalCluster`` of ``workers`` single-threaded processes (default one per core), with
+    :data:`LOCAL_WORKER_CONFIG`."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies hand the config to their workers when they start them
+        return LocalCluster(
+            n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=40,
+        )  # fmt: skip
+
+
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler:
         try:
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError("scheduler", scheduler, f"the address of a running Dask scheduler ({exc})") from exc
-    count = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-    )
+    cluster = local_cluster(workers)
     return Client(cluster), cluster
 
 

@@ -26,25 +26,29 @@ same :func:`~.summary.summarise`. Where the session ends early, the twin reports
 Python words it with the Python path's own functions (:func:`~pa10_tuning.runtime.reply_alarm`, the codec's
 :class:`~pa10_tuning.emulator.InvalidField`), so the summary's ``ended`` reads the same.
 
-**Mechanism, and why** (measured on the 2-core development machine, Intel Xeon 2.6 GHz, gcc 12 ``-O2``; Case B
-on the default task, 20 s = 2001 frames and 50 025 drive ticks; the figures of ``bench/bench_sim.py``, with
-the other engineer's work sharing the machine):
+**Mechanism, and why** (measured on the 2-core development machine, Intel Xeon 2.6 GHz, gcc 12 ``-O2``, Case B on
+the default task: 20 s = 2001 frames and 50 025 drive ticks; ``bench/bench_sim.py``, with the other engineer's
+processes sharing the machine in most runs):
 
-* C beside the code casadi generates. casadi generates the tick (drives and articulated-body plant, about 2500
-  operations after common subexpressions: :mod:`.casadi_dynamics`) and the kinematics h(q), J(q) (about 310
-  operations: :mod:`.casadi_kinematics`); a hand-written loop (``twin.c``, about 450 lines) runs the frames:
-  the session, the cabinet's state machine, the codec's rounding, the controller with a 6x6 Cholesky solve.
-  One ``ctypes`` call per run; the per-frame Python that the fast engine keeps (codec, cabinet, controller,
-  logging: 270 µs of its 310 µs frame) is gone.
-* The tick dominates: about 1.5 µs, 25 per frame. Generating it from the articulated-body algorithm written by
-  blocks (the symmetric inertias' upper triangles only, Pinocchio's ``SE3actOn`` block formula, a reciprocal
-  pivot) and with the URDF's 2.2e-16 rotation entries taken as zeros took it from 4336 to 2545 operations and
-  from 2.4 to 1.5 µs; the frame's own C (RMRC, codec, cabinet) costs about 2 µs. A whole run takes about
-  80 ms: ≈ 250 simulated s per wall s, against ≈ 12 for the reference engine and ≈ 30 for the fast engine.
+* C beside the code casadi generates. casadi generates the tick (drives and articulated-body plant, 2545
+  operations after common subexpressions, :mod:`.casadi_dynamics`) and the kinematics h(q), J(q) (310
+  operations, :mod:`.casadi_kinematics`); a hand-written loop (``twin.c``) runs the frames: the session, the
+  cabinet's state machine, the codec's rounding, the controller with a 6x6 Cholesky solve. One ``ctypes``
+  call per run. The Python that the fast engine runs per frame (codec, cabinet, controller, logging: about
+  250 of its 290-380 µs frame) is gone.
+* The ticks dominate: 0.9-1.7 µs each (the spread is the machine's load), 25 per frame. Writing the
+  articulated-body algorithm by blocks (the symmetric inertias' upper triangles, Pinocchio's ``SE3actOn``
+  formula, a reciprocal pivot) and taking the URDF's 2.2e-16 rotation entries as zeros took the generated tick
+  from 4336 to 2545 operations, and from 2.4 to 1.5 µs in the same conditions. The frame's own C (RMRC with the
+  Cholesky solve, codec, cabinet, logging) costs 2.2 µs (the twin run with no ticks between its frames).
+* A whole run takes 55-95 ms: 210-380 simulated s per wall s across runs, against 5.5-10.5 for the reference
+  engine and 23-39 for the fast engine measured in the same runs (28-51 times the reference).
 * Rejected: casadi ``mapaccum`` over frames (the frame is not a casadi expression: the state machine, the
   rounding to counts, early ends and lost frames are control flow, and a casadi ``Function`` call from Python
-  costs 0.3-1.5 ms, :mod:`.fast`); numba (a new dependency and a JIT that would recompile the loop per process
-  on every Dask worker, for code that C expresses as directly; the tick would still be casadi's).
+  costs 0.3-1.5 ms, :mod:`.fast`); numba (a new dependency and a JIT compiled again in every process, every
+  Dask worker included, for a loop that C states as directly; the tick would still be casadi's); ``-O3`` and
+  ``-march=native`` (no gain measured beyond the noise; a cached library must run on any machine that shares
+  the cache).
 
 The library holds the tick and kinematics of one kinematic structure (and tip frame and task rows); the link
 inertias, friction, gains and task are inputs, so the campaign's perturbed arms reuse it. It is compiled on
