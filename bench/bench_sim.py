@@ -21,6 +21,7 @@ compiled engine at >= 200 simulated s per wall s and >= 8x the reference in the 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -122,16 +123,18 @@ def main() -> None:
     toolkit(0.1, "fast")
     compiled, fast, reference, bare = 0.0, 0.0, 0.0, 0.0
     parts: dict[str, float] = {}
+    parts_frame = math.inf  # the fast frame [µs] timed next to the breakdown of the repeat where it was least
     for _ in range(args.repeat):
         rate, compiled_ended = toolkit(args.duration_s, "compiled")
         compiled = max(compiled, rate)
-        rate, fast_ended = toolkit(args.duration_s, "fast")
+        breakdown = frame_breakdown(min(args.duration_s, 10.0))
+        rate, fast_ended = toolkit(args.duration_s, "fast")  # right after its breakdown: the same load
         fast = max(fast, rate)
+        if 1e4 / rate < parts_frame:
+            parts, parts_frame = breakdown, 1e4 / rate
         rate, reference_ended = toolkit(args.duration_s, "reference")
         reference = max(reference, rate)
         bare = max(bare, bare_loop(args.duration_s))
-        for name, value in frame_breakdown(min(args.duration_s, 10.0)).items():  # the least of each part
-            parts[name] = min(parts.get(name, value), value)
     print(f"Case B, {args.duration_s:g} s of the default task, drive tick 400 us, frames every 10 ms,")
     print(f"best of {args.repeat} interleaved runs each, one core")
     print(f"simulate, compiled engine (the whole loop)  : {compiled:8.1f} simulated s per wall s ({compiled_ended})")
@@ -143,10 +146,10 @@ def main() -> None:
     print(f"ratio compiled / bare                       : {compiled / bare:8.2f}")
     print(f"ratio fast / reference                      : {fast / reference:8.2f}")
     print(f"compiled engine: {1e6 / (100 * compiled):.1f} us per 10 ms frame (target: >= 200 simulated s per wall s)")
-    print(f"per frame of the fast path ({1e6 / (100 * fast):.0f} us in all, 10 ms simulated each):")
+    print(f"per frame of the fast path ({parts_frame:.0f} us in all, 10 ms simulated each; its parts timed apart):")
     for name, value in parts.items():
         print(f"  {name:45s}: {value:7.1f} us")
-    print(f"  {'logging, checks and the session loop':45s}: {1e6 / (100 * fast) - sum(parts.values()):7.1f} us")
+    print(f"  {'logging, checks and the session loop (the rest)':45s}: {parts_frame - sum(parts.values()):7.1f} us")
     print(f"  the bare loop's whole frame, for comparison  : {1e6 / (100 * bare):7.1f} us")
 
 
