@@ -41,8 +41,9 @@ processes sharing the machine in most runs):
   formula, a reciprocal pivot) and taking the URDF's 2.2e-16 rotation entries as zeros took the generated tick
   from 4336 to 2545 operations, and from 2.4 to 1.5 µs in the same conditions. The frame's own C (RMRC with the
   Cholesky solve, codec, cabinet, logging) costs 2.2 µs (the twin run with no ticks between its frames).
-* A whole run takes 55-95 ms: 210-380 simulated s per wall s across runs, against 5.5-10.5 for the reference
-  engine and 23-39 for the fast engine measured in the same runs (28-51 times the reference).
+* A whole run takes 55-95 ms: 346 simulated s per wall s in a run with no other process busy, against 8.5 for
+  the reference engine and 34.9 for the fast engine in the same run (40.6 and 9.9 times); 210-380 across runs
+  that mostly shared the machine (29-51 times the reference).
 * Rejected: casadi ``mapaccum`` over frames (the frame is not a casadi expression: the state machine, the
   rounding to counts, early ends and lost frames are control flow, and a casadi ``Function`` call from Python
   costs 0.3-1.5 ms, :mod:`.fast`); numba (a new dependency and a JIT compiled again in every process, every
