@@ -257,5 +257,5 @@ def test_a_failing_compiler_falls_back_too(pa10, tmp_path, monkeypatch):
 def test_engine_option_is_validated():
     from pa10_tuning.errors import InputError
 
-    with pytest.raises(InputError, match="engine = 'turbo': expected compiled .*, fast .* or reference"):
+    with pytest.raises(InputError, match=r"engine = 'turbo': expected compiled .*, fast .* or reference"):
         SimulationOptions(engine="turbo")
