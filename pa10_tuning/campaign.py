@@ -8,18 +8,20 @@ RMS and peak errors, the peak torque and saturation share, the frame statistics,
 whether it was a success (completed, no saturation, no limit cycle, speeds within limits; see
 :mod:`pa10_tuning.simulation.summary`).
 
-Runs are grouped in fixed chunks (the chunking is part of the campaign's identity, not of the cluster), each
-chunk a Dask task. The client writes each chunk's rows as they arrive, as one Parquet file, atomically
-(``chunks/chunk_000012.parquet``), so that:
+Runs are grouped in fixed chunks (the chunking is part of the campaign's identity, not of the cluster). A Dask
+task runs one chunk, or several consecutive ones when a chunk is short (:func:`task_groups`: each task carries
+at least :data:`TASK_SIMULATED_S_MIN` of simulated time, about 0.1 s of work with the compiled engine against
+Dask's millisecond per task, while every worker still gets several tasks). The client writes each chunk's
+rows as they arrive, as one Parquet file, atomically (``chunks/chunk_000012.parquet``), so that:
 
 * the same seed gives the same table whatever the number of workers or the order the chunks finish in;
 * ``resume`` after a kill (even ``kill -9``) runs only the chunks without a file;
 * a remote cluster (``scheduler="tcp://host:port"``) runs the very same code: the robot, gains, task and
   uncertainty travel to the workers as objects, so only ``pa10_tuning`` itself must be installed there.
 
-The summary gives the success rate with its Clopper–Pearson 95 % interval, quantiles of the errors, and the
-worst runs with their parameters; each is re-runnable alone (``pa10-tune simulate --campaign DIR
---campaign-row K``).
+The summary (:mod:`pa10_tuning.campaign_summary`) gives the success rate with its Clopper–Pearson 95 % interval,
+quantiles of the errors, and the worst runs with their parameters; each is re-runnable alone
+(``pa10-tune simulate --campaign DIR --campaign-row K``).
 """
 
 from __future__ import annotations
@@ -29,27 +31,34 @@ import json
 import math
 import os
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .campaign_summary import (  # noqa: F401  (the campaign's summary, re-exported)
+    WORST_RUNS,
+    clopper_pearson,
+    failure_reasons,
+    format_campaign,
+    summarise_campaign,
+    worst_runs,
+)
 from .errors import InputError, ToolkitError
 from .fileio import is_temporary, jsonable, remove_stale_temporaries, write_atomic, write_json_atomic
 from .gains import GainSet
 from .robot import Robot, names_robot
 from .simulation import SimulationOptions, SimulationResult, check_engine, simulate
+from .simulation.engines import DEFAULT_ENGINE
 from .task import Task, check_duration
 from .uncertainty import Perturbation, UncertaintyModel
 
 CAMPAIGN_SCHEMA = "pa10_tuning.campaign"
 CAMPAIGN_SCHEMA_VERSION = 1
-#: Default number of runs per chunk (one Dask task, one Parquet file).
+#: Default number of runs per chunk (one Parquet file; a Dask task runs one chunk or more, :func:`task_groups`).
 DEFAULT_CHUNK_SIZE = 10
-#: Worst runs listed in the summary.
-WORST_RUNS = 5
 #: What a campaign folder receives: files, and folders (the chunks; the worst run's log).
 CAMPAIGN_FILES = ("campaign.json", "runs.parquet", "summary.json")
 CAMPAIGN_FOLDERS = ("chunks", "worst")
@@ -69,7 +78,8 @@ class CampaignSpec:
         duration_s: Simulated time per run [s]; None for the task's duration.
         seed: Campaign seed; run i draws from ``numpy.random.SeedSequence([seed, i])``.
         chunk_size: Runs per chunk.
-        engine: Tick engine (``fast`` or ``reference``); it does not change the numbers (to round-off).
+        engine: Simulation engine (``compiled``, the default, ``fast`` or ``reference``); it does not change
+            the numbers (to round-off: the compiled twin gives the reference's wire counts).
     """
 
     runs: int
@@ -77,7 +87,7 @@ class CampaignSpec:
     duration_s: float | None = None
     seed: int = 0
     chunk_size: int = DEFAULT_CHUNK_SIZE
-    engine: str = "fast"
+    engine: str = DEFAULT_ENGINE
 
     def __post_init__(self) -> None:
         if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
@@ -229,8 +239,41 @@ def run_row(inputs: CampaignInputs, index: int) -> dict[str, Any]:
 
 
 def run_chunk(inputs: CampaignInputs, indices: Sequence[int]) -> list[dict[str, Any]]:
-    """The rows of the runs ``indices`` (one Dask task)."""
+    """The rows of the runs ``indices`` (one chunk)."""
     return [run_row(inputs, int(i)) for i in indices]
+
+
+def run_chunks(
+    inputs: CampaignInputs, chunks: Sequence[tuple[int, Sequence[int]]]
+) -> list[tuple[int, list[dict[str, Any]]]]:
+    """``(chunk index, rows)`` of consecutive chunks (one Dask task)."""
+    return [(index, run_chunk(inputs, runs)) for index, runs in chunks]
+
+
+#: Least simulated time a Dask task carries [s] when the chunks allow: about 0.1 s of work with the compiled
+#: engine (≈ 250 simulated s per wall s), a hundred times Dask's overhead per task (≈ 1 ms).
+TASK_SIMULATED_S_MIN = 30.0
+#: Tasks per worker below which chunks are not grouped (the last tasks must not leave workers idle for long).
+TASKS_PER_WORKER_MIN = 4
+
+
+def task_groups(
+    inputs: CampaignInputs, chunks: Sequence[tuple[int, range]], workers: int
+) -> list[list[tuple[int, range]]]:
+    """The chunks to run, grouped into Dask tasks: consecutive chunks until a task carries
+    :data:`TASK_SIMULATED_S_MIN`, but never so few tasks that a worker gets fewer than
+    :data:`TASKS_PER_WORKER_MIN` (a chunk is never split: it is the unit of the files and of resume).
+
+    Args:
+        inputs: The campaign (its spec's chunk size and duration).
+        chunks: ``(chunk index, run indices)`` still to run.
+        workers: Workers of the cluster.
+    """
+    duration = inputs.spec.duration_s or inputs.task.duration_s
+    per_chunk_s = inputs.spec.chunk_size * duration
+    size = max(1, math.ceil(TASK_SIMULATED_S_MIN / per_chunk_s))
+    size = max(1, min(size, len(chunks) // (TASKS_PER_WORKER_MIN * max(1, workers))))
+    return [list(chunks[start : start + size]) for start in range(0, len(chunks), size)]
 
 
 # --- Files -------------------------------------------------------------------------------------------------------
@@ -379,18 +422,35 @@ class CampaignProgress:
     started: float = field(default_factory=time.perf_counter)
 
 
+#: Dask settings of the local cluster's workers. The workers' statistical profiler (a stack sample every 10 ms on
+#: each worker's event loop) took a quarter of the throughput when two workers filled the two cores (measured:
+#: 130 ms per compiled 20 s run against 102 ms without it, and 101 ms in one process without Dask); a campaign
+#: does not read the profiles.
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
+def local_cluster(workers: int | None = None) -> Any:
+    """A ``dask.distributed.LocalCluster`` of ``workers`` single-threaded processes (default one per core), with
+    :data:`LOCAL_WORKER_CONFIG`."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies hand the config to their workers when they start them
+        return LocalCluster(
+            n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=40,
+        )  # fmt: skip
+
+
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler:
         try:
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError("scheduler", scheduler, f"the address of a running Dask scheduler ({exc})") from exc
-    count = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-    )
+    cluster = local_cluster(workers)
     return Client(cluster), cluster
 
 
@@ -431,14 +491,15 @@ def run_campaign(
         client, cluster = _client(scheduler, workers)
         try:
             shipped = client.scatter(inputs, broadcast=True)
-            futures = [client.submit(run_chunk, shipped, list(runs), pure=False) for _, runs in todo]
-            index_of = {future.key: index for future, (index, _) in zip(futures, todo, strict=True)}
+            groups = task_groups(inputs, todo, sum(client.nthreads().values()))
+            payloads = [[(index, list(runs)) for index, runs in group] for group in groups]
+            futures = [client.submit(run_chunks, shipped, payload, pure=False) for payload in payloads]
             for future in as_completed(futures):
-                rows = future.result()
-                write_chunk(_chunk_path(folder, index_of[future.key]), rows, columns)
-                counts.runs += len(rows)
-                counts.failures += sum(1 for row in rows if not row["success"])
-                bar.update(len(rows))
+                for index, rows in future.result():
+                    write_chunk(_chunk_path(folder, index), rows, columns)
+                    counts.runs += len(rows)
+                    counts.failures += sum(1 for row in rows if not row["success"])
+                    bar.update(len(rows))
                 bar.set_postfix(failures=counts.failures)
         finally:
             client.close()
@@ -449,10 +510,13 @@ def run_campaign(
 
 
 def _warm_compiled_engine(inputs: CampaignInputs) -> None:
-    """Compile (or load) the tick library once in the client, so local workers find it in the cache."""
-    if inputs.spec.engine == "fast":
-        from .simulation.engines import make_engine
+    """Compile (or load) the engine's library once in the client, so local workers find it in the cache (and the
+    notice of a fallback is printed once, here)."""
+    from .simulation.engines import choose_engine, make_engine
 
+    if inputs.spec.engine == "compiled":
+        choose_engine("compiled", inputs.robot)
+    elif inputs.spec.engine == "fast":
         make_engine("fast", inputs.robot.model)
 
 
@@ -465,129 +529,6 @@ def run_campaign_serially(inputs: CampaignInputs, out_dir: str | Path, resume: b
         if index not in done:
             write_chunk(_chunk_path(folder, index), run_chunk(inputs, list(runs)), columns)
     return finish_campaign(folder, inputs)
-
-
-# --- Summary -----------------------------------------------------------------------------------------------------
-
-
-def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
-    """The exact (Clopper–Pearson) two-sided interval of a binomial proportion."""
-    from scipy.stats import beta
-
-    alpha = 1.0 - confidence
-    low = 0.0 if successes == 0 else float(beta.ppf(alpha / 2, successes, trials - successes + 1))
-    high = 1.0 if successes == trials else float(beta.ppf(1 - alpha / 2, successes + 1, trials - successes))
-    return low, high
-
-
-def _quantiles(values: np.ndarray) -> dict[str, float | None]:
-    finite = values[np.isfinite(values)]
-    if finite.size == 0:
-        return {"p05": None, "p50": None, "p95": None, "max": None, "count": 0}
-    p05, p50, p95 = np.quantile(finite, [0.05, 0.5, 0.95])
-    return {
-        "p05": float(p05), "p50": float(p50), "p95": float(p95), "max": float(finite.max()), "count": int(finite.size)
-    }  # fmt: skip
-
-
-def _float_column(table: Mapping[str, np.ndarray], name: str) -> np.ndarray:
-    return np.array([np.nan if v is None else float(v) for v in table[name]], dtype=float)
-
-
-def worst_runs(table: Mapping[str, np.ndarray], count: int = WORST_RUNS) -> list[int]:
-    """Row indices of the worst runs: failures first (earliest end first), then the largest RMS(p̃)."""
-    success = table["success"].astype(bool)
-    rms = _float_column(table, "rms_position_error_mm")
-    simulated = _float_column(table, "simulated_s")
-    order = sorted(
-        range(success.size),
-        key=lambda i: (bool(success[i]), simulated[i] if not success[i] else 0.0, -np.nan_to_num(rms[i], nan=np.inf)),
-    )
-    return order[:count]
-
-
-def summarise_campaign(table: Mapping[str, np.ndarray], manifest: Mapping[str, Any]) -> dict[str, Any]:
-    """Success rate with its Clopper–Pearson 95 % interval, error quantiles, failure reasons, worst runs."""
-    n = int(table["run"].size)
-    success = table["success"].astype(bool)
-    k = int(success.sum())
-    low, high = clopper_pearson(k, n)
-    reasons: dict[str, int] = {}
-    for ended, flags, ok in zip(table["ended"], table["flags"], success, strict=True):
-        if ok:
-            continue
-        for reason in failure_reasons(str(ended), str(flags or "")):
-            reasons[reason] = reasons.get(reason, 0) + 1
-    worst = []
-    for i in worst_runs(table):
-        worst.append(
-            {
-                "row": i,
-                "run": int(table["run"][i]),
-                "success": bool(success[i]),
-                "ended": str(table["ended"][i]),
-                "flags": str(table["flags"][i]),
-                "rms_position_error_mm": _none(table["rms_position_error_mm"][i]),
-                "peak_position_error_mm": _none(table["peak_position_error_mm"][i]),
-                "payload_mass_kg": float(table["payload_mass_kg"][i]),
-                "mass_scale": [float(table[f"mass_scale_{j}"][i]) for j in _joint_numbers(table, "mass_scale_")],
-                "rerun": f"pa10-tune simulate --campaign DIR --campaign-row {i}",
-            }
-        )
-    spec = manifest["spec"]
-    return {
-        "schema": "pa10_tuning.campaign_summary",
-        "campaign_id": manifest["campaign_id"],
-        "runs": n,
-        "case": spec["case"],
-        "duration_s": spec["duration_s"],
-        "seed": spec["seed"],
-        "gains": manifest["gains"]["name"],
-        "task": manifest["task"]["name"],
-        "uncertainty": manifest["uncertainty"]["name"],
-        "successes": k,
-        "success_rate": k / n,
-        "success_rate_ci95": [low, high],
-        "success_definition": (
-            "completed the duration with no torque saturation in more than 1 % of frames, no joint speed beyond "
-            "its limit or at the reply's encoding limit, and no limit cycle (pa10_tuning.simulation.summary)"
-        ),
-        "failure_reasons": reasons,
-        "quantiles": {
-            name: _quantiles(_float_column(table, name))
-            for name in (
-                "rms_position_error_mm",
-                "rms_orientation_error_rad",
-                "peak_position_error_mm",
-                "peak_orientation_error_rad",
-                "peak_torque_share_of_limit",
-                "torque_saturation_share",
-            )
-        },
-        "worst_runs": worst,
-        "wall_time_s_total": float(np.nansum(_float_column(table, "wall_time_s"))),
-    }
-
-
-def failure_reasons(ended: str, flags: str) -> list[str]:
-    """Why a run failed, without its instants and amounts, so that runs failing alike count together."""
-    import re
-
-    if ended != "completed":
-        reason = re.sub(r" at t = [-0-9.e+]+ s", "", ended)
-        return [re.sub(r"\(status 0x[0-9A-F]+, ", "(", reason)]
-    return [re.split(r" in [0-9.]+ %| on joint|: velocity", flag)[0].strip() for flag in flags.split("; ") if flag]
-
-
-def _none(value: Any) -> float | None:
-    return None if value is None or (isinstance(value, float) and not math.isfinite(value)) else float(value)
-
-
-def _joint_numbers(table: Mapping[str, np.ndarray], prefix: str) -> Iterator[int]:
-    j = 1
-    while f"{prefix}{j}" in table:
-        yield j
-        j += 1
 
 
 def finish_campaign(folder: Path, inputs: CampaignInputs) -> dict[str, Any]:
@@ -623,7 +564,7 @@ def rerun(
     """Simulate row ``row`` of a campaign table again, with its logs (the perturbation from its columns).
 
     Args:
-        engine: The tick engine (default the campaign's); the numbers are the same to round-off.
+        engine: The simulation engine (default the campaign's); the numbers are the same to round-off.
     """
     if engine is not None and engine != inputs.spec.engine:
         from dataclasses import replace
@@ -672,30 +613,3 @@ def load_campaign(folder: str | Path) -> tuple[CampaignInputs, dict[str, np.ndar
             f" (id {manifest['campaign_id']}): the rows cannot be re-run as they were"
         )
     return inputs, read_table(folder)
-
-
-def format_campaign(summary: Mapping[str, Any]) -> str:
-    """Plain-text campaign summary."""
-    low, high = summary["success_rate_ci95"]
-    q = summary["quantiles"]["rms_position_error_mm"]
-    peak = summary["quantiles"]["peak_position_error_mm"]
-    lines = [
-        f"Campaign {summary['campaign_id']}: {summary['runs']} runs of {summary['gains']} (case {summary['case']})"
-        f" on {summary['task']} with uncertainty {summary['uncertainty']}, seed {summary['seed']}",
-        f"  success: {summary['successes']}/{summary['runs']} = {100 * summary['success_rate']:.1f} %"
-        f" (Clopper-Pearson 95 %: {100 * low:.1f}-{100 * high:.1f} %)",
-    ]
-    if q["count"]:
-        lines.append(
-            f"  RMS(p̃) [mm]: median {q['p50']:.3g}, 95 % {q['p95']:.3g}, max {q['max']:.3g};"
-            f" peak |p̃| [mm]: median {peak['p50']:.3g}, 95 % {peak['p95']:.3g}, max {peak['max']:.3g}"
-        )
-    for reason, count in summary["failure_reasons"].items():
-        lines.append(f"  failed: {count} x {reason}")
-    for worst in summary["worst_runs"][:3]:
-        lines.append(
-            f"  worst row {worst['row']}: {worst['ended']}{'; ' + worst['flags'] if worst['flags'] else ''};"
-            f" RMS(p̃) {worst['rms_position_error_mm']} mm; payload {worst['payload_mass_kg']:.2f} kg"
-            f" (re-run: {worst['rerun']})"
-        )
-    return "\n".join(lines)
