@@ -1,0 +1,91 @@
+"""The frozen-configuration sampled-data certificate (``pa10-tune verify``), docs/theory.md §15.
+
+Proposition 1 speaks of the continuous-time nonlinear loop and, on the PA10, certifies only absurd gains. This
+certificate is the one engineers use for the gains that run: the coupled, multi-input loop *as implemented* —
+the controller at its period with its one-frame computation delay, the drives at their tick with their PI
+(velocity mode) or torque hold (torque mode) and current-loop lag, the ZOH between them — linearised at frozen
+configurations q* and discretised exactly.
+
+The stages, one module each:
+
+* :mod:`.configurations`: the sampled configurations (D_q and the task's path), once per robot and task;
+* :mod:`.plant`: a :class:`FrozenPlant` per arm and configuration (what does not depend on the gains), built
+  once and kept in a :class:`PlantCache`;
+* :mod:`.loop`: ``FrozenPlant.close(gains)``, the closed loop per RMRC period and its breaking points;
+* :mod:`.frequency` and :mod:`.margins`: the exact loop-at-a-time and disk margins of every breaking point at
+  every configuration (:mod:`.scan`, the eigenvalue scan, is their oracle);
+* :mod:`.lyapunov`: one quadratic Lyapunov function over the path, cheapest route first;
+* :mod:`.prediction`: the predicted peak error;
+* :mod:`.verify`, :mod:`.verdict`, :mod:`.text`: the checks on one arm or every arm, what was checked where,
+  in words.
+
+What it does not cover: large errors and the velocity-dependent terms (Coriolis, ∂M/∂q) the linearisation
+drops, configurations between the samples, saturation, Coulomb friction, the wire's count quantisation, the
+drives' real gains. What it covers that Proposition 1 does not: sampling, the computation delay, the drives'
+dynamics, the coupling through M(q) and J(q), the gravity stiffness.
+"""
+
+from .configurations import ConfigurationSet, configuration_set, domain_configurations, task_path_configurations
+from .frequency import Sensitivity, sensitivity
+from .loop import BreakingPoint, FrozenLoop, close
+from .lyapunov import LyapunovHints, LyapunovResult, common_lyapunov, lyapunov_rates, screen_lyapunov, solve_lyapunov
+from .margins import Margins, disk_margins, loop_margins, uniform_gain_margin
+from .options import Case, Integration, VerifyOptions
+from .plant import FrozenPlant, PlantCache, PlantKey, build_plants, frozen_loop
+from .prediction import SETTLING_S, peak_error_bounds, predict, start_state, start_transient_peak
+from .scan import gain_interval, phase_margin_deg, scan_point, spectral_radius
+from .text import COVERS, DOES_NOT_COVER, format_linear_certificate
+from .verdict import ArmVerdicts, Check, Extreme, LinearCertificate
+from .verify import Screening, finish, screen, slowest_mode, verify, verify_arms
+
+__all__ = [
+    "COVERS",
+    "DOES_NOT_COVER",
+    "SETTLING_S",
+    "ArmVerdicts",
+    "BreakingPoint",
+    "Case",
+    "Check",
+    "ConfigurationSet",
+    "Extreme",
+    "FrozenLoop",
+    "FrozenPlant",
+    "Integration",
+    "LinearCertificate",
+    "LyapunovHints",
+    "LyapunovResult",
+    "Margins",
+    "PlantCache",
+    "PlantKey",
+    "Screening",
+    "Sensitivity",
+    "VerifyOptions",
+    "build_plants",
+    "close",
+    "common_lyapunov",
+    "configuration_set",
+    "disk_margins",
+    "domain_configurations",
+    "finish",
+    "format_linear_certificate",
+    "frozen_loop",
+    "gain_interval",
+    "loop_margins",
+    "lyapunov_rates",
+    "peak_error_bounds",
+    "phase_margin_deg",
+    "predict",
+    "scan_point",
+    "screen",
+    "screen_lyapunov",
+    "sensitivity",
+    "slowest_mode",
+    "solve_lyapunov",
+    "spectral_radius",
+    "start_state",
+    "start_transient_peak",
+    "task_path_configurations",
+    "uniform_gain_margin",
+    "verify",
+    "verify_arms",
+]

@@ -1,0 +1,199 @@
+"""The sensitivity of a breaking point on the unit circle, at many configurations at once (docs/theory.md §15.3).
+
+With all n channels of a breaking point opened, the MIMO return ratio is ``L(z) = −C (zI − A_open)⁻¹ B`` with
+``A_open = A − BC``. The opened loop is defective (the command delay and the integrators leave Jordan blocks:
+its eigenvector matrix has condition ~1e18), so no modal formula of L is used. Its inverse is: by the
+matrix-inversion lemma the sensitivity is
+
+    S(z) = (I + L(z))⁻¹ = I + C (zI − A)⁻¹ B,
+
+a transfer function of the *closed* loop A, which is stable and diagonalisable with a well-conditioned
+eigenvector matrix at every configuration checked (the condition is computed and bounded; a configuration
+above the bound uses the complex Schur form of A instead). Its modal form
+``S(z) = I + Σ_k R_k / (z − λ_k)`` is evaluated at any frequency by one matrix product, with its exact
+derivative, which serves every loop-at-a-time return ratio (``L_i = 1/S_ii − 1``, :mod:`.margins`) and the
+disk margin (σ̄ of S − I/2).
+
+Modes on the unit circle that no gain of the breaking point moves (the drive loop with the command held) have
+no residue in S; they are dropped, and their residues checked to be negligible.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg
+
+from .loop import BreakingPoint
+
+#: Eigenvector-matrix condition above which a configuration's response uses the Schur form.
+CONDITION_LIMIT = 1e10
+#: Distance from the unit circle [-] within which a mode of a marginal breaking point is structural.
+STRUCTURAL_TOLERANCE = 1e-9
+#: The smallest frequency of the grid [rad per sample].
+LOWEST_FREQUENCY = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Sensitivity:
+    """``S(z) = I + C (zI − A)⁻¹ B`` of one breaking point at K configurations, in modal form.
+
+    Attributes:
+        poles: Eigenvalues λ_k of A, (K, N) (structural modes set to 0 with zero residue).
+        left: C V, (K, n, N); right: V⁻¹ B, (K, N, n) (V the eigenvectors).
+        condition: The condition number of V per configuration (in the ∞-norm), (K,).
+        structural_residue: The largest residue of the dropped structural modes per configuration, (K,).
+        schur: Configurations (indices) evaluated through the complex Schur form instead, with their forms.
+        eigenvalues: All eigenvalues of A (the structural ones included), (K, N).
+    """
+
+    poles: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    condition: np.ndarray
+    structural_residue: np.ndarray
+    schur: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    eigenvalues: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.poles.shape[0])
+
+    @cached_property
+    def full_residues(self) -> np.ndarray:
+        """The residue matrices R_k of S, flattened, (K, N, n²)."""
+        K, N, n = self.right.shape
+        return np.einsum("kin,knj->knij", self.left, self.right).reshape(K, N, n * n)
+
+    def diagonal(self, omega: np.ndarray) -> np.ndarray:
+        """``S_ii(e^{jω})`` for ω [rad per sample] of shape (K, F): (K, F, n)."""
+        z = np.exp(1j * omega)
+        residues = self.left.transpose(0, 2, 1) * self.right  # (K, N, n): R_k,ii
+        values = 1.0 + (1.0 / (z[:, :, None] - self.poles[:, None, :])) @ residues
+        for k, form in self.schur.items():
+            values[k] = np.diagonal(_schur_response(form, z[k]), axis1=1, axis2=2)
+        return values
+
+    def full(self, omega: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """``S(e^{jω})`` for ω [rad per sample] of shape (R, F) at the configurations ``rows`` (default all):
+        (R, F, n, n)."""
+        rows = np.arange(self.count) if rows is None else np.asarray(rows)
+        z = np.exp(1j * omega)
+        N, n = self.right.shape[1:]
+        weights = 1.0 / (z[:, :, None] - self.poles[rows, None, :])  # (R, F, N)
+        residues = (
+            self.full_residues
+            if rows.size == self.count and np.array_equal(rows, np.arange(self.count))
+            else self.full_residues[rows]
+        )
+        if z.shape[1] == 1:  # one frequency per configuration: a batched product of vectors
+            product = np.einsum("kn,knm->km", weights[:, 0, :], residues)[:, None, :]
+        else:
+            product = weights @ residues
+        values = np.eye(n) + product.reshape(rows.size, z.shape[1], n, n)
+        for position, k in enumerate(rows):
+            if int(k) in self.schur:
+                values[position] = _schur_response(self.schur[int(k)], z[position])
+        return values
+
+    def channel_residues(self, rows: np.ndarray, channels: np.ndarray) -> np.ndarray:
+        """The residues of ``S_ii`` of configuration ``rows[r]``, channel ``channels[r]``, (R, N)."""
+        return self.left[rows, channels, :] * self.right[rows, :, channels]  # type: ignore[no-any-return]
+
+    def channel(
+        self, rows: np.ndarray, channels: np.ndarray, omega: np.ndarray, residues: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``S_ii(e^{jω})`` and ``dS_ii/dω`` of configuration ``rows[r]``, channel ``channels[r]`` at ``omega[r]``
+        (``residues``: :meth:`channel_residues` of the same rows and channels, when already computed)."""
+        z = np.exp(1j * omega)
+        residue = self.channel_residues(rows, channels) if residues is None else residues
+        inverse = 1.0 / (z[:, None] - self.poles[rows])
+        weighted = residue * inverse
+        value = 1.0 + np.sum(weighted, axis=1)
+        derivative = -1j * z * np.sum(weighted * inverse, axis=1)
+        for k, form in self.schur.items():
+            for r in np.nonzero(rows == k)[0]:
+                first, second = _schur_response(form, z[r : r + 1], derivative=True)
+                value[r] = first[0, channels[r], channels[r]]
+                derivative[r] = 1j * z[r] * second[0, channels[r], channels[r]]
+        return value, derivative
+
+    def significant_poles(self, count: int) -> np.ndarray:
+        """The ``count`` poles nearest the unit circle per configuration (those the grid refines around), (K, count)."""
+        order = np.argsort(np.abs(1.0 - np.abs(self.poles)), axis=1)[:, :count]
+        return np.take_along_axis(self.poles, order, axis=1)
+
+
+def sensitivity(points: Sequence[BreakingPoint]) -> Sensitivity:
+    """The modal form of S at every configuration (``points``: one breaking point per configuration, the same
+    name and size), the structural modes of marginal breaking points dropped."""
+    A = np.array([p.A for p in points])
+    B = np.array([p.B for p in points], dtype=complex)
+    C = np.array([p.C for p in points])
+    poles, vectors = np.linalg.eig(A)
+    schur: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    try:
+        inverse = np.linalg.inv(vectors)
+        condition = np.abs(vectors).sum(axis=1).max(axis=1) * np.abs(inverse).sum(axis=1).max(axis=1)
+    except np.linalg.LinAlgError:
+        inverse = np.zeros_like(vectors)
+        condition = np.full(len(points), np.inf)
+    right = inverse @ B
+    left = C @ vectors
+    structural = np.zeros(poles.shape, dtype=bool)
+    if points[0].marginal:
+        structural = np.abs(np.abs(poles) - 1.0) < STRUCTURAL_TOLERANCE
+    structural_residue = np.zeros(len(points))
+    if structural.any():
+        residue = np.abs(left.transpose(0, 2, 1)[:, :, :, None] * right[:, :, None, :])  # (K, N, n, n)
+        structural_residue = np.where(structural[:, :, None, None], residue, 0.0).max(axis=(1, 2, 3))
+    eigenvalues = poles
+    poles = np.where(structural, 0.0, poles)
+    left = np.where(structural[:, None, :], 0.0, left)
+    right = np.where(structural[:, :, None], 0.0, right)
+    for k in np.nonzero(~np.isfinite(condition) | (condition > CONDITION_LIMIT))[0]:
+        T, Q = scipy.linalg.schur(A[k].astype(complex), output="complex")
+        schur[int(k)] = (T, Q.conj().T @ B[k], C[k] @ Q)
+        left[k], right[k] = 0.0, 0.0
+    return Sensitivity(poles, left, right, condition, structural_residue, schur, eigenvalues)
+
+
+def _schur_response(
+    form: tuple[np.ndarray, np.ndarray, np.ndarray], z: np.ndarray, derivative: bool = False
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """``I + C (zI − A)⁻¹ B`` (and ``−C (zI − A)⁻² B``) from the complex Schur form ``A = Q T Qᴴ``: a
+    back-substitution vectorised over the frequencies, (F, n, n)."""
+    T, right, left = form  # T upper triangular (N, N), right = Qᴴ B (N, n), left = C Q (n, N)
+    N, n = right.shape
+
+    def solve(rhs: np.ndarray) -> np.ndarray:  # (zI − T) X = rhs, rhs (F, N, n)
+        X = np.zeros_like(rhs)
+        for k in range(N - 1, -1, -1):
+            accumulated = rhs[:, k, :] + np.einsum("j,fjm->fm", T[k, k + 1 :], X[:, k + 1 :, :])
+            X[:, k, :] = accumulated / (z - T[k, k])[:, None]
+        return X
+
+    first = solve(np.broadcast_to(right, (z.size, N, n)).astype(complex))
+    value = np.eye(n) + left @ first
+    if not derivative:
+        return value
+    return value, -(left @ solve(first))
+
+
+def frequency_grid(
+    poles: np.ndarray, base: int = 160, widths: Sequence[float] = (-4, -2, -1, -0.5, 0, 0.5, 1, 2, 4)
+) -> np.ndarray:
+    """Frequencies [rad per sample] per configuration, (K, F), sorted: a logarithmic base grid from
+    :data:`LOWEST_FREQUENCY` to π, and around each given pole (the lightly damped ones) points at its angle
+    ± multiples of its distance from the unit circle, where the response changes fastest."""
+    count = poles.shape[0]
+    grid = np.broadcast_to(np.logspace(math.log10(LOWEST_FREQUENCY), math.log10(math.pi), base), (count, base))
+    angle = np.abs(np.angle(poles))
+    distance = np.maximum(np.abs(1.0 - np.abs(poles)), 1e-7)
+    around = (angle[:, :, None] + distance[:, :, None] * np.asarray(widths, dtype=float)).reshape(count, -1)
+    omega = np.concatenate([grid, np.clip(around, LOWEST_FREQUENCY, math.pi)], axis=1)
+    return np.sort(omega, axis=1)

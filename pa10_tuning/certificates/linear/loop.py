@@ -1,0 +1,215 @@
+"""The closed loop per RMRC period at a frozen configuration, and its breaking points (docs/theory.md §15.2–§15.3).
+
+**Case B** (velocity mode): the RMRC's speed command, computed from frame k's state, is latched at frame k + 1
+and held: ``z = [x, u]``, ``x⁺ = Φ x + Γ u``, ``u⁺ = L δq`` with the linearised RMRC ``L = −J†K J + N ∂q̇0/∂q``
+(Eq. (13) with the null-space term of Eq. (55) as at an equilibrium).
+
+**Case A** (torque mode): per PI frame the torque computed from the state measured at frame k is latched at
+frame k + 1: ``τ_{k+1} = K_p ṽ_k + K_i ξ_k``, ``ξ_{k+1} = ξ_k + T ṽ_k``, ``ṽ_k = v_k − q̇_k``, with
+``v_k = L δq_k`` computed at the first frame of each RMRC period and held over its ``F`` frames
+(``F = frames_per_rmrc``, the PI faster than the RMRC when F > 1): ``A = H^{F−1} U`` with U the frame that
+updates v and H the frames that hold it.
+
+**Breaking points.** A breaking point has n channels (one per joint). Each is described by the closed loop A it
+lives in, the column b_i where the channel's signal enters and the row c_i that computes it: opening channel i
+leaves ``A_open = A − b_i c_i`` and the return ratio ``L_i(z) = −c_i (zI − A_open)⁻¹ b_i``; all n opened at
+once give the MIMO return ratio ``L(z) = −C (zI − A_open)⁻¹ B``. They are:
+
+* ``velocity command`` (both cases): the RMRC's output v at the RMRC period. In case A with F > 1 this is the
+  lifted breaking point: the input held over the F frames of one RMRC period, through the PI loop lifted over
+  them (``B = H^{F−1} G_v``, G_v the frame's input matrix for v).
+* ``joint torque`` (case A): the PI's torque at the frame. With F > 1 the loop is periodic at the frame, so
+  this point is taken with the RMRC's output held (the slower outer loop open), as case B's drive torque.
+* ``drive torque`` (case B): the drive's torque at the tick with the speed command held (the outer loop
+  open); it depends on the drives and the arm only (:attr:`~.plant.FrozenPlant.drive_loop`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import InputError
+from ...gains import GainSet
+from .plant import FrozenPlant
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class BreakingPoint:
+    """One breaking point of a closed loop (module docstring).
+
+    Attributes:
+        name: ``velocity command``, ``joint torque`` or ``drive torque``.
+        A: The closed loop it lives in, (N, N).
+        B: Where the channels' signals enter, (N, n); C: what the loop computes for them, (n, N).
+        period_s: The sampling period of that loop [s].
+        marginal: The loop keeps modes on the unit circle whatever the channel's gain (the drive loop with the
+            command held: the integrators and the positions they stiffen); they do not count as instability.
+    """
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    period_s: float
+    marginal: bool = False
+
+    @property
+    def channels(self) -> int:
+        return int(self.B.shape[1])
+
+    def opened(self, channel: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A_open, b, c)`` with channel ``channel`` (0-based) opened and the others closed:
+        ``A = A_open + b c`` and ``L(z) = −c (zI − A_open)⁻¹ b``."""
+        b, c = self.B[:, channel].copy(), self.C[channel].copy()
+        return self.A - np.outer(b, c), b, c
+
+
+@dataclass(frozen=True, eq=False)
+class FrozenLoop:
+    """The loop at one frozen configuration: ``z_{k+1} = A z_k`` per RMRC period.
+
+    Attributes:
+        plant: The frozen plant it closes.
+        A: Closed-loop matrix per RMRC period, (N, N).
+        period_s: The RMRC period [s].
+        blocks: Name → slice of the state vector (``q``, ``qdot``, ``integrator``/``xi``, ``torque``, ...).
+        breaking_points: Name → :class:`BreakingPoint`.
+        task_error: (m, N) map from the state to x̃ = −J δq.
+        disturbance: Name → (N, k) input matrices of the prediction: ``acceleration`` (the task's reference
+            acceleration, (N, m)) and ``torque`` (a torque disturbance held over a frame, (N, n)).
+        null_space_gain_part: The linearised null-space term λ N ∂q̇0/∂q, (n, n).
+        gain_part: −J†K J (K scaled), (n, n).
+    """
+
+    plant: FrozenPlant
+    A: np.ndarray
+    period_s: float
+    blocks: dict[str, slice]
+    breaking_points: dict[str, BreakingPoint]
+    task_error: np.ndarray
+    disturbance: dict[str, np.ndarray]
+    null_space_gain_part: np.ndarray
+    gain_part: np.ndarray
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.plant.q
+
+    @property
+    def jacobian(self) -> np.ndarray:
+        return self.plant.jacobian
+
+
+def close(plant: FrozenPlant, gains: GainSet, gain_scale: float = 1.0) -> FrozenLoop:
+    """The closed loop of ``plant`` with ``gains``, K scaled by ``gain_scale`` (module docstring)."""
+    gain_part = gain_scale * plant.gain_part(gains)
+    null_part = plant.null_space_part(gains)
+    if plant.key.case == "A":
+        return _torque_mode(plant, gains, gain_part, null_part)
+    return _velocity_mode(plant, gains, gain_part, null_part)
+
+
+def _velocity_mode(plant: FrozenPlant, gains: GainSet, gain_part: np.ndarray, null_part: np.ndarray) -> FrozenLoop:
+    """Case B: z = [x, u] per RMRC period, x = [δq, δq̇, I, τ]."""
+    n, m = plant.n_joints, plant.jacobian.shape[0]
+    L = gain_part + null_part
+    size = 5 * n
+    A = np.zeros((size, size))
+    A[: 4 * n, : 4 * n] = plant.transition
+    A[: 4 * n, 4 * n :] = plant.frame_input
+    A[4 * n :, :n] = L
+    A = _readonly(A)
+    command = np.zeros((size, n))
+    command[4 * n :] = np.eye(n)
+    blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "integrator": slice(2 * n, 3 * n),
+              "torque": slice(3 * n, 4 * n), "command": slice(4 * n, 5 * n)}  # fmt: skip
+    velocity = BreakingPoint("velocity command", A, _readonly(command), A[4 * n :], plant.frame_period_s)
+    points = {"velocity command": velocity}
+    if plant.drive_loop is not None:
+        points["drive torque"] = plant.drive_loop
+    M, pinv = plant.mass_matrix, plant.pseudo_inverse
+    ramp = plant.ramp_input if plant.ramp_input is not None else np.zeros_like(plant.frame_input)
+    disturbance = {
+        "acceleration": np.vstack([plant.disturbance_input @ (M @ pinv) - ramp @ pinv, np.zeros((n, m))]),
+        "torque": np.vstack([plant.disturbance_input, np.zeros((n, n))]),
+    }
+    task_error = np.hstack([-plant.jacobian, np.zeros((m, 4 * n))])
+    return FrozenLoop(plant, A, plant.frame_period_s, blocks, points, task_error, disturbance, null_part, gain_part)
+
+
+def _torque_mode(plant: FrozenPlant, gains: GainSet, gain_part: np.ndarray, null_part: np.ndarray) -> FrozenLoop:
+    """Case A: z = [x, r, ξ] per RMRC period, x = [δq, δq̇, τ], and the held RMRC output v when the PI runs
+    faster than the RMRC (F > 1 frames per RMRC period)."""
+    if not gains.inner_gains_known:
+        raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
+    n, m = plant.n_joints, plant.jacobian.shape[0]
+    L = gain_part + null_part
+    Kp_vector, Ki_vector = gains.joint_gains(n)
+    Kp, Ki = np.diag(Kp_vector), np.diag(Ki_vector)
+    T, frames = plant.frame_period_s, plant.frames_per_rmrc
+    eye = np.eye(n)
+    size = 6 * n if frames > 1 else 5 * n
+    x, r, xi = slice(0, 3 * n), slice(3 * n, 4 * n), slice(4 * n, 5 * n)
+    held = slice(5 * n, 6 * n) if frames > 1 else slice(5 * n, 5 * n)
+
+    def frame(velocity: np.ndarray, dimension: int) -> np.ndarray:
+        """One PI frame on the first ``dimension`` states, the speed reference v = ``velocity`` @ z."""
+        F = np.zeros((dimension, dimension))
+        F[x, x] = plant.transition
+        F[x, r] = plant.frame_input
+        speed_error = velocity.copy()
+        speed_error[:, n : 2 * n] -= eye  # ṽ = v − q̇
+        F[r] = Kp @ speed_error
+        F[r, xi] += Ki
+        F[xi] = T * speed_error
+        F[xi, xi] += eye
+        return F
+
+    rmrc = np.zeros((n, size))
+    rmrc[:, :n] = L
+    update = frame(rmrc, size)
+    if frames > 1:
+        update[held] = rmrc
+        holding = np.zeros((n, size))
+        holding[:, held] = eye
+        hold = frame(holding, size)
+        hold[held] = holding
+        lead = np.linalg.matrix_power(hold, frames - 1)
+    else:
+        hold = lead = np.eye(size)
+    A = _readonly(lead @ update)
+    # the velocity command: v enters the frame that updates it (r through K_p, ξ through T, and the held copy)
+    enters = np.zeros((size, n))
+    enters[r] = Kp
+    enters[xi] = T * eye
+    if frames > 1:
+        enters[held] = eye
+    velocity = BreakingPoint("velocity command", A, _readonly(lead @ enters), _readonly(rmrc), frames * T)
+    if frames == 1:
+        torque_in = np.zeros((size, n))
+        torque_in[r] = eye
+        torque = BreakingPoint("joint torque", A, _readonly(torque_in), A[r], T)
+    else:  # the PI loop at its frame with the RMRC's output held (zero as a deviation): the outer loop open
+        inner = frame(np.zeros((n, 5 * n)), 5 * n)
+        torque_in = np.zeros((5 * n, n))
+        torque_in[r] = eye
+        torque = BreakingPoint("joint torque", _readonly(inner), _readonly(torque_in), _readonly(inner[r]), T)
+    blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r, "xi": xi}
+    if frames > 1:
+        blocks["velocity"] = held
+    torque_input = np.zeros((size, n))
+    torque_input[x] = plant.disturbance_input
+    per_period = sum(np.linalg.matrix_power(hold, frames - 1 - f) @ torque_input for f in range(frames))
+    M, pinv = plant.mass_matrix, plant.pseudo_inverse
+    disturbance = {"acceleration": per_period @ (M @ pinv), "torque": per_period}
+    task_error = np.hstack([-plant.jacobian, np.zeros((m, size - n))])
+    points = {"joint torque": torque, "velocity command": velocity}
+    return FrozenLoop(plant, A, frames * T, blocks, points, task_error, disturbance, null_part, gain_part)

@@ -1,0 +1,343 @@
+"""Frozen plants: everything the loop at a configuration holds that does not depend on the gains
+(docs/theory.md §15.1–§15.2), built once per arm and configuration and shared by every gain set checked there.
+
+**Plant** (at q*): ``M(q*) δq̈ = δτ − G(q*) δq − B δq̇`` with M from Pinocchio's CRBA (armature included),
+G = ∂g/∂q (Pinocchio's gravity derivatives) and B the robot file's viscous friction. Per drive tick the
+torque is held (ZOH) and the plant is discretised exactly (matrix exponential), or, for comparison with the
+simulator, by its semi-implicit Euler.
+
+**Case B** (velocity mode): the drives' PI (``e = u − q̇``, ``I += K_i dt e``, ``u_drive = K_p e + I``) and
+current-loop lag at the tick, the speed command u held; the ticks of one RMRC period are lifted into
+``x⁺ = Φ x + Γ u`` with x = [δq, δq̇, I, τ]. The drives' own loop (the command held) is a breaking point of its
+own, the drive torque at the tick: it depends on the drives and the arm only.
+
+**Case A** (torque mode): the torque reference r held over one PI period and passed through the current-loop
+lag at each tick, lifted into ``x⁺ = Φ x + Γ r`` with x = [δq, δq̇, τ].
+
+:meth:`FrozenPlant.close` adds the gains (:mod:`.loop`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from ...emulator import DriveSettings
+from ...errors import InputError
+from ...gains import GainSet
+from ...model import ArmModel, pseudo_inverse
+from ...robot import Robot
+from ...task import Task
+from .options import Case, Integration, VerifyOptions
+
+if TYPE_CHECKING:
+    from .loop import BreakingPoint, FrozenLoop
+
+
+@dataclass(frozen=True)
+class PlantKey:
+    """What a frozen plant depends on besides the arm and the configuration (hashable: plants are cached by it).
+
+    Attributes:
+        case: ``A`` torque mode or ``B`` velocity mode.
+        integration, friction, drive: As :class:`~.options.VerifyOptions`.
+        controller_period_s: The RMRC period [s].
+        inner_period_s: The PI period in torque mode [s] (None in velocity mode: the drives' PI runs at the tick).
+        joint_range_rad: The secondary task's joint ranges Δ_i [rad] (Eq. (55)), None without a secondary task.
+    """
+
+    case: Case
+    integration: Integration
+    friction: bool
+    drive: DriveSettings
+    controller_period_s: float
+    inner_period_s: float | None
+    joint_range_rad: tuple[float, ...] | None
+
+    @classmethod
+    def of(cls, options: VerifyOptions, gains: GainSet, task: Task) -> PlantKey:
+        ranges = None if task.secondary is None else tuple(float(r) for r in task.secondary.joint_range_rad)
+        return cls(
+            options.case, options.integration, options.friction, options.drives, float(gains.controller_period_s),
+            float(gains.inner_period_s) if options.case == "A" else None, ranges,
+        )  # fmt: skip
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
+def ticks_per(period_s: float, dt: float, what: str) -> int:
+    """The whole number of drive ticks ``dt`` [s] in ``period_s`` [s] (else :class:`InputError` naming ``what``)."""
+    ticks = round(period_s / dt)
+    if ticks < 1 or abs(ticks * dt - period_s) > 1e-9 * max(1.0, period_s):
+        raise InputError(what, period_s, f"a whole number of drive ticks of {dt:g} s")
+    return ticks
+
+
+@dataclass(frozen=True, eq=False)
+class FrozenPlant:
+    """The gain-independent part of the loop at one configuration (see the module docstring). Arrays read-only.
+
+    Attributes:
+        q: The configuration [rad], (n,).
+        key: What the plant was built for.
+        mass_matrix: M(q) [kg m²], (n, n).
+        gravity_stiffness: G = ∂g/∂q [N m/rad], (n, n).
+        jacobian: The analytic task Jacobian J [SI/rad], (m, n); pseudo_inverse: J†, (n, m).
+        null_space_direction: ``N ∂q̇0/∂q`` per unit λ, ``(I − J†J) diag(−2/Δ_i²)`` [1/rad²·rad = 1/rad], (n, n)
+            (zeros without a secondary task); the null-space term of Eq. (13) with Eq. (55) is λ times it.
+        frame_period_s: The period of one frame [s]: the RMRC period (case B) or the PI period (case A).
+        frames_per_rmrc: PI frames per RMRC period (case A; 1 in case B).
+        transition, frame_input: Φ and Γ of one frame, ``x⁺ = Φ x + Γ u`` (u the held speed command, case B,
+            or torque reference, case A), (N_x, N_x) and (N_x, n).
+        disturbance_input: The effect over one frame of a torque disturbance held on the plant, (N_x, n).
+        ramp_input: Case B: the effect over a frame of the command's lag behind a moving reference (a ramp in
+            the held input), (N_x, n); None in case A.
+        drive_loop: Case B: the drives' own loop at the tick, the command held (the drive-torque breaking point,
+            which does not depend on the gains); None in case A.
+    """
+
+    q: np.ndarray
+    key: PlantKey
+    mass_matrix: np.ndarray
+    gravity_stiffness: np.ndarray
+    jacobian: np.ndarray
+    pseudo_inverse: np.ndarray
+    null_space_direction: np.ndarray
+    frame_period_s: float
+    frames_per_rmrc: int
+    transition: np.ndarray
+    frame_input: np.ndarray
+    disturbance_input: np.ndarray
+    ramp_input: np.ndarray | None
+    drive_loop: BreakingPoint | None
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.q.size)
+
+    def null_space_part(self, gains: GainSet) -> np.ndarray:
+        """The null-space term of Eq. (13) with Eq. (55), linearised as at an equilibrium: ``λ N ∂q̇0/∂q``, (n, n).
+
+        The other part, ``(∂N/∂q) q̇0(q*)``, exists only because q* is not where the secondary task is at rest:
+        it is the drift of a moving operating point, dropped like the velocity-dependent terms
+        (docs/theory.md §15.2). What remains is the self-motion's own decay, about 2λ/Δ² [1/s].
+        """
+        if gains.null_space_gain <= 0:
+            return np.zeros_like(self.null_space_direction)
+        return gains.null_space_gain * self.null_space_direction
+
+    def gain_part(self, gains: GainSet) -> np.ndarray:
+        """``−J† K J`` of the linearised RMRC, Eq. (13) at ``x_d = h(q*)`` [1/s], (n, n)."""
+        return -self.pseudo_inverse @ gains.K @ self.jacobian
+
+    def close(self, gains: GainSet, gain_scale: float = 1.0) -> FrozenLoop:
+        """The closed loop per RMRC period with ``gains`` (K scaled by ``gain_scale``), :mod:`.loop`."""
+        from .loop import close
+
+        return close(self, gains, gain_scale)
+
+
+def _plant_ticks(
+    M: np.ndarray, G: np.ndarray, B: np.ndarray, dt: float, integration: Integration
+) -> tuple[np.ndarray, np.ndarray]:
+    """One tick of ``M δq̈ = δτ − G δq − B δq̇`` with δτ held, for stacks of configurations: ``p⁺ = Φ p + Γ δτ``,
+    p = [δq, δq̇], ((K, 2n, 2n), (K, 2n, n)); exact (``expm``) or the simulator's semi-implicit Euler."""
+    count, n = M.shape[0], M.shape[1]
+    M_inv = np.linalg.inv(M)
+    eye = np.broadcast_to(np.eye(n), (count, n, n))
+    if integration == "exact":
+        continuous = np.zeros((count, 3 * n, 3 * n))
+        continuous[:, :n, n : 2 * n] = eye
+        continuous[:, n : 2 * n, :n] = -M_inv @ G
+        continuous[:, n : 2 * n, n : 2 * n] = -M_inv @ B
+        continuous[:, n : 2 * n, 2 * n :] = M_inv
+        exponential = scipy.linalg.expm(continuous * dt)
+        return exponential[:, : 2 * n, : 2 * n], exponential[:, : 2 * n, 2 * n :]
+    # semi-implicit Euler, as RigidBodyPlant.step: q̇⁺ = q̇ + dt M⁻¹(τ − G q − B q̇), q⁺ = q + dt q̇⁺
+    velocity = np.concatenate([-dt * M_inv @ G, eye - dt * M_inv @ B], axis=2)
+    position = np.concatenate([eye, np.zeros((count, n, n))], axis=2) + dt * velocity
+    return np.concatenate([position, velocity], axis=1), np.concatenate([dt * dt * M_inv, dt * M_inv], axis=1)
+
+
+def _lift(A: np.ndarray, B: np.ndarray, ticks: int) -> tuple[np.ndarray, np.ndarray]:
+    """``x_N = A^N x_0 + (Σ A^i) B u`` for u held over ``ticks`` ticks (stacks of matrices)."""
+    power = np.broadcast_to(np.eye(A.shape[-1]), A.shape).copy()
+    total = np.zeros_like(B)
+    for _ in range(ticks):
+        total = A @ total + B
+        power = A @ power
+    return power, total
+
+
+def _ramp_lift(A: np.ndarray, B: np.ndarray, ticks: int, dt: float) -> np.ndarray:
+    """``Σ_j A^(N-1-j) B (j dt)``: the effect over a frame of an input growing as j dt at tick j."""
+    total = np.zeros_like(B)
+    for j in range(ticks):
+        total = A @ total + B * (j * dt)
+    return total
+
+
+def build_plants(
+    robot: Robot, configurations: np.ndarray, key: PlantKey, arm: ArmModel | None = None
+) -> list[FrozenPlant]:
+    """The frozen plants of ``robot`` at ``configurations`` [rad] (K, n), computed together (one matrix
+    exponential and one lift for the stack)."""
+    from .loop import BreakingPoint
+
+    arm = arm or ArmModel(robot)
+    configurations = np.atleast_2d(np.asarray(configurations, dtype=float))
+    count, n = configurations.shape
+    if count == 0:
+        return []
+    masses, stiffness, jacobians, inverses = [], [], [], []
+    for q in configurations:
+        masses.append(arm.mass_matrix(q))
+        stiffness.append(np.asarray(pin.computeGeneralizedGravityDerivatives(robot.model, arm.data, q)))
+        jacobian = arm.analytic_jacobian(q)
+        jacobians.append(jacobian)
+        inverses.append(pseudo_inverse(jacobian))
+    M, G, J, J_pinv = np.array(masses), np.array(stiffness), np.array(jacobians), np.array(inverses)
+    friction = np.diag(robot.viscous_friction_Nm_s_per_rad) if key.friction else np.zeros((n, n))
+    null_projector = np.eye(n) - J_pinv @ J
+    if key.joint_range_rad is None:
+        null_direction = np.zeros((count, n, n))
+    else:
+        null_direction = null_projector @ np.diag(-2.0 / np.asarray(key.joint_range_rad) ** 2)
+    drive = key.drive
+    dt = drive.velocity_period_s
+    lag = 1.0 if drive.current_lag_s is None else 1.0 - math.exp(-dt / drive.current_lag_s)
+    Phi_t, Gamma_t = _plant_ticks(M, G, np.broadcast_to(friction, (count, n, n)), dt, key.integration)
+    eye, zero = np.eye(n), np.zeros((n, n))
+    drive_loops: list[BreakingPoint | None] = [None] * count
+    ramp: np.ndarray | None = None
+    if key.case == "B":
+        period = key.controller_period_s
+        ticks = ticks_per(period, dt, "controller.period_s")
+        kp = np.diag(np.asarray(drive.velocity_kp_Nm_s_per_rad, float)[:n])
+        ki = np.diag(np.asarray(drive.velocity_ki_Nm_per_rad, float)[:n])
+        gain = kp + ki * dt  # drive output before the lag: (K_p + K_i dt)(u − q̇) + I, the integrator I⁺ = I + K_i dt e
+        torque_row = np.hstack([zero, -lag * gain, lag * eye, (1 - lag) * eye])  # τ⁺ as a function of x
+        torque_input = lag * gain  # ∂τ⁺/∂u
+        A_t = np.zeros((count, 4 * n, 4 * n))
+        A_t[:, : 2 * n, : 2 * n] = Phi_t
+        A_t[:, : 2 * n] += Gamma_t @ torque_row
+        A_t[:, 2 * n : 3 * n] = np.hstack([zero, -ki * dt, eye, zero])
+        A_t[:, 3 * n :] = torque_row
+        B_u = np.concatenate([Gamma_t @ torque_input, np.broadcast_to(np.vstack([ki * dt, torque_input]),
+                                                                       (count, 2 * n, n))], axis=1)  # fmt: skip
+        B_d = np.concatenate([-Gamma_t, np.zeros((count, 2 * n, n))], axis=1)  # a torque disturbance on the plant
+        transition, frame_input = _lift(A_t, B_u, ticks)
+        _, disturbance = _lift(A_t, B_d, ticks)
+        # The command applied over frame k was computed at frame k − 1 (one frame of delay), with ẋ_d of then:
+        # against the moving reference it lags by −J† a (T + j dt) at tick j, which adds like u.
+        ramp = frame_input * period + _ramp_lift(A_t, B_u, ticks, dt)
+        torque_in = np.concatenate([Gamma_t, np.zeros((count, 2 * n, n))], axis=1)
+        A_t_ro, torque_in_ro = _readonly(A_t), _readonly(torque_in)
+        row = _readonly(np.broadcast_to(torque_row, (count, n, 4 * n)))
+        drive_loops = [BreakingPoint("drive torque", A_t_ro[k], torque_in_ro[k], row[k], dt, marginal=True)
+                       for k in range(count)]  # fmt: skip
+        frame_period, frames = period, 1
+    else:
+        if key.inner_period_s is None:
+            raise InputError("inner_loop.period_s", None, "the PI period of torque mode [s]")
+        frame_period = key.inner_period_s
+        ticks = ticks_per(frame_period, dt, "inner_loop.period_s")
+        frames = max(1, round(key.controller_period_s / frame_period))
+        A_t = np.zeros((count, 3 * n, 3 * n))
+        A_t[:, : 2 * n, : 2 * n] = Phi_t
+        A_t[:, : 2 * n, 2 * n :] = Gamma_t * (1 - lag)
+        A_t[:, 2 * n :, 2 * n :] = (1 - lag) * eye
+        B_r = np.concatenate([Gamma_t * lag, np.broadcast_to(lag * eye, (count, n, n))], axis=1)
+        B_d = np.concatenate([-Gamma_t, np.zeros((count, n, n))], axis=1)
+        transition, frame_input = _lift(A_t, B_r, ticks)
+        _, disturbance = _lift(A_t, B_d, ticks)
+    arrays = [_readonly(a) for a in (configurations, M, G, J, J_pinv, null_direction, transition, frame_input,
+                                     disturbance)]  # fmt: skip
+    ramps = _readonly(ramp) if ramp is not None else None
+    return [
+        FrozenPlant(
+            arrays[0][k],
+            key,
+            arrays[1][k],
+            arrays[2][k],
+            arrays[3][k],
+            arrays[4][k],
+            arrays[5][k],
+            frame_period,
+            frames,
+            arrays[6][k],
+            arrays[7][k],
+            arrays[8][k],
+            None if ramps is None else ramps[k],
+            drive_loops[k],
+        )  # fmt: skip
+        for k in range(count)
+    ]
+
+
+class PlantCache:
+    """Frozen plants built once and shared: across gain sets, constraint-generation rounds, arms and the report.
+
+    Keyed by the arm (the :class:`~pa10_tuning.robot.Robot` object itself), the :class:`PlantKey` and the
+    configuration's bytes. It also keeps, per plant, results that depend on the plant alone (the drive-torque
+    margins, :meth:`fixed`), so that they are computed once per arm. The caller owns the cache: nothing is kept
+    between calls that do not share one.
+    """
+
+    def __init__(self) -> None:
+        self._plants: dict[tuple[Robot, PlantKey, bytes], FrozenPlant] = {}
+        self._arms: dict[Robot, ArmModel] = {}
+        self._fixed: dict[tuple[FrozenPlant, str], Any] = {}
+
+    def arm(self, robot: Robot) -> ArmModel:
+        """The arm model of ``robot`` (one per robot)."""
+        if robot not in self._arms:
+            self._arms[robot] = ArmModel(robot)
+        return self._arms[robot]
+
+    def plants(
+        self, robot: Robot, configurations: np.ndarray | Sequence[np.ndarray], key: PlantKey
+    ) -> list[FrozenPlant]:
+        """The plants at ``configurations`` [rad] (K, n), building the missing ones together."""
+        configurations = np.atleast_2d(np.asarray(configurations, dtype=float))
+        keys = [(robot, key, np.ascontiguousarray(q).tobytes()) for q in configurations]
+        missing: dict[tuple[Robot, PlantKey, bytes], int] = {}
+        for i, k in enumerate(keys):
+            if k not in self._plants and k not in missing:
+                missing[k] = i
+        if missing:
+            built = build_plants(robot, configurations[list(missing.values())], key, self.arm(robot))
+            for k, plant in zip(missing, built, strict=True):
+                self._plants[k] = plant
+        return [self._plants[k] for k in keys]
+
+    def fixed(self, plant: FrozenPlant, what: str) -> Any:
+        """A result kept for ``plant`` under ``what`` (None if none)."""
+        return self._fixed.get((plant, what))
+
+    def keep(self, plant: FrozenPlant, what: str, result: Any) -> None:
+        """Keep a result that depends on ``plant`` alone."""
+        self._fixed[(plant, what)] = result
+
+    def __len__(self) -> int:
+        return len(self._plants)
+
+
+def frozen_loop(
+    robot: Robot, gains: GainSet, task: Task, q: np.ndarray, options: VerifyOptions, *, gain_scale: float = 1.0,
+    arm: ArmModel | None = None,
+) -> FrozenLoop:  # fmt: skip
+    """The lifted closed loop at the frozen configuration ``q`` [rad] with K scaled by ``gain_scale`` (one plant
+    built and closed; to check many gain sets at the same configurations, keep the plants: :class:`PlantCache`)."""
+    plant = build_plants(robot, np.asarray(q, dtype=float)[None, :], PlantKey.of(options, gains, task), arm)[0]
+    return plant.close(gains, gain_scale)

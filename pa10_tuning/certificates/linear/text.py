@@ -1,0 +1,105 @@
+"""The frozen-configuration certificate in words: its statement, what it covers and does not, and the plain-text
+report ``pa10-tune verify`` prints (docs/theory.md §15.5)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from .verdict import Check, LinearCertificate
+
+COVERS = (
+    "sampling: the controller at its period, the drives at their 400 µs tick, the ZOH between them",
+    "the one-frame computation delay of the runtime controller",
+    "the drives' dynamics: their velocity PI (velocity mode) or torque hold (torque mode) and current-loop lag",
+    "the coupling of the joints through M(q) and J(q), which the per-axis check ignores",
+    "the gravity stiffness ∂g/∂q and the robot file's viscous friction",
+    "loop-at-a-time gain margins (both ways) and phase margins of every joint at every breaking point, and a disk "
+    "margin with every joint of a breaking point perturbed at once, at every sampled configuration",
+)
+DOES_NOT_COVER = (
+    "large errors: the loop is linearised at each frozen configuration; the velocity-dependent terms (Coriolis, "
+    "∂M/∂q q̇) and the variation of M, J, g between configurations are dropped",
+    "configurations between the samples (the domain's and the path's configurations are sampled, not all of D_q)",
+    "the drives' real PI gains: velocity mode uses the emulator's assumed drive gains (not Mitsubishi's data); the "
+    "drive-torque margins are a property of them",
+    "torque saturation, integrator wind-up, Coulomb friction and the wire's count quantisation",
+    "the predicted peak error rests on the frozen-configuration approximation along the path",
+)
+
+
+def checked_text(checks: Sequence[Check]) -> str:
+    """Where each check was made, in words."""
+    parts = []
+    for c in checks:
+        if c.passed is None:
+            parts.append(f"{c.name}: not checked")
+            continue
+        where = f"{c.domain + c.path} configurations ({c.domain} of D_q, {c.path} on the path)" if c.domain else (
+            f"the {c.path} path configurations")  # fmt: skip
+        parts.append(f"{c.name} at {where}" + ("" if c.required else " (reported, not required)"))
+    return "; ".join(parts)
+
+
+def statement(certified: bool, case: str, arm: str, count: int, domain: int, path: int, reasons: Sequence[str],
+              stable: bool, checks: Sequence[Check]) -> str:  # fmt: skip
+    """The certificate's verdict in one paragraph: what was checked where, and what failed."""
+    head = (f"{'CERTIFIED' if certified else 'NOT CERTIFIED'} (frozen-configuration sampled-data certificate, case "
+            f"{case}, {arm} arm): the loop as implemented, linearised at {count} sampled configurations ({domain} of "
+            f"D_q, {path} along the task's path), ")  # fmt: skip
+    if certified:
+        body = "passes every required check where it was made — " + checked_text(checks) + "."
+    else:
+        body = "fails: " + "; ".join(reasons) + "."
+        if stable:
+            body += " Not certified is not unstable: every sampled frozen loop is stable."
+        body += " Checked: " + checked_text(checks) + "."
+    return head + body
+
+
+def format_linear_certificate(certificate: LinearCertificate) -> str:
+    """Plain-text report of the frozen-configuration certificate."""
+    c = certificate
+    sr, sm, pe = c.spectral_radius, c.slowest_mode, c.predicted_peak_error
+    mg = c.margins
+    ly = c.lyapunov
+    lines = [
+        c.statement,
+        f"  spectral radius per RMRC period: max {sr['max']:.6g} (along the task {_fmt(sr['along_task_max'])}) over "
+        f"{len(c.configurations.domain)} domain and {len(c.configurations.path)} task-path configurations",
+        "  common quadratic Lyapunov function over the task path's configurations: "
+        + (f"found by {ly.route}, ρ = {ly.rho:.6g}, decreasing at all {ly.checked}"
+           + (f" (the program held {len(ly.program_configurations)} of them)" if ly.program_configurations else "")
+           if ly.found else ("not found" if ly.searched else f"not searched ({ly.note})")),
+    ]  # fmt: skip
+    for name, values in mg["per_breaking_point"].items():
+        lines.append(
+            f"  {name}, loop at a time at {values['configurations']} configurations: gain margin "
+            f"{_fmt(values['gain_margin_min'])} (joint {values['gain_margin_channel']}), phase margin "
+            f"{_fmt(values['phase_margin_deg_min'])}° (joint {values['phase_margin_channel']}); all joints at once: "
+            f"disk margin α = {_fmt(values['disk_margin_min'])} (gain ×/÷ {_fmt(values['disk_gain_margin'])}, phase "
+            f"±{_fmt(values['disk_phase_margin_deg'])}°); {values['short_of_requirement']} configurations short of "
+            f"the requirement" + (f"; {values['note']}" if "note" in values else "")
+        )
+    lines.append(f"  uniform gain margin in K: {_fmt(mg['uniform_K_gain_margin'])} (along the task "
+                 f"{_fmt(mg['uniform_K_gain_margin_along_task'])}, over the domain "
+                 f"{_fmt(mg['uniform_K_gain_margin_domain_worst'])})")  # fmt: skip
+    lines.append(f"  slowest mode: |λ| = {sm['rho']:.6g} per {sm['per']}, decay time {_fmt(sm['decay_time_s'])} s, "
+                 f"{sm['kind']}")  # fmt: skip
+    if pe.get("position_m") is not None:
+        lines.append(
+            f"  predicted peak error over the task: |p̃| ≤ {1e3 * pe['position_m']:.4g} mm, |φ̃| ≤ "
+            f"{_fmt(pe['orientation_rad'])} rad (frozen-configuration approximation)"
+        )
+    lines.append("  covers: " + "; ".join(c.covers))
+    lines.append("  does not cover: " + "; ".join(c.does_not_cover))
+    return "\n".join(lines)
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "∞"
+    return f"{value:.4g}"

@@ -1,0 +1,300 @@
+"""``pa10-tune verify``: the frozen-configuration certificate of a gain set, on one arm or on every arm a set must
+hold on (docs/theory.md §15).
+
+Per arm, the **screen** (everything but the semidefinite program): the closed loops at every sampled
+configuration from the arm's cached frozen plants; their spectral radii; the exact loop-at-a-time and disk
+margins of every breaking point at every configuration (the drive torque's once per arm: they do not depend
+on the gains); the Lyapunov matrices already known, and the Lyapunov equation's, checked at every path
+configuration; the uniform gain margin in K (along the whole path, and at the domain configurations with the
+smallest velocity-command gain margins); the slowest mode; the predicted peak error. Then, only when every
+arm's screen passes and an arm still lacks a Lyapunov function, the semidefinite program on that arm, its
+solution tried on the next arms first.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ...errors import InputError
+from ...gains import GainSet
+from ...robot import Robot
+from ...task import Task
+from .configurations import ConfigurationSet, configuration_set
+from .loop import FrozenLoop
+from .lyapunov import LyapunovHints, LyapunovResult, screen_lyapunov, solve_lyapunov
+from .margins import Margins, loop_margins, uniform_gain_margin
+from .options import VerifyOptions
+from .plant import FrozenPlant, PlantCache, PlantKey
+from .prediction import predict
+from .text import COVERS, DOES_NOT_COVER, statement
+from .verdict import DRIVE_NOTE, ArmVerdicts, Check, Extreme, LinearCertificate
+
+#: Domain configurations of the uniform gain margin in K: those with the smallest velocity-command gain margins
+#: (it is reported, not required; along the path it is computed at every configuration).
+UNIFORM_DOMAIN_CONFIGURATIONS = 50
+
+
+@dataclass(frozen=True, eq=False)
+class Screening:
+    """One arm's checks before the semidefinite program (module docstring).
+
+    Attributes:
+        arm: The arm's name; robot: the arm.
+        loops: The closed loops at every configuration (the domain's first).
+        radii: Their spectral radii per RMRC period, (D + P,).
+        breaking_points: Name → :class:`~.margins.Margins`.
+        lyapunov: The cheap routes' outcome (not searched when off or unstable).
+        reasons: Why not certified, the Lyapunov function aside.
+        seconds: Wall time of the screen [s].
+    """
+
+    arm: str
+    robot: Robot
+    gains: GainSet
+    options: VerifyOptions
+    configurations: ConfigurationSet
+    loops: tuple[FrozenLoop, ...]
+    radii: np.ndarray
+    breaking_points: dict[str, Margins]
+    lyapunov: LyapunovResult
+    uniform: dict[str, Extreme]
+    slowest_mode: dict[str, Any]
+    prediction: dict[str, Any]
+    reasons: tuple[str, ...]
+    seconds: float
+
+    @property
+    def stable(self) -> bool:
+        return bool(np.all(self.radii < 1.0))
+
+    @property
+    def passed(self) -> bool:
+        """Every check but the Lyapunov function passed."""
+        return not self.reasons
+
+    def path_matrices(self) -> np.ndarray:
+        """The closed loops of the path configurations, (P, N, N)."""
+        return np.array([loop.A for loop in self.loops[len(self.configurations.domain) :]])
+
+
+def _fixed_margins(cache: PlantCache, plants: list[FrozenPlant], name: str) -> Margins:
+    """The margins of a breaking point that depends on the plant alone (the drive torque), computed once per plant
+    and kept in the cache."""
+    missing = [i for i, p in enumerate(plants) if cache.fixed(p, name) is None]
+    if missing:
+        computed = loop_margins([plants[i].drive_loop for i in missing])  # type: ignore[misc]
+        for row, i in enumerate(missing):
+            cache.keep(plants[i], name, computed.take([row]))
+    return Margins.join([cache.fixed(p, name) for p in plants])
+
+
+def screen(
+    robot: Robot, gains: GainSet, task: Task, configurations: ConfigurationSet, options: VerifyOptions,
+    cache: PlantCache, hints: LyapunovHints, arm: str = "nominal",
+) -> Screening:  # fmt: skip
+    """One arm's checks before the semidefinite program (module docstring)."""
+    started = time.perf_counter()
+    plants = cache.plants(robot, configurations.all, PlantKey.of(options, gains, task))
+    loops = tuple(p.close(gains) for p in plants)
+    margins: dict[str, Margins] = {}
+    for name in loops[0].breaking_points:
+        if name == "drive torque":
+            margins[name] = _fixed_margins(cache, plants, name)
+        else:
+            margins[name] = loop_margins([loop.breaking_points[name] for loop in loops])
+    radii = margins["velocity command"].spectral_radius
+    domain = len(configurations.domain)
+    reasons: list[str] = []
+    stable = bool(np.all(radii < 1.0))
+    if not stable:
+        reasons.append(f"unstable at {int(np.sum(radii >= 1.0))} of {radii.size} configurations (ρ up to "
+                       f"{radii.max():.4g})")  # fmt: skip
+    elif options.rho_max is not None and radii.max() > options.rho_max:
+        reasons.append(f"spectral radius {radii.max():.6g} above the required {options.rho_max:g}")
+    if stable:
+        reasons += _margin_reasons(margins, options)
+    path_loops = loops[domain:]
+    if not options.lyapunov:
+        lyapunov = LyapunovResult(False, math.inf, "", None, 0, searched=False, note="the search is off")
+    elif not stable:
+        lyapunov = LyapunovResult(False, math.inf, "", None, 0, searched=False, note="a frozen loop is unstable")
+    elif not path_loops:
+        lyapunov = LyapunovResult(False, math.inf, "", None, 0, searched=False, note="no path configurations")
+    else:
+        lyapunov = screen_lyapunov(np.array([loop.A for loop in path_loops]), hints.matrices)
+    uniform = {}
+    velocity = margins["velocity command"].smallest_gain
+    ranked = [int(i) for i in np.argsort(velocity[:domain], kind="stable")[:UNIFORM_DOMAIN_CONFIGURATIONS]]
+    for label, indices in (("domain", ranked), ("path", list(range(domain, len(loops))))):
+        if indices:
+            value, where = uniform_gain_margin([loops[i] for i in indices])
+            uniform[label] = Extreme(value, None if where is None else indices[where])
+    worst = int(np.argmax(radii))
+    slowest = _slowest_mode(loops[worst])
+    period = loops[0].period_s
+    decay = -period / math.log(slowest[0]) if 0 < slowest[0] < 1 else math.inf
+    slowest_mode = {"rho": slowest[0], "decay_time_s": decay, "kind": slowest[1], "per": f"RMRC period ({period:g} s)"}
+    prediction: dict[str, Any] = {"position_m": None, "orientation_rad": None}
+    if options.predict and stable and path_loops:
+        prediction = predict(robot, gains, task, path_loops, configurations.path_velocity)
+    return Screening(arm, robot, gains, options, configurations, loops, radii, margins, lyapunov, uniform, slowest_mode,
+                     prediction, tuple(reasons), time.perf_counter() - started)  # fmt: skip
+
+
+def _margin_reasons(margins: Mapping[str, Margins], options: VerifyOptions) -> list[str]:
+    """The margins' shortfalls, per breaking point: how far, at how many configurations, which joint."""
+    reasons = []
+    required = options.margins
+    for name, m in margins.items():
+        count = m.count
+        gain = m.gain_margin
+        short_gain = int(np.sum(m.smallest_gain < required.gain_margin))
+        if short_gain:
+            k, i = np.unravel_index(int(np.argmin(gain)), gain.shape)
+            reasons.append(f"gain margin {gain[k, i]:.3g} below {required.gain_margin:g} at the {name} breaking point "
+                           f"(joint {i + 1}; short at {short_gain} of {count} configurations)")  # fmt: skip
+        short_phase = int(np.sum(m.smallest_phase < required.phase_margin_deg))
+        if short_phase:
+            k, i = np.unravel_index(int(np.argmin(m.phase_deg)), m.phase_deg.shape)
+            reasons.append(f"phase margin {m.phase_deg[k, i]:.3g}° below {required.phase_margin_deg:g}° at the {name} "
+                           f"breaking point (joint {i + 1}; short at {short_phase} of {count} configurations)")  # fmt: skip
+        if options.disk_margin is not None:
+            short_disk = int(np.sum(m.disk < options.disk_margin))
+            if short_disk:
+                reasons.append(f"disk margin α = {np.min(m.disk):.3g} below the required {options.disk_margin:g} at "
+                               f"the {name} breaking point (short at {short_disk} of {count} configurations)")  # fmt: skip
+    return reasons
+
+
+def _slowest_mode(loop: FrozenLoop) -> tuple[float, str]:
+    """The slowest mode's |eigenvalue| and kind: ``self-motion`` when it moves the joints in the null space of
+    J (|J δq| small against |J| |δq|), ``task`` otherwise."""
+    values, vectors = np.linalg.eig(loop.A)
+    index = int(np.argmax(np.abs(values)))
+    joints = vectors[loop.blocks["q"], index]
+    moving = np.linalg.norm(joints)
+    if moving < 1e-12:
+        return float(abs(values[index])), "task"
+    ratio = np.linalg.norm(loop.jacobian @ joints) / (np.linalg.norm(loop.jacobian, 2) * moving)
+    return float(abs(values[index])), "self-motion" if ratio < 0.05 else "task"
+
+
+def slowest_mode(loop: FrozenLoop) -> tuple[float, str]:
+    """The slowest mode of a frozen loop: (|λ|, ``task`` or ``self-motion``)."""
+    return _slowest_mode(loop)
+
+
+def finish(screening: Screening, lyapunov: LyapunovResult) -> LinearCertificate:
+    """The certificate of a screened arm with its Lyapunov outcome."""
+    s, options = screening, screening.options
+    reasons = list(s.reasons)
+    if not lyapunov.found:
+        if lyapunov.searched:
+            reasons.append("no common quadratic Lyapunov function with ρ < 1 over the task path's configurations "
+                           f"(tried: {', '.join(lyapunov.tried) or 'nothing'})")  # fmt: skip
+        elif s.stable:
+            reasons.append(f"the common Lyapunov function was not searched ({lyapunov.note})")
+    elif options.rho_max is not None and lyapunov.rho > options.rho_max:
+        reasons.append(
+            f"the common Lyapunov function's ρ = {lyapunov.rho:.6g} is above the required {options.rho_max:g}"
+        )
+    certified = s.stable and lyapunov.found and not reasons
+    domain, path = len(s.configurations.domain), len(s.configurations.path)
+    requirement = options.margins
+    checks = [Check("spectral radius", domain, path, True, s.stable)]
+    for name, m in s.breaking_points.items():
+        short = m.short(requirement.gain_margin, requirement.phase_margin_deg)
+        checks.append(Check(f"{name} margins (loop at a time)", domain, path, True, s.stable and not short.any(),
+                            DRIVE_NOTE if name == "drive torque" else ""))  # fmt: skip
+        disk_ok = None if options.disk_margin is None else bool(np.all(m.disk >= options.disk_margin))
+        checks.append(Check(f"{name} disk margin (all joints at once)", domain, path, options.disk_margin is not None,
+                            disk_ok if options.disk_margin is not None else s.stable))  # fmt: skip
+    checks.append(Check("Lyapunov decrease", 0, lyapunov.checked if lyapunov.searched else 0, True,
+                        lyapunov.found if lyapunov.searched else None))  # fmt: skip
+    text = statement(certified, options.case, s.arm, s.configurations.count, domain, path, reasons, s.stable, checks)
+    return LinearCertificate(
+        certified, options.case, s.arm, s.configurations, s.radii, s.breaking_points, requirement, options.disk_margin,
+        options.rho_max, lyapunov, s.uniform, s.slowest_mode, s.prediction, tuple(checks), tuple(reasons), text, COVERS,
+        DOES_NOT_COVER, s.loops[0].period_s,
+    )  # fmt: skip
+
+
+def verify_arms(
+    arms: Mapping[str, Robot], gains: GainSet, task: Task, domain: Any, options: VerifyOptions | None = None, *,
+    configurations: ConfigurationSet | None = None, cache: PlantCache | None = None,
+    hints: LyapunovHints | None = None,
+) -> ArmVerdicts:  # fmt: skip
+    """The certificate on every arm (the first named ``nominal`` by convention), the same configurations on each:
+    every arm screened first; the semidefinite program only when every screen passed, on the arms that still
+    lack a Lyapunov function (module docstring).
+
+    Args:
+        domain: The configuration domain D_q (:class:`~pa10_tuning.bounds.ConfigurationDomain`).
+        configurations: The configurations to check (default: sampled for the first arm with these gains).
+        cache: Frozen plants to reuse and keep (default: a new one).
+        hints: Lyapunov matrices to try first; those found here are added.
+    """
+    options = options or VerifyOptions()
+    if not arms:
+        raise InputError("arms", {}, "at least one arm")
+    if options.case == "A" and not gains.inner_gains_known:
+        raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
+    cache = cache if cache is not None else PlantCache()
+    hints = hints if hints is not None else LyapunovHints()
+    first = next(iter(arms.values()))
+    if configurations is None:
+        configurations = configuration_set(first, gains, task, domain, options.configurations,
+                                           options.task_configurations, options.seed, cache.arm(first))  # fmt: skip
+    timings: dict[str, float] = {}
+    screenings: dict[str, Screening] = {}
+    for name, robot in arms.items():
+        screenings[name] = screen(robot, gains, task, configurations, options, cache, hints, name)
+        hints.add(screenings[name].lyapunov.P)
+        timings[f"{name}: screen"] = screenings[name].seconds
+    failing = [name for name, s in screenings.items() if not s.passed]
+    skipped = ""
+    if failing:
+        skipped = f"the set already fails on the {', '.join(failing)} arm" + ("s" if len(failing) > 1 else "")
+    certificates = {}
+    for name, s in screenings.items():
+        lyapunov = s.lyapunov
+        if options.lyapunov and s.stable and not lyapunov.found and lyapunov.searched:
+            if failing:
+                lyapunov = LyapunovResult(False, math.inf, "", None, 0, (), lyapunov.tried, searched=False,
+                                          note=f"the semidefinite program was not solved: {skipped}")  # fmt: skip
+            else:
+                started = time.perf_counter()
+                matrices = s.path_matrices()
+                retry = screen_lyapunov(matrices, hints.matrices)  # a P found on an arm before this one
+                lyapunov = retry if retry.found else solve_lyapunov(
+                    matrices, options.lyapunov_configurations, options.lyapunov_rounds, options.lyapunov_steps,
+                    lyapunov.tried,
+                )  # fmt: skip
+                hints.add(lyapunov.P)
+                timings[f"{name}: Lyapunov program"] = time.perf_counter() - started
+        certificates[name] = finish(s, lyapunov)
+    return ArmVerdicts(certificates, skipped, timings)
+
+
+def verify(
+    robot: Robot, gains: GainSet, task: Task, domain: Any, options: VerifyOptions | None = None, *,
+    configurations: ConfigurationSet | None = None, cache: PlantCache | None = None,
+    hints: LyapunovHints | None = None, arm: str = "nominal",
+) -> LinearCertificate:  # fmt: skip
+    """The frozen-configuration sampled-data certificate of a gain set on one arm (:func:`verify_arms`).
+
+    Spectral radius, loop-at-a-time margins of every breaking point and disk margins at every sampled
+    configuration (the domain's and the task path's); the common quadratic Lyapunov function over the
+    configurations the task visits (its path), checked at all of them (over the whole of D_q none usually exists
+    for a redundant arm: the self-motion's slow modes point in different directions across the domain); the
+    uniform gain margin in K at every configuration.
+    """
+    verdicts = verify_arms({arm: robot}, gains, task, domain, options, configurations=configurations, cache=cache,
+                           hints=hints)  # fmt: skip
+    return verdicts.certificates[arm]
