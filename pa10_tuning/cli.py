@@ -120,6 +120,10 @@ def _build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--rho-max", type=float, default=None, help="required spectral radius per RMRC period")
     verify.add_argument("--gain-margin", type=float, default=2.0, help="required gain margin (default 2)")
     verify.add_argument("--phase-margin-deg", type=float, default=30.0, help="required phase margin (default 30)")
+    verify.add_argument(
+        "--require-disk-margin", type=float, default=None, metavar="ALPHA",
+        help="also require the disk margin α (all joints of a breaking point at once) at every configuration",
+    )  # fmt: skip
     verify.add_argument("--seed", type=int, default=0, help="seed of the domain sampling (default 0)")
     verify.add_argument("--json", type=Path, default=None, help="write the certificate as JSON")
     verify.set_defaults(handler=_run_verify)
@@ -286,6 +290,7 @@ def _build_parser() -> argparse.ArgumentParser:
 #: Per command, the fields of the options objects whose names differ from the option that sets them.
 FIELD_FLAGS: dict[str, dict[str, str]] = {
     "bounds": {"joint_speed_bound_rad_s": "--joint-speed-bound"},
+    "verify": {"disk_margin": "--require-disk-margin", "margins": "--gain-margin/--phase-margin-deg"},
     "tune": {"controller_period_s": "--period-s", "margins": "--gain-margin/--phase-margin-deg"},
     "simulate": {"viscous_Nm_s_per_rad": "--viscous", "coulomb_Nm": "--coulomb", "initial_offset_rad": "--offset-deg"},
     "run": {"out_dir": "--out", "campaign_runs": "--runs"},
@@ -413,6 +418,7 @@ def _run_verify(args: argparse.Namespace) -> int:
         case=_default_case(gains, args.case),  # type: ignore[arg-type]
         configurations=args.configurations, task_configurations=args.task_configurations, seed=args.seed,
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), rho_max=args.rho_max,
+        disk_margin=args.require_disk_margin,
     )  # fmt: skip
     certificate = verify(robot, gains, task, bounds.domain, options)
     print(format_linear_certificate(certificate))

@@ -250,16 +250,20 @@ def write_tracking_gain_files(
         else {
             "certified": certificate.certified,
             "reasons": list(certificate.reasons),
+            "configurations": certificate.configurations.describe(),
+            "checked": [c.to_json() for c in certificate.checks],
             "spectral_radius_max": certificate.spectral_radius["max"],
             "common_lyapunov": certificate.common_lyapunov,
-            "gain_margin_min": certificate.margins.get("gain_margin_min"),
-            "phase_margin_deg_min": certificate.margins.get("phase_margin_deg_min"),
-            "uniform_K_gain_margin": certificate.margins.get("uniform_K_gain_margin"),
+            "gain_margin_min": certificate.margins["gain_margin_min"],
+            "phase_margin_deg_min": certificate.margins["phase_margin_deg_min"],
+            "disk_margin_min": certificate.margins["disk_margin_min"],
+            "uniform_K_gain_margin": certificate.margins["uniform_K_gain_margin"],
             "slowest_mode": certificate.slowest_mode,
             "predicted_peak_error": certificate.predicted_peak_error,
         },
         "perturbed_arms": result.perturbed_certificates,
         "certified_on_all_arms": certified,
+        "arms": None if result.verdicts is None else result.verdicts.to_json()["arms"],
         "what_limits_it": result.limiting.get("statement"),
         "constraint_generation_rounds": len(result.refinement),
         "proposition1": dict(proposition1),
@@ -272,8 +276,9 @@ def write_tracking_gain_files(
         "Gain set written by pa10-tune (schema pa10_tuning.gains v1; see README).\n"
         f"Tracking synthesis, case {result.case}: {verdict}"
         + (
-            " on the nominal and perturbed arms, at sampled frozen configurations (see provenance)."
-            if certified
+            f" on every arm ({', '.join(result.verdicts.certificates)}), with the margins at each of its "
+            f"{certificate.configurations.count} sampled frozen configurations (see provenance)."
+            if certified and certificate is not None and result.verdicts is not None
             else ". Not certified is not unstable."
         )
     )

@@ -56,9 +56,9 @@ class PipelineOptions:
         uncertainty: Uncertainty file of the campaign; default the shipped ``<robot>_default`` when there is one.
         engine: Tick engine of the simulations (``fast`` or ``reference``).
         tracking_evaluations: Candidates of each tracking synthesis (0: no tracking synthesis).
-        verify_configurations: Domain configurations of the frozen-configuration certificates (a quarter as many
-            along the task's path).
-        verify_lyapunov: Search their common Lyapunov functions (seconds to minutes each; without, none certifies).
+        verify_configurations: Domain configurations of the frozen-configuration certificates (a fifth as many,
+            at least 4, along the task's path; the default is ``pa10-tune verify``'s 500 + 100), on every arm.
+        verify_lyapunov: Search their common Lyapunov functions (without, none certifies).
         tracking_refinement_rounds: Constraint-generation rounds of each tracking synthesis (each verifies the best
             candidate on four arms and searches again with a third of ``tracking_evaluations``).
     """
@@ -76,7 +76,7 @@ class PipelineOptions:
     uncertainty: str | None = None
     engine: str = "fast"
     tracking_evaluations: int = 60
-    verify_configurations: int = 200
+    verify_configurations: int = 500
     verify_lyapunov: bool = True
     tracking_refinement_rounds: int = 4
 
@@ -265,15 +265,19 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             document = results["tracking"][case]
             if document.get("recommended_gains"):
                 recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
-        results["verify"] = stages.run(
-            "verify the chapter's sets",
+        chapter_verdicts = stages.run(
+            "verify the chapter's sets on every arm",
             lambda: _verify_chapter(
                 robot, bounds, task, chapter_sets, options.verify_configurations, options.verify_lyapunov
             ),
         )
+        results["verify"] = {name: v["nominal"] for name, v in chapter_verdicts.items()}
+        results["verify_arms"] = {name: v["arms"] for name, v in chapter_verdicts.items()}
         for case in ("A", "B"):
-            if results["tracking"][case].get("verify"):
-                results["verify"][f"recommended_{case.lower()}"] = results["tracking"][case]["verify"]
+            document = results["tracking"][case]
+            if document.get("verify"):
+                results["verify"][f"recommended_{case.lower()}"] = document["verify"]
+                results["verify_arms"][f"recommended_{case.lower()}"] = document.get("arms")
 
         def certify_recommended() -> dict[str, Any]:
             table: dict[str, Any] = {}
@@ -352,7 +356,8 @@ def _tracking_options(options: PipelineOptions, case: str) -> Any:
     return TrackingOptions(
         case=case,  # type: ignore[arg-type]
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
-        verify_configurations=options.verify_configurations, verify_lyapunov=options.verify_lyapunov,
+        verify_configurations=options.verify_configurations, verify_path_configurations=_path_count(options),
+        verify_lyapunov=options.verify_lyapunov,
         refinement_rounds=options.tracking_refinement_rounds,
     )  # fmt: skip
 
@@ -371,22 +376,32 @@ def _campaign_uncertainty(robot: Robot, options: PipelineOptions) -> Any:
     return uncertainty
 
 
+def _path_count(options: PipelineOptions) -> int:
+    """Path configurations of the frozen-configuration certificates."""
+    return max(4, options.verify_configurations // 5)
+
+
 def _verify_chapter(
     robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet], configurations: int,
     lyapunov: bool = True,
 ) -> dict[str, Any]:  # fmt: skip
-    """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)."""
-    from .certificates.linear import VerifyOptions, verify
+    """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)
+    on every arm the recommended sets are verified on: ``{name: {"nominal": certificate JSON, "arms": verdicts}}``."""
+    from .certificates.linear import PlantCache, VerifyOptions, verify_arms
+    from .tracking import perturbed_arms
 
+    arms = {"nominal": robot} | perturbed_arms(robot)
+    cache = PlantCache()
     table = {}
     for name, gains in chapter_sets.items():
         case = "A" if name == "paper_case_a" else "B"
         options = VerifyOptions(
             case=case,  # type: ignore[arg-type]
-            configurations=configurations, task_configurations=max(4, configurations // 4),
-            lyapunov_configurations=3, lyapunov_rounds=1, lyapunov_steps=0, lyapunov=lyapunov,
+            configurations=configurations, task_configurations=max(4, configurations // 5), lyapunov=lyapunov,
         )  # fmt: skip
-        table[name] = verify(robot, gains, task, bounds.domain, options).to_json()
+        verdicts = verify_arms(arms, gains, task, bounds.domain, options, cache=cache)
+        nominal = verdicts.nominal
+        table[name] = {"nominal": None if nominal is None else nominal.to_json(), "arms": verdicts.to_json()}
     return table
 
 
@@ -460,7 +475,8 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
         if simulation is None:
             continue
         perturbed = results["simulations"].get(f"{run}_perturbed", {})
-        verify = results.get("verify", {}).get(label, {})
+        verify = results.get("verify", {}).get(label) or {}
+        arms = (results.get("verify_arms", {}).get(label) or {})
         proposition1 = results["certificates"].get(label, {}).get("rigorous", {})
         cycle = simulation.get("limit_cycle") or {}
         rows[label] = {
@@ -476,7 +492,10 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
             "torque_saturation_share": simulation.get("torque_saturation_share"),
             "limit_cycle": bool(cycle.get("detected")),
             "limit_cycle_frequency_Hz": _cycle_frequency(cycle),
-            "verify_certified": verify.get("certified"),
+            "verify_certified": arms.get("certified_on_every_arm") if arms else None,
+            "verify_certified_nominal": verify.get("certified"),
+            "verify_arms": {name: arm.get("certified") for name, arm in (arms.get("arms") or {}).items()},
+            "verify_configurations": (verify.get("configurations") or {}),
             "verify_spectral_radius": (verify.get("spectral_radius") or {}).get("max"),
             "verify_lyapunov_rho": (verify.get("common_lyapunov") or {}).get("rho"),
             "predicted_peak_position_mm": _mm((verify.get("predicted_peak_error") or {}).get("position_m")),

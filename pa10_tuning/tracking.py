@@ -18,9 +18,9 @@ the position error it makes 10 cm from the flange).
 * the frozen-configuration certificate's spectral radius below 1 at check configurations along the task's
   path and across the domain, on the nominal arm and on the perturbed ones (all link masses and inertias
   ×0.8 and ×1.2, and a 2 kg payload at the flange);
-* the required gain and phase margins at every breaking point of the nominal arm's worst check configuration
-  (tested as stability of the loop with each channel's gain multiplied and divided by the gain margin and
-  its phase shifted by the phase margin);
+* the required loop-at-a-time gain and phase margins at every breaking point, at every check configuration of
+  the nominal arm and at the configurations the full verifications added for each arm (the exact margins of
+  :mod:`~pa10_tuning.certificates.linear.margins`, from the arms' cached frozen plants);
 * the simulated run a success: no torque at a drive's limit in more than 1 % of frames, no speed beyond its
   limit, no limit cycle.
 
@@ -31,16 +31,15 @@ quantisation and saturation, not a formula. casadi/Ipopt would need smooth surro
 derivatives; a derivative-free simplex needs neither and, with two to five parameters, converges in a few
 dozen evaluations (``bench/bench_tune.py`` measures it against a random search scored by the same checks).
 
-**Constraint generation.** The simplex's check configurations are few (they are evaluated for every
-candidate); the certificate samples hundreds. So the best candidate is then verified in full
-(:func:`~pa10_tuning.certificates.linear.verify`, the same configurations on the nominal arm and the three
-perturbed ones, margins at every breaking point, first without the Lyapunov program): the configurations where
-it is unstable or short of its margins join that arm's checks, margins included, the other candidates are
-re-judged there (their simulations stand), and the simplex searches again from the best that still passes,
-for up to ``refinement_rounds`` rounds. A candidate that passes every screen gets the Lyapunov program on
-every arm; the first certified on all four is recommended. On the PA10's default task this takes Case B from
-the simplex's 0.433 mm set, which the full verification finds at a gain margin of 1.25 on the payload arm,
-to a set certified on every arm at 0.506 mm in three rounds (630 s on one core).
+**Constraint generation on the complete certificate.** The simplex's check configurations are few (they are
+evaluated for every candidate); the certificate samples hundreds. So the best candidate is then verified in
+full (:func:`~pa10_tuning.certificates.linear.verify_arms`: the same configurations on the nominal arm and
+the three perturbed ones, ρ, the margins of every breaking point and the disk margins at every one of them):
+every configuration where it is unstable or short of its margins joins that arm's checks, margins included,
+the other candidates are re-judged there (their simulations stand), and the simplex searches again from the
+best that still passes, for up to ``refinement_rounds`` rounds. A candidate that passes every arm's screen
+gets the Lyapunov function (the ones found before first, the semidefinite program only if they fail); the
+first certified on all four is recommended. The README gives the measured outcome on the PA10's default task.
 
 **Evidence.** The recommended set's tightest loops (arm, breaking point, joint, gain and phase margins) and
 the same set with every loop 25 % faster, simulated and checked (:func:`why_not_better`): what it would gain
@@ -94,8 +93,10 @@ class TrackingOptions:
         seed: Seed of the domain check configurations.
         final_candidates: Candidates that pass the full screen and get the Lyapunov program (each costs seconds
             to minutes per arm) before the synthesis gives up and recommends the best one, not certified.
-        verify_configurations: Domain configurations of the full verification (a quarter as many on the path),
-            the same on every arm.
+        verify_configurations: Domain configurations of the full verification, the same on every arm (the
+            default is ``pa10-tune verify``'s).
+        verify_path_configurations: Path configurations of the full verification (default: a fifth as many as
+            ``verify_configurations``, at least 4).
         verify_lyapunov: Search the Lyapunov function in it (without, nothing is certified).
         refinement_rounds: Constraint-generation rounds: the configurations where the full verification finds
             the best candidate short of its margins join the constraints, and the simplex searches again.
@@ -117,10 +118,18 @@ class TrackingOptions:
     seed: int = 0
     final_candidates: int = 2
     payload_kg: float = 2.0
-    verify_configurations: int = 200
+    verify_configurations: int = 500
+    verify_path_configurations: int | None = None
     verify_lyapunov: bool = True
     refinement_rounds: int = 4
     refinement_evaluations: int | None = None
+
+    @property
+    def verify_path_count(self) -> int:
+        """Path configurations of the full verification."""
+        if self.verify_path_configurations is not None:
+            return self.verify_path_configurations
+        return max(4, self.verify_configurations // 5)
 
     @property
     def refinement_budget(self) -> int:
@@ -136,9 +145,10 @@ class TrackingOptions:
             raise InputError("orientation_weight_m", self.orientation_weight_m, "a weight >= 0 [m/rad]")
         if isinstance(self.evaluations, bool) or not isinstance(self.evaluations, int) or self.evaluations < 5:
             raise InputError("evaluations", self.evaluations, "a whole number >= 5")
-        for name in ("refinement_rounds", "refinement_evaluations", "final_candidates"):
+        for name in ("refinement_rounds", "refinement_evaluations", "final_candidates", "verify_configurations",
+                     "verify_path_configurations"):  # fmt: skip
             value = getattr(self, name)
-            if value is None and name == "refinement_evaluations":
+            if value is None and name in ("refinement_evaluations", "verify_path_configurations"):
                 continue
             least = 1 if name == "final_candidates" else 0
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
@@ -194,12 +204,16 @@ class Candidate:
 
 @dataclass(frozen=True, eq=False)
 class TrackingResult:
-    """The recommended set, the evidence behind it and the trade-off."""
+    """The recommended set, the evidence behind it and the trade-off.
+
+    Attributes:
+        verdicts: The recommended set's full verification on every arm (nominal first), None when nothing is
+            recommended.
+    """
 
     case: str
     recommended: Candidate | None
-    certificate: linear.LinearCertificate | None
-    perturbed_certificates: dict[str, dict[str, Any]]
+    verdicts: linear.ArmVerdicts | None
     candidates: tuple[Candidate, ...]
     pareto: tuple[Candidate, ...]
     chapter: Candidate | None
@@ -215,23 +229,38 @@ class TrackingResult:
     @property
     def certified(self) -> bool:
         """The recommended set is certified by the frozen-configuration certificate on every arm."""
-        return _certified_everywhere(self.certificate, self.perturbed_certificates)
+        return self.recommended is not None and self.verdicts is not None and self.verdicts.certified
+
+    @property
+    def certificate(self) -> linear.LinearCertificate | None:
+        """The nominal arm's certificate."""
+        return None if self.verdicts is None else self.verdicts.nominal
+
+    @property
+    def perturbed_certificates(self) -> dict[str, dict[str, Any]]:
+        """The perturbed arms' verdicts in a few numbers."""
+        if self.verdicts is None:
+            return {}
+        return {name: c.verdict() for name, c in self.verdicts.certificates.items() if name != "nominal"}
 
     def to_json(self) -> dict[str, Any]:
         from .fileio import jsonable
 
-        return jsonable(
+        certificate = self.certificate
+        return jsonable(  # type: ignore[no-any-return]
             {
                 "schema": "pa10_tuning.tracking_synthesis",
                 "certified": self.certified,
-                "schema_version": 1,
+                "certified_on_every_arm": self.certified,
+                "schema_version": 2,
                 "case": self.case,
                 "statement": self.statement,
                 "recommended": None if self.recommended is None else self.recommended.describe(),
                 "recommended_gains": None if self.recommended is None else self.recommended.gains.to_dict(),
                 "simulation": None if self.recommended is None else self.recommended.summary,
-                "verify": None if self.certificate is None else self.certificate.to_json(),
+                "verify": None if certificate is None else certificate.to_json(),
                 "perturbed": self.perturbed_certificates,
+                "arms": None if self.verdicts is None else self.verdicts.to_json(),
                 "pareto": [c.describe() for c in self.pareto],
                 "chapter": None if self.chapter is None else self.chapter.describe(),
                 "candidates": [c.describe() for c in self.candidates],
@@ -249,6 +278,8 @@ class TrackingResult:
                     "phase_margin_deg": self.options.margins.phase_margin_deg,
                     "robust": self.options.robust,
                     "null_space_gain": self.options.null_space_gain,
+                    "verify_configurations": self.options.verify_configurations,
+                    "verify_path_configurations": self.options.verify_path_count,
                 },
             }
         )
@@ -301,12 +332,18 @@ class Problem:
         self.wrist = np.arange(n) >= min(4, n)
         self.check_options = linear.VerifyOptions(case=options.case, margins=options.margins, predict=False,
                                                   lyapunov=False)  # fmt: skip
+        self.key = linear.PlantKey.of(self.check_options, self.template, task)
         path, _ = linear.task_path_configurations(robot, self.template, task, options.path_configurations, self.arm)
         domain = linear.domain_configurations(robot, bounds.domain, options.domain_configurations, options.seed,
                                               self.arm)  # fmt: skip
         self.configurations = np.vstack([path, domain])
+        self.verify_set = linear.configuration_set(
+            robot, self.template, task, bounds.domain, options.verify_configurations, options.verify_path_count,
+            options.seed, self.arm,
+        )  # fmt: skip
         self.arms = {"nominal": robot} | (perturbed_arms(robot, options.payload_kg) if options.robust else {})
-        self.arm_models = {name: ArmModel(arm) for name, arm in self.arms.items()}
+        self.cache = linear.PlantCache()  # frozen plants of every arm, shared by candidates, rounds and checks
+        self.hints = linear.LyapunovHints()  # Lyapunov matrices found, tried before any program
         self.added: dict[str, list[np.ndarray]] = {name: [] for name in self.arms}
         self.history: list[Candidate] = []
 
@@ -353,23 +390,27 @@ class Problem:
         reasons: list[str] = []
         for name, arm in self.arms.items():
             if only is not None:
-                checks = [(q, True) for q in only.get(name, ())]
+                qs = [np.asarray(q, dtype=float) for q in only.get(name, ())]
+                with_margins = np.ones(len(qs), dtype=bool)
             else:
-                checks = [(q, name == "nominal") for q in self.configurations] + [(q, True) for q in self.added[name]]
-            for q, with_margins in checks:
-                loop = linear.frozen_loop(arm, gains, self.task, q, self.check_options, arm=self.arm_models[name])
-                radius = linear.spectral_radius(loop.A)
-                worst = max(worst, radius)
-                if radius >= 1.0:  # instability weighs more than any shortfall of margins
-                    violation += 10.0 + 100.0 * (radius - 1.0)
-                    if not reasons or not reasons[-1].startswith(f"unstable on the {name}"):
-                        reasons.append(f"unstable on the {name} arm (ρ = {radius:.4g})")
-                elif with_margins:
-                    margin = self.margin_violation(loop)
-                    text = f"margins below the requirement on the {name} arm"
-                    if margin > 0 and text not in reasons:
-                        reasons.append(text)
-                    violation += margin
+                qs = list(self.configurations) + self.added[name]
+                with_margins = np.array([name == "nominal"] * len(self.configurations) + [True] * len(self.added[name]))
+            if not qs:
+                continue
+            plants = self.cache.plants(arm, np.array(qs), self.key)
+            loops = [p.close(gains) for p in plants]
+            radii = np.max(np.abs(np.linalg.eigvals(np.array([loop.A for loop in loops]))), axis=1)
+            worst = max(worst, float(radii.max()))
+            unstable = radii >= 1.0
+            if unstable.any():  # instability weighs more than any shortfall of margins
+                violation += float(np.sum(10.0 + 100.0 * (radii[unstable] - 1.0)))
+                reasons.append(f"unstable on the {name} arm (ρ = {radii.max():.4g})")
+            rows = np.nonzero(with_margins & ~unstable)[0]
+            if rows.size:
+                margin = self.margin_violation([loops[i] for i in rows], [plants[i] for i in rows])
+                if margin > 0:
+                    reasons.append(f"margins below the requirement on the {name} arm")
+                violation += margin
         return violation, worst, "; ".join(reasons)
 
     def add_configurations(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
@@ -401,22 +442,21 @@ class Problem:
                 kept += 1
         return kept
 
-    def margin_violation(self, loop: linear.FrozenLoop) -> float:
-        """How far the loop is from keeping stability with each channel's gain ×GM and ÷GM and phase ±PM."""
+    def margin_violation(self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant]) -> float:
+        """How far the loops' smallest gain and phase margins (every breaking point, exact, loop at a time) fall
+        short of the requirement: the sum over configurations and breaking points of the relative shortfalls."""
         requirement = self.options.margins
         total = 0.0
-        for name, (channels, build) in loop.breaks.items():
-            marginal = name == "drive torque"
-            threshold = 1.0 + 1e-9 if marginal else 1.0
-            shift = np.exp(1j * math.radians(requirement.phase_margin_deg))
-            for i in range(channels):
-                A_open, b, c = build(i)
-                feedback = np.outer(b, c)
-                for matrix in (A_open + requirement.gain_margin * feedback, A_open + feedback / requirement.gain_margin,
-                               A_open + shift * feedback):  # fmt: skip
-                    radius = float(np.max(np.abs(np.linalg.eigvals(matrix))))
-                    if radius >= threshold:
-                        total += radius - threshold + 1e-6
+        for name in loops[0].breaking_points:
+            if name == "drive torque":  # depends on the drives and the arm only: computed once per plant
+                margins = linear.fixed_margins(self.cache, list(plants), name)
+            else:
+                margins = linear.loop_margins([loop.breaking_points[name] for loop in loops], disk=False,
+                                              confirm=False)  # fmt: skip
+            gain = np.maximum(0.0, requirement.gain_margin / np.maximum(margins.smallest_gain, 1e-9) - 1.0)
+            phase = np.maximum(0.0, 1.0 - margins.smallest_phase / requirement.phase_margin_deg)
+            short = (gain > 0) | (phase > 0)
+            total += float(np.sum(gain + phase) + 1e-6 * np.sum(short))
         return total
 
     def evaluate(self, x: np.ndarray) -> Candidate:
@@ -448,13 +488,10 @@ class Problem:
         return candidate
 
     def uniform_margin(self, gains: GainSet) -> float:
-        """The uniform gain margin in K along the task (two of its path configurations)."""
+        """The uniform gain margin in K along the task (two of its path check configurations, nominal arm)."""
         path = self.configurations[: self.options.path_configurations]
-        picks = path[:: max(1, len(path) // 2)]
-        return min(
-            linear.uniform_gain_margin(self.robot, gains, self.task, q, self.check_options, self.arm_models["nominal"])
-            for q in picks
-        )
+        plants = self.cache.plants(self.robot, path[:: max(1, len(path) // 2)], self.key)
+        return linear.uniform_gain_margin([p.close(gains) for p in plants])[0]
 
 
 def pareto_front(candidates: Sequence[Candidate]) -> list[Candidate]:
@@ -520,52 +557,50 @@ def synthesize_tracking(
         if kept is None or (outcome.recommended is not None and kept.recommended is None):
             kept = outcome
     if kept is None:  # no payload gave any feasible candidate: the last problem's history stands
-        kept = _Outcome(problem, None, {}, [])
+        kept = _Outcome(problem, None, None, None, [])
     problem, recommended, refinement = kept.problem, kept.recommended, kept.refinement
-    certificate, perturbed = kept.certificate, kept.perturbed
-    margins = {id(c): problem.uniform_margin(c.gains) for c in problem.history if c.feasible}
-    candidates = [dataclasses.replace(c, uniform_K_gain_margin=margins.get(id(c))) for c in problem.history]
+    margins = {index: problem.uniform_margin(c.gains) for index, c in enumerate(problem.history) if c.feasible}
+    candidates = [dataclasses.replace(c, uniform_K_gain_margin=margins.get(index))
+                  for index, c in enumerate(problem.history)]  # fmt: skip
     if recommended is not None:
-        margin = margins[id(recommended)] if id(recommended) in margins else problem.uniform_margin(recommended.gains)
+        margin = margins[kept.index] if kept.index in margins else problem.uniform_margin(recommended.gains)
         recommended = dataclasses.replace(recommended, uniform_K_gain_margin=margin)
     chapter = _chapter_point(problem)
-    evidence = why_not_better(problem, recommended, kept.certificates) if recommended is not None else {}
+    evidence = why_not_better(problem, recommended, kept.verdicts) if recommended is not None and kept.verdicts else {}
     front = pareto_front(candidates)
-    statement = _statement(problem.options, recommended, certificate, perturbed, chapter)
+    statement = _statement(problem.options, recommended, kept.verdicts, chapter)
     if limits:
         statement = " ".join(limits) + " " + statement
     return TrackingResult(
-        options.case, recommended, certificate, perturbed, tuple(candidates), tuple(front), chapter, problem.options,
-        statement, time.perf_counter() - started, len(problem.history), tuple(limits), tuple(refinement), evidence,
-        {name: [q.tolist() for q in qs] for name, qs in problem.added.items() if qs},
+        options.case, recommended, kept.verdicts if recommended is not None else None, tuple(candidates), tuple(front),
+        chapter, problem.options, statement, time.perf_counter() - started, len(problem.history), tuple(limits),
+        tuple(refinement), evidence, {name: [q.tolist() for q in qs] for name, qs in problem.added.items() if qs},
     )  # fmt: skip
 
 
-def binding_margins(certificates: Mapping[str, linear.LinearCertificate]) -> list[dict[str, Any]]:
+def binding_margins(verdicts: linear.ArmVerdicts) -> list[dict[str, Any]]:
     """Which loop limits a gain set: per arm and breaking point, the smallest gain and phase margins its full
-    verification found, and the joint (channel) where each is reached. Loop at a time, as the certificate's."""
-    rows = []
-    for name, certificate in certificates.items():
-        points = certificate.margins.get("per_breaking_point") or {}
-        if not points:
-            rows.append({"arm": name, "unstable": certificate.spectral_radius["max"] >= 1.0})
-        for point, values in points.items():
-            rows.append({"arm": name, "breaking_point": point, "gain_margin": values["gain_margin_min"],
-                         "gain_margin_channel": values["gain_margin_channel"],
-                         "phase_margin_deg": values["phase_margin_deg_min"],
-                         "phase_margin_channel": values["phase_margin_channel"]})  # fmt: skip
+    verification found (at every configuration, loop at a time), and the joint (channel) where each is reached."""
+    rows: list[dict[str, Any]] = []
+    for name, certificate in verdicts.certificates.items():
+        if not certificate.stable:
+            rows.append({"arm": name, "unstable": True})
+        for point in certificate.breaking_points:
+            gain, phase = certificate.gain_extreme(point), certificate.phase_extreme(point)
+            rows.append({"arm": name, "breaking_point": point, "gain_margin": gain.value,
+                         "gain_margin_channel": gain.channel, "phase_margin_deg": phase.value,
+                         "phase_margin_channel": phase.channel, "disk_margin": certificate.disk_extreme(point).value,
+                         "configurations": certificate.configurations.count})  # fmt: skip
     return rows
 
 
-def why_not_better(
-    problem: Problem, best: Candidate, certificates: Mapping[str, linear.LinearCertificate], factor: float = 1.25
-) -> dict[str, Any]:
+def why_not_better(problem: Problem, best: Candidate, verdicts: linear.ArmVerdicts, factor: float = 1.25) -> dict[str, Any]:
     """The evidence of what stops the recommended set from tracking better: its tightest margins (which loop,
     which arm, which joint) against the requirement, and the same set with every loop ``factor`` faster (the
     bandwidths and K; the integral ratio kept), simulated and checked: how much better it would track, and
     which constraint it breaks."""
     requirement = problem.options.margins
-    rows = binding_margins(certificates)
+    rows = binding_margins(verdicts)
     stable = [r for r in rows if "breaking_point" in r]
     scaled = {k: v * (1.0 if k == "alpha_per_s" else factor) for k, v in best.parameters.items()}
     bolder = problem.score(np.log([scaled[name] for name in problem.names]))  # an analysis point, not a candidate
@@ -583,9 +618,10 @@ def why_not_better(
         )
     else:
         outcome = f"fails the constraints ({bolder.reason}) before it is simulated"
-    text = (f"Tightest loops of the recommended set (required: gain margin {requirement.gain_margin:g}, phase margin "
-            f"{requirement.phase_margin_deg:g}°): {loop_text}. With every loop {100 * (factor - 1):.0f} % faster it "
-            f"{outcome}.")  # fmt: skip
+    count = next(iter(verdicts.certificates.values())).configurations.count if verdicts.certificates else 0
+    text = (f"Tightest loops of the recommended set over the {count} configurations of every arm (required: gain "
+            f"margin {requirement.gain_margin:g}, phase margin {requirement.phase_margin_deg:g}°): {loop_text}. With "
+            f"every loop {100 * (factor - 1):.0f} % faster it {outcome}.")  # fmt: skip
     return {"margins": rows, "tightest": tight, "faster_by": factor, "faster_parameters": scaled,
             "faster_rms_position_mm": bolder.rms_position_mm, "faster_feasible": bolder.feasible,
             "faster_reason": bolder.reason, "statement": text}  # fmt: skip
@@ -593,69 +629,43 @@ def why_not_better(
 
 def _verify_options(options: TrackingOptions, lyapunov: bool, predict: bool) -> linear.VerifyOptions:
     """The full verification of the synthesis: the same configurations on every arm; the Lyapunov program
-    only for a candidate that passes every other check there."""
-    count = options.verify_configurations
+    only when every arm passes every other check there."""
     return linear.VerifyOptions(
-        case=options.case, margins=options.margins, configurations=count, task_configurations=max(4, count // 4),
-        seed=options.seed, lyapunov_configurations=4, lyapunov_rounds=3, lyapunov_steps=0, predict=predict,
-        lyapunov=lyapunov, lyapunov_after_failure=False,
+        case=options.case, margins=options.margins, configurations=options.verify_configurations,
+        task_configurations=options.verify_path_count, seed=options.seed, predict=predict, lyapunov=lyapunov,
     )  # fmt: skip
 
 
-def _short_of(certificate: linear.LinearCertificate, limit: int = 3) -> list[np.ndarray]:
-    """The configurations where a certificate found the loop unstable or short of its margins (the worst
-    ``limit`` of each kind)."""
-    found = []
-    radii = np.asarray(certificate.per_configuration.get("spectral_radius", []))
-    if radii.size and radii.max() >= 1.0:
-        found.append(np.asarray(certificate.spectral_radius["at_q"]))
-    entries = certificate.margins.get("below_requirement", [])
-    below = sorted(entries, key=lambda e: (e["gain_margin"], e["phase_margin_deg"]))
-    below_phase = sorted(entries, key=lambda e: e["phase_margin_deg"])
-    for entry in below[:limit] + below_phase[:limit]:
-        found.append(np.asarray(entry["q"]))
-    return found
+def _short_of(certificate: linear.LinearCertificate) -> list[np.ndarray]:
+    """Every configuration where a certificate found the loop unstable or short of its margins [rad]."""
+    indices = sorted(set(certificate.unstable().tolist()) | set(certificate.short().tolist()))
+    return [np.array(certificate.configurations.all[i]) for i in indices]
 
 
 @dataclass(frozen=True, eq=False)
 class _Outcome:
-    """What the constraint generation of one payload leaves: the candidate it recommends (if any), that
-    candidate's full verification on every arm (``nominal`` first) and the rounds."""
+    """What the constraint generation of one payload leaves: the candidate it recommends (if any, with its index
+    in the history) and its full verification on every arm, and the rounds."""
 
     problem: Problem
     recommended: Candidate | None
-    certificates: dict[str, linear.LinearCertificate]
+    index: int | None
+    verdicts: linear.ArmVerdicts | None
     refinement: list[dict[str, Any]]
 
     @property
-    def certificate(self) -> linear.LinearCertificate | None:
-        return self.certificates.get("nominal")
-
-    @property
-    def perturbed(self) -> dict[str, dict[str, Any]]:
-        return {name: _arm_verdict(c) for name, c in self.certificates.items() if name != "nominal"}
-
-    @property
     def certified(self) -> bool:
-        return self.recommended is not None and _certified_everywhere(self.certificate, self.perturbed)
+        return self.recommended is not None and self.verdicts is not None and self.verdicts.certified
 
     @property
     def screens_passed(self) -> bool:
         return any(entry.get("screens_passed") for entry in self.refinement)
 
 
-def _certified_everywhere(certificate: linear.LinearCertificate | None, perturbed: Mapping[str, Any]) -> bool:
-    """Certified on the nominal arm and on every perturbed one (their verdicts as :func:`_arm_verdict` gives)."""
-    return certificate is not None and certificate.certified and all(v["certified"] for v in perturbed.values())
-
-
-def _verify_all(problem: Problem, gains: GainSet, options: linear.VerifyOptions) -> dict[str, linear.LinearCertificate]:
-    """The full verification on every arm (the predicted peak error on the nominal arm only)."""
-    return {
-        name: linear.verify(arm, gains, problem.task, problem.bounds.domain,
-                            dataclasses.replace(options, predict=name == "nominal"))
-        for name, arm in problem.arms.items()
-    }  # fmt: skip
+def _verify_all(problem: Problem, gains: GainSet, options: linear.VerifyOptions) -> linear.ArmVerdicts:
+    """The full verification on every arm, the problem's configurations, plants and Lyapunov matrices shared."""
+    return linear.verify_arms(problem.arms, gains, problem.task, problem.bounds.domain, options,
+                              configurations=problem.verify_set, cache=problem.cache, hints=problem.hints)  # fmt: skip
 
 
 def _refine_and_verify(
@@ -666,19 +676,22 @@ def _refine_and_verify(
     started: float,
 ) -> _Outcome:
     """Verify the best candidate in full on every arm; where that finds it unstable or short of its margins,
-    add those configurations to the constraints (constraint generation), re-judge the other candidates there,
-    and let the simplex search again from the best that still passes. A candidate that passes every screen gets
-    the Lyapunov program on every arm; the first certified on all is recommended (else the best screened one,
-    said to be not certified)."""
-    verify_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=False)
+    add every such configuration to the constraints (constraint generation), re-judge the other candidates there,
+    and let the simplex search again from the best that still passes. A candidate whose screens pass on every arm
+    gets the Lyapunov function there; the first certified on all is recommended (else the best screened one,
+    said to be not certified). Candidates are tracked by their index in the history."""
+    verify_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=True)
     refinement: list[dict[str, Any]] = []
-    fallback: tuple[Candidate, dict[str, linear.LinearCertificate]] | None = None
+    fallback: tuple[int, linear.ArmVerdicts] | None = None
     lyapunov_tries = 0
     screened: set[int] = set()
     searched_blind = False  # the last search started where nothing passed
+
+    def ranked() -> list[int]:
+        return sorted((i for i, c in enumerate(problem.history) if c.feasible), key=lambda i: problem.history[i].objective)
+
     for round_index in range(options.refinement_rounds + 1):
-        feasible = sorted((c for c in problem.history if c.feasible and id(c) not in screened),
-                          key=lambda c: c.objective)  # fmt: skip
+        feasible = [i for i in ranked() if i not in screened]
         if not feasible:
             if round_index == options.refinement_rounds or not problem.history or searched_blind:
                 break  # a search from an infeasible start found nothing that passes: the rounds stop
@@ -690,55 +703,62 @@ def _refine_and_verify(
                                "short_on": {}, "searched_from_least_violating": least.reason})  # fmt: skip
             continue
         searched_blind = False
-        best = feasible[0]
-        screened.add(id(best))
-        screens = _verify_all(problem, best.gains, verify_options)
-        found = {name: _short_of(c) for name, c in screens.items()}
+        index = feasible[0]
+        best = problem.history[index]
+        screened.add(index)
+        verdicts = _verify_all(problem, best.gains, verify_options)
+        found = {name: _short_of(c) for name, c in verdicts.certificates.items()}
         found = {name: qs for name, qs in found.items() if qs}
         entry: dict[str, Any] = {
             "round": round_index, "rms_position_mm": best.rms_position_mm, "parameters": best.parameters,
-            "short_on": {name: [r for r in screens[name].reasons if not r.startswith("the common Lyapunov")]
+            "short_on": {name: [r for r in verdicts.certificates[name].reasons if "Lyapunov" not in r]
                          for name in found},
+            "configurations_checked": problem.verify_set.count,
         }  # fmt: skip
         if found:
             added = problem.add_configurations(found)
             kept = problem.recheck(found)
-            entry |= {"configurations_added": added, "candidates_still_feasible": kept}
+            entry |= {"configurations_added": added, "candidates_still_feasible": kept,
+                      "short_configurations": {name: len(qs) for name, qs in found.items()}}  # fmt: skip
             refinement.append(entry)
             if progress:
                 progress(f"case {options.case}, round {round_index + 1}: the best candidate "
-                         f"({best.rms_position_mm:.3g} mm) falls short on {', '.join(found)}; {added} configurations "
-                         f"added, {kept} candidates still pass ({time.perf_counter() - started:.0f} s)")  # fmt: skip
+                         f"({best.rms_position_mm:.3g} mm) falls short at "
+                         + ", ".join(f"{len(qs)} configurations on the {name} arm" for name, qs in found.items())
+                         + f"; {added} configurations added, {kept} candidates still pass "
+                         f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
             if round_index < options.refinement_rounds:
-                still = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
+                still = ranked()
                 if still:
-                    _search(problem, minimize, problem.point(still[0]), 0.15, options.refinement_budget)
+                    _search(problem, minimize, problem.point(problem.history[still[0]]), 0.15, options.refinement_budget)
                 else:  # from an infeasible start, towards gentler gains, with a longer budget
                     _search(problem, minimize, problem.point(best), -0.3, 2 * options.refinement_budget)
                     searched_blind = True
             continue
-        # every screen passes: the Lyapunov program, run on every arm with them, decides
+        # every arm's screen passes: the Lyapunov function, searched on every arm, decides
         lyapunov_tries += 1
-        failed = [name for name, c in screens.items() if not c.certified]
-        entry |= {"screens_passed": True, "certified": not failed, "lyapunov_failed_on": failed}
+        failed = verdicts.failing()
+        entry |= {"screens_passed": True, "certified": not failed, "lyapunov_failed_on": failed,
+                  "lyapunov_routes": {n: c.lyapunov.route for n, c in verdicts.certificates.items()}}  # fmt: skip
         refinement.append(entry)
         if progress:
             progress(f"case {options.case}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
-                     f" passes every screen; {'not certified' if failed else 'CERTIFIED'} on every arm "
+                     f" passes every screen on every arm; {'not certified' if failed else 'CERTIFIED on every arm'} "
                      f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
         if not failed:
-            return _Outcome(problem, best, screens, refinement)
+            return _Outcome(problem, best, index, verdicts, refinement)
         if fallback is None:
-            fallback = (best, screens)
+            fallback = (index, verdicts)
         if lyapunov_tries >= options.final_candidates:
             break
     if fallback is not None:
-        return _Outcome(problem, fallback[0], fallback[1], refinement)
-    feasible = sorted((c for c in problem.history if c.feasible), key=lambda c: c.objective)
-    if not feasible:
-        return _Outcome(problem, None, {}, refinement)
-    best = feasible[0]  # the refinement ran out of rounds: the best left, with its full verdict
-    return _Outcome(problem, best, _verify_all(problem, best.gains, verify_options), refinement)
+        return _Outcome(problem, problem.history[fallback[0]], fallback[0], fallback[1], refinement)
+    remaining = ranked()
+    if not remaining:
+        return _Outcome(problem, None, None, None, refinement)
+    index = remaining[0]  # the refinement ran out of rounds: the best left, with its full verdict
+    best = problem.history[index]
+    return _Outcome(problem, best, index, _verify_all(problem, best.gains, verify_options), refinement)
 
 
 def _search(
@@ -753,30 +773,17 @@ def _search(
     )  # fmt: skip
 
 
-def _arm_verdict(certificate: linear.LinearCertificate) -> dict[str, Any]:
-    """A perturbed arm's verdict, as the gain file's provenance and the report show it."""
-    return {
-        "certified": certificate.certified, "reasons": list(certificate.reasons),
-        "spectral_radius": certificate.spectral_radius["max"],
-        "gain_margin_min": certificate.margins["gain_margin_min"],
-        "phase_margin_deg_min": certificate.margins["phase_margin_deg_min"],
-        "lyapunov_rho": certificate.common_lyapunov["rho"] if certificate.common_lyapunov["found"] else None,
-    }  # fmt: skip
-
-
 def _limit_analysis(problem: Problem, best: Candidate, payload_kg: float) -> str:
     """Why no candidate met the constraints: the arm and joint of the least-violating candidate's worst mode."""
     worst_radius, where = 0.0, ("nominal", 0)
+    loops: dict[str, list[linear.FrozenLoop]] = {}
     for name, arm in problem.arms.items():
-        for index, q in enumerate(problem.configurations):
-            loop = linear.frozen_loop(arm, best.gains, problem.task, q, problem.check_options,
-                                      arm=problem.arm_models[name])  # fmt: skip
-            radius = linear.spectral_radius(loop.A)
-            if radius > worst_radius:
-                worst_radius, where = radius, (name, index)
+        loops[name] = [p.close(best.gains) for p in problem.cache.plants(arm, problem.configurations, problem.key)]
+        radii = np.max(np.abs(np.linalg.eigvals(np.array([loop.A for loop in loops[name]]))), axis=1)
+        if radii.max() > worst_radius:
+            worst_radius, where = float(radii.max()), (name, int(np.argmax(radii)))
     name, index = where
-    loop = linear.frozen_loop(problem.arms[name], best.gains, problem.task, problem.configurations[index],
-                              problem.check_options, arm=problem.arm_models[name])  # fmt: skip
+    loop = loops[name][index]
     values, vectors = np.linalg.eig(loop.A)
     mode = vectors[:, int(np.argmax(np.abs(values)))]
     joint = int(np.argmax(np.abs(mode[loop.blocks["q"]]) + np.abs(mode[loop.blocks["qdot"]]))) + 1
@@ -807,27 +814,34 @@ def _chapter_point(problem: Problem) -> Candidate | None:
 
 
 def _statement(
-    options: TrackingOptions, recommended: Candidate | None, certificate: linear.LinearCertificate | None,
-    perturbed: dict[str, dict[str, Any]], chapter: Candidate | None,
+    options: TrackingOptions, recommended: Candidate | None, verdicts: linear.ArmVerdicts | None,
+    chapter: Candidate | None,
 ) -> str:  # fmt: skip
     if recommended is None:
         return (f"No candidate of case {options.case} met the frozen-configuration certificate's constraints and a "
                 "healthy simulated run: nothing to recommend (see the candidates' reasons).")  # fmt: skip
-    certified = _certified_everywhere(certificate, perturbed)
+    certified = verdicts is not None and verdicts.certified
     chapter_text = ""
     if chapter is not None:
         chapter_text = (f" The chapter's case {options.case} set: RMS(p̃) = {chapter.rms_position_mm:.3g} mm, "
                         f"uniform gain margin in K {chapter.uniform_K_gain_margin:.3g}"
                         + ("" if chapter.feasible else f" ({chapter.reason})") + ".")  # fmt: skip
+    arms = [] if verdicts is None else list(verdicts.certificates)
+    count = verdicts.certificates[arms[0]].configurations.count if arms else 0
+    if certified:
+        verdict = (f"CERTIFIED by the frozen-configuration certificate on every arm ({', '.join(arms)}): stable with "
+                   f"the required margins at every breaking point at each of its {count} sampled configurations, and "
+                   "a quadratic Lyapunov function decreasing along the path.")  # fmt: skip
+    else:
+        failing = [] if verdicts is None else [(n, c) for n, c in verdicts.certificates.items() if not c.certified]
+        verdict = "NOT certified by the frozen-configuration certificate: " + "; ".join(
+            f"{name} arm: {', '.join(c.reasons)}" for name, c in failing
+        ) + "."
     return (
         f"Recommended case {options.case} set: simulated RMS(p̃) = {recommended.rms_position_mm:.3g} mm, RMS(φ̃) = "
         f"{recommended.rms_orientation_rad:.3g} rad, uniform gain margin in K {recommended.uniform_K_gain_margin:.3g}; "
-        + ("CERTIFIED by the frozen-configuration certificate on the nominal arm and the perturbed ones."
-           if certified else "NOT certified by the frozen-configuration certificate: "
-           + "; ".join(list(certificate.reasons if certificate else [])
-                       + [f"{k}: {', '.join(v['reasons'])}" for k, v in perturbed.items() if not v["certified"]]) + ".")
-        + chapter_text
-    )  # fmt: skip
+        + verdict + chapter_text
+    )
 
 
 def refinement_text(entry: Mapping[str, Any]) -> str:
@@ -846,6 +860,14 @@ def refinement_text(entry: Mapping[str, Any]) -> str:
 def format_tracking(result: TrackingResult) -> str:
     """Plain-text report: the statement, the recommended gains and the Pareto front."""
     lines = [result.statement, f"  {result.evaluations} candidates in {result.wall_time_s:.0f} s"]
+    if result.verdicts is not None:
+        lines.append(f"  certified on every arm: {'yes' if result.certified else 'NO'}")
+        for name, c in result.verdicts.certificates.items():
+            gain, phase, disk = c.gain_extreme(), c.phase_extreme(), c.disk_extreme()
+            lines.append(f"    {name}: {'certified' if c.certified else 'not certified'} at {c.configurations.count} "
+                         f"configurations; smallest gain margin {gain.value:.3g}, phase margin {phase.value:.3g}°, disk "
+                         f"margin α {disk.value:.3g}; Lyapunov ρ "
+                         + (f"{c.lyapunov.rho:.6g} ({c.lyapunov.route})" if c.lyapunov.found else "not found"))  # fmt: skip
     if result.recommended is not None:
         gains = result.recommended.gains
         lines.append(f"  K [1/s] = {np.round(np.diag(gains.K), 4).tolist()}")

@@ -27,7 +27,7 @@ from pa10_tuning.task import load_task
 DATA = Path(__file__).parent / "data"
 SYNTHESIZED_A = DATA / "gains_case_a_synthesized.yaml"
 #: Few configurations: the tests check the machinery; the CLI's defaults are 500 + 100.
-QUICK = {"configurations": 12, "task_configurations": 10, "margin_configurations": 4, "lyapunov": False}
+QUICK = {"configurations": 12, "task_configurations": 10, "lyapunov": False}
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +143,7 @@ def test_on_a_decoupled_arm_the_verdicts_equal_the_per_axis_check():
     base = load_gains(SYNTHESIZED_A)
     options = linear.VerifyOptions(
         case="A", drive_settings=DriveSettings(current_lag_s=None), friction=False, configurations=3,
-        task_configurations=3, lyapunov_configurations=3, margin_configurations=3, predict=False, lyapunov=False,
+        task_configurations=3, lyapunov_configurations=3, predict=False, lyapunov=False,
     )  # fmt: skip
     verdicts = []
     for k, (kp_per_mass, alpha) in {

@@ -75,8 +75,7 @@ def test_configurations_where_the_full_verification_finds_a_set_short_join_the_c
     options = TrackingOptions(case="B", path_configurations=1, domain_configurations=1, robust=False)
     problem = Problem(pa10, bounds, task, options)
     gains = dataclasses.replace(problem.template, K=1.2 * load_gains("paper_case_b").K)
-    check = linear.VerifyOptions(case="B", configurations=40, task_configurations=10, margin_configurations=10,
-                                 lyapunov=False, predict=False)  # fmt: skip
+    check = linear.VerifyOptions(case="B", configurations=40, task_configurations=10, lyapunov=False, predict=False)
     full = linear.verify(pa10, gains, task, bounds.domain, check)
     found = _short_of(full)
     assert full.margins["below_requirement"] and found  # the chapter's K x1.2 lacks the default margins somewhere
@@ -101,8 +100,8 @@ def test_the_evidence_names_the_tightest_loop_and_what_a_faster_set_breaks(pa10,
     best = problem.evaluate(x)
     assert best.feasible
     check = linear.VerifyOptions(case="B", configurations=6, task_configurations=4, lyapunov=False, predict=False)
-    certificates = {"nominal": linear.verify(pa10, best.gains, task, bounds.domain, check)}
-    evidence = why_not_better(problem, best, certificates, factor=2.5)
+    verdicts = linear.verify_arms({"nominal": pa10}, best.gains, task, bounds.domain, check)
+    evidence = why_not_better(problem, best, verdicts, factor=2.5)
     assert len(problem.history) == 1  # the analysis point is not a candidate
     tight = evidence["tightest"][0]
     assert tight["arm"] == "nominal" and tight["breaking_point"] in ("velocity command", "drive torque")

@@ -168,6 +168,17 @@ def _verdict_text(certificate: Mapping[str, Any] | None) -> str:
     return "not certified: " + "; ".join(reasons) if reasons else "not certified"
 
 
+def _arms_text(row: Mapping[str, Any]) -> str:
+    """The frozen-configuration verdict of a set over every arm it was verified on, in a few words."""
+    arms = row.get("verify_arms") or {}
+    if row.get("verify_certified") is None or not arms:
+        return "not assessed"
+    if row["verify_certified"]:
+        return f"certified on every arm ({len(arms)})"
+    passed = [name for name, certified in arms.items() if certified]
+    return f"not certified (certified on {len(passed)} of {len(arms)} arms" + (f": {', '.join(passed)})" if passed else ")")
+
+
 def _set_rows(results: Mapping[str, Any]) -> list[Block]:
     """The summary's table: one row per gain set (the chapter's A and B, the recommended A and B)."""
     sets = results.get("sets")
@@ -177,13 +188,7 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
     for label, row in sets.items():
         base = f"sets.{label}"
         cycle = f"yes, {format_number(row['limit_cycle_frequency_Hz'])} Hz" if row.get("limit_cycle") else "no"
-        verify = (
-            "certified"
-            if row.get("verify_certified")
-            else "not certified"
-            if row.get("verify_certified") is not None
-            else "not assessed"
-        )
+        verify = _arms_text(row)
         prop1 = _verdict_text(results["certificates"].get(label, {}).get("rigorous"))
         rows.append((
             SUMMARY_TITLES.get(label, label), row["case"], _run_text(row),
@@ -200,8 +205,9 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
          "RMS(p̃), perturbed arm"),
         tuple(rows),
         "One row per gain set, on the default task. Simulated: the emulated cabinet, no friction. The frozen-configuration "
-        "certificate: the loop as implemented, linearised at sampled configurations (its ρ per RMRC period; the Lyapunov ρ "
-        "over the task path). Perturbed arm: all masses and inertias x1.2 and a 2 kg payload at the flange.",
+        "certificate: the loop as implemented, linearised at sampled configurations, on every arm (nominal, masses and "
+        "inertias x0.8 and x1.2, a flange payload): its ρ per RMRC period and the Lyapunov ρ over the task path, on the "
+        "nominal arm. Perturbed arm (simulated): all masses and inertias x1.2 and a 2 kg payload at the flange.",
     )]  # fmt: skip
     targets = []
     a, b, chapter_b = sets.get("recommended_a"), sets.get("recommended_b"), sets.get("paper_case_b")
@@ -222,7 +228,7 @@ def _set_rows(results: Mapping[str, Any]) -> list[Block]:
     if recommended:
         certified_all = all(row.get("verify_certified") for row in recommended)
         targets.append(
-            "Target: every recommended set certified by the frozen-configuration certificate: "
+            "Target: every recommended set certified by the frozen-configuration certificate on every arm: "
             f"{'met' if certified_all else 'NOT met'}."
         )
     for case in ("A", "B"):
@@ -485,22 +491,29 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
     verified = results.get("verify")
     if not verified:
         return None
+    every_arm = results.get("verify_arms") or {}
     rows = []
     for label, c in verified.items():
         base = f"verify.{label}"
+        arms = every_arm.get(label) or {}
+        over_arms = ("not assessed" if not arms else "certified on every arm" if arms.get("certified_on_every_arm")
+                     else "not certified on " + ", ".join(n for n, v in arms.get("arms", {}).items() if not v["certified"]))  # fmt: skip
+        counts = c.get("configurations") or {}
         rows.append((
-            SUMMARY_TITLES.get(label, label), c["case"], "certified" if c["certified"] else "not certified",
+            SUMMARY_TITLES.get(label, label), c["case"], over_arms, "certified" if c["certified"] else "not certified",
+            f"{counts.get('domain', 0)} + {counts.get('task', 0)}",
             _num(results, f"{base}.spectral_radius.max"), _num(results, f"{base}.spectral_radius.along_task_max"),
             "found" if c["common_lyapunov"]["found"] else "not found", _num(results, f"{base}.common_lyapunov.rho"),
             _num(results, f"{base}.margins.gain_margin_min"), _num(results, f"{base}.margins.phase_margin_deg_min", "°"),
-            _num(results, f"{base}.margins.uniform_K_gain_margin"),
+            _num(results, f"{base}.margins.disk_margin_min"), _num(results, f"{base}.margins.uniform_K_gain_margin"),
             f"{c['slowest_mode']['kind']}, {format_number(c['slowest_mode']['decay_time_s'])} s",
             _num(results, f"{base}.predicted_peak_error.position_m", "m"),
         ))  # fmt: skip
     reasons = tuple(
-        f"{SUMMARY_TITLES.get(label, label)}: {'; '.join(c['reasons'])}"
+        f"{SUMMARY_TITLES.get(label, label)}, {arm} arm: {'; '.join(verdict['reasons'])}"
         for label, c in verified.items()
-        if c["reasons"]
+        for arm, verdict in ((every_arm.get(label) or {}).get("arms") or {"nominal": c}).items()
+        if verdict["reasons"]
     )
     first = next(iter(verified.values()))
     blocks: list[Block] = [
@@ -508,28 +521,34 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
             "The frozen-configuration sampled-data certificate (pa10-tune verify): the coupled loop as implemented — the "
             "controller at its period with its one-frame delay, the drives at their 400 µs tick with their PI or torque hold and "
             "current lag, the ZOH between them, M(q*), ∂g/∂q and the viscous friction — linearised at configurations sampled "
-            "over D_q and along the task's path, and lifted to one matrix per RMRC period. Certified when every sampled loop "
-            "is stable, the margins hold at every breaking point, and one quadratic Lyapunov function decreases at every "
-            "configuration of the task's path."
+            "over D_q and along the task's path, and lifted to one matrix per RMRC period. On each arm, certified when every "
+            "sampled loop is stable, the loop-at-a-time gain and phase margins hold at every breaking point at every sampled "
+            "configuration, and one quadratic Lyapunov function decreases at every configuration of the task's path. The disk "
+            "margin (every joint of a breaking point perturbed at once) is reported beside them; it enters the verdict only when "
+            "required (verify --require-disk-margin). A set is certified when it is on every arm."
         ),
         Table(
             (
                 "gain set",
                 "case",
-                "verdict",
+                "every arm",
+                "nominal arm",
+                "configurations (D_q + path)",
                 "max ρ",
                 "max ρ along the task",
                 "Lyapunov function",
                 "its ρ",
                 "gain margin",
                 "phase margin",
+                "disk margin α",
                 "uniform gain margin in K",
                 "slowest mode",
                 "predicted peak |p̃| after 0.5 s",
             ),
             tuple(rows),
-            "ρ per RMRC period (10 ms). Margins loop at a time, the smallest over the breaking points and the checked "
-            "configurations.",
+            "ρ per RMRC period (10 ms). Margins loop at a time (the disk margin: all joints at once), the smallest over the "
+            "breaking points and every sampled configuration of the nominal arm; the 'every arm' column gives the verdict on "
+            "all of them.",
         ),
     ]
     if reasons:

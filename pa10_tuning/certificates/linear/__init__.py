@@ -36,7 +36,7 @@ from .prediction import SETTLING_S, peak_error_bounds, predict, start_state, sta
 from .scan import gain_interval, phase_margin_deg, scan_point, spectral_radius
 from .text import COVERS, DOES_NOT_COVER, format_linear_certificate
 from .verdict import ArmVerdicts, Check, Extreme, LinearCertificate
-from .verify import Screening, finish, screen, slowest_mode, verify, verify_arms
+from .verify import Screening, finish, fixed_margins, screen, slowest_mode, verify, verify_arms
 
 __all__ = [
     "COVERS",
@@ -67,6 +67,7 @@ __all__ = [
     "disk_margins",
     "domain_configurations",
     "finish",
+    "fixed_margins",
     "format_linear_certificate",
     "frozen_loop",
     "gain_interval",

@@ -19,7 +19,8 @@ once give the MIMO return ratio ``L(z) = −C (zI − A_open)⁻¹ B``. They are
   lifted breaking point: the input held over the F frames of one RMRC period, through the PI loop lifted over
   them (``B = H^{F−1} G_v``, G_v the frame's input matrix for v).
 * ``joint torque`` (case A): the PI's torque at the frame. With F > 1 the loop is periodic at the frame, so
-  this point is taken with the RMRC's output held (the slower outer loop open), as case B's drive torque.
+  this point is taken with the RMRC's output held (the slower outer loop open), as case B's drive torque; the
+  PI's integral and the position it stiffens then keep a mode on the unit circle whatever the gain (marginal).
 * ``drive torque`` (case B): the drive's torque at the tick with the speed command held (the outer loop
   open); it depends on the drives and the arm only (:attr:`~.plant.FrozenPlant.drive_loop`).
 """
@@ -201,7 +202,8 @@ def _torque_mode(plant: FrozenPlant, gains: GainSet, gain_part: np.ndarray, null
         inner = frame(np.zeros((n, 5 * n)), 5 * n)
         torque_in = np.zeros((5 * n, n))
         torque_in[r] = eye
-        torque = BreakingPoint("joint torque", _readonly(inner), _readonly(torque_in), _readonly(inner[r]), T)
+        torque = BreakingPoint("joint torque", _readonly(inner), _readonly(torque_in), _readonly(inner[r]), T,
+                               marginal=True)  # ξ + δq is kept whatever the gain, as the drives' I + K_i δq
     blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r, "xi": xi}
     if frames > 1:
         blocks["velocity"] = held

@@ -224,15 +224,17 @@ def loop_margins(points: Sequence[BreakingPoint], disk: bool = True, confirm: bo
     down = (g > 0.0) & (g < 1.0)
     lower, at_lower = _extreme(g[down], group[down], K * n, smallest=False)
     lower = np.where(at_lower >= 0, lower, 0.0)
-    upper_w = np.where(at_upper >= 0, w_all[up][np.maximum(at_upper, 0)], np.nan)
-    lower_w = np.where(at_lower >= 0, w_all[down][np.maximum(at_lower, 0)], np.nan)
+    upper_w = w_all[up][at_upper] if up.any() else np.zeros(K * n)
+    upper_w = np.where(at_upper >= 0, upper_w, np.nan)
+    lower_w = w_all[down][at_lower] if down.any() else np.zeros(K * n)
+    lower_w = np.where(at_lower >= 0, lower_w, np.nan)
     # gain crossovers: Re S_ii = 1/2
     k, f, i = _crossings(values.real - 0.5)
     w_gain, s_gain = _refine(response, k, i, omega[k, f], omega[k, f + 1], real=True)
     with np.errstate(divide="ignore", invalid="ignore"):
         phase = np.degrees(np.abs(np.angle(s_gain / (s_gain - 1.0))))
     phase_margin, at_phase = _extreme(phase, k * n + i, K * n, smallest=True)
-    phase_w = np.where(at_phase >= 0, w_gain[np.maximum(at_phase, 0)], np.nan)
+    phase_w = np.where(at_phase >= 0, w_gain[at_phase] if w_gain.size else 0.0, np.nan)
     if disk:
         alpha, alpha_w = disk_margins(response)
     else:

@@ -13,6 +13,7 @@ solution tried on the next arms first.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping
@@ -83,7 +84,7 @@ class Screening:
         return np.array([loop.A for loop in self.loops[len(self.configurations.domain) :]])
 
 
-def _fixed_margins(cache: PlantCache, plants: list[FrozenPlant], name: str) -> Margins:
+def fixed_margins(cache: PlantCache, plants: list[FrozenPlant], name: str) -> Margins:
     """The margins of a breaking point that depends on the plant alone (the drive torque), computed once per plant
     and kept in the cache."""
     missing = [i for i, p in enumerate(plants) if cache.fixed(p, name) is None]
@@ -105,7 +106,7 @@ def screen(
     margins: dict[str, Margins] = {}
     for name in loops[0].breaking_points:
         if name == "drive torque":
-            margins[name] = _fixed_margins(cache, plants, name)
+            margins[name] = fixed_margins(cache, plants, name)
         else:
             margins[name] = loop_margins([loop.breaking_points[name] for loop in loops])
     radii = margins["velocity command"].spectral_radius
@@ -198,6 +199,9 @@ def finish(screening: Screening, lyapunov: LyapunovResult) -> LinearCertificate:
         if lyapunov.searched:
             reasons.append("no common quadratic Lyapunov function with ρ < 1 over the task path's configurations "
                            f"(tried: {', '.join(lyapunov.tried) or 'nothing'})")  # fmt: skip
+        elif s.stable and lyapunov.tried:
+            reasons.append(f"no common quadratic Lyapunov function from {' or '.join(lyapunov.tried)}; "
+                           f"{lyapunov.note}")  # fmt: skip
         elif s.stable:
             reasons.append(f"the common Lyapunov function was not searched ({lyapunov.note})")
     elif options.rho_max is not None and lyapunov.rho > options.rho_max:
@@ -232,7 +236,7 @@ def verify_arms(
 ) -> ArmVerdicts:  # fmt: skip
     """The certificate on every arm (the first named ``nominal`` by convention), the same configurations on each:
     every arm screened first; the semidefinite program only when every screen passed, on the arms that still
-    lack a Lyapunov function (module docstring).
+    lack a Lyapunov function (module docstring). The peak error is predicted on the first arm only.
 
     Args:
         domain: The configuration domain D_q (:class:`~pa10_tuning.bounds.ConfigurationDomain`).
@@ -253,8 +257,9 @@ def verify_arms(
                                            options.task_configurations, options.seed, cache.arm(first))  # fmt: skip
     timings: dict[str, float] = {}
     screenings: dict[str, Screening] = {}
-    for name, robot in arms.items():
-        screenings[name] = screen(robot, gains, task, configurations, options, cache, hints, name)
+    for position, (name, robot) in enumerate(arms.items()):
+        arm_options = options if position == 0 else dataclasses.replace(options, predict=False)
+        screenings[name] = screen(robot, gains, task, configurations, arm_options, cache, hints, name)
         hints.add(screenings[name].lyapunov.P)
         timings[f"{name}: screen"] = screenings[name].seconds
     failing = [name for name, s in screenings.items() if not s.passed]
