@@ -476,7 +476,7 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
             continue
         perturbed = results["simulations"].get(f"{run}_perturbed", {})
         verify = results.get("verify", {}).get(label) or {}
-        arms = (results.get("verify_arms", {}).get(label) or {})
+        arms = results.get("verify_arms", {}).get(label) or {}
         proposition1 = results["certificates"].get(label, {}).get("rigorous", {})
         cycle = simulation.get("limit_cycle") or {}
         rows[label] = {

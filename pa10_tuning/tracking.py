@@ -594,7 +594,9 @@ def binding_margins(verdicts: linear.ArmVerdicts) -> list[dict[str, Any]]:
     return rows
 
 
-def why_not_better(problem: Problem, best: Candidate, verdicts: linear.ArmVerdicts, factor: float = 1.25) -> dict[str, Any]:
+def why_not_better(
+    problem: Problem, best: Candidate, verdicts: linear.ArmVerdicts, factor: float = 1.25
+) -> dict[str, Any]:
     """The evidence of what stops the recommended set from tracking better: its tightest margins (which loop,
     which arm, which joint) against the requirement, and the same set with every loop ``factor`` faster (the
     bandwidths and K; the integral ratio kept), simulated and checked: how much better it would track, and
@@ -688,7 +690,9 @@ def _refine_and_verify(
     searched_blind = False  # the last search started where nothing passed
 
     def ranked() -> list[int]:
-        return sorted((i for i, c in enumerate(problem.history) if c.feasible), key=lambda i: problem.history[i].objective)
+        return sorted(
+            (i for i, c in enumerate(problem.history) if c.feasible), key=lambda i: problem.history[i].objective
+        )
 
     for round_index in range(options.refinement_rounds + 1):
         feasible = [i for i in ranked() if i not in screened]
@@ -730,7 +734,9 @@ def _refine_and_verify(
             if round_index < options.refinement_rounds:
                 still = ranked()
                 if still:
-                    _search(problem, minimize, problem.point(problem.history[still[0]]), 0.15, options.refinement_budget)
+                    _search(
+                        problem, minimize, problem.point(problem.history[still[0]]), 0.15, options.refinement_budget
+                    )
                 else:  # from an infeasible start, towards gentler gains, with a longer budget
                     _search(problem, minimize, problem.point(best), -0.3, 2 * options.refinement_budget)
                     searched_blind = True
@@ -827,20 +833,23 @@ def _statement(
                         f"uniform gain margin in K {chapter.uniform_K_gain_margin:.3g}"
                         + ("" if chapter.feasible else f" ({chapter.reason})") + ".")  # fmt: skip
     arms = [] if verdicts is None else list(verdicts.certificates)
-    count = verdicts.certificates[arms[0]].configurations.count if arms else 0
+    count = verdicts.certificates[arms[0]].configurations.count if verdicts is not None and arms else 0
     if certified:
         verdict = (f"CERTIFIED by the frozen-configuration certificate on every arm ({', '.join(arms)}): stable with "
                    f"the required margins at every breaking point at each of its {count} sampled configurations, and "
                    "a quadratic Lyapunov function decreasing along the path.")  # fmt: skip
     else:
         failing = [] if verdicts is None else [(n, c) for n, c in verdicts.certificates.items() if not c.certified]
-        verdict = "NOT certified by the frozen-configuration certificate: " + "; ".join(
-            f"{name} arm: {', '.join(c.reasons)}" for name, c in failing
-        ) + "."
+        verdict = (
+            "NOT certified by the frozen-configuration certificate: "
+            + "; ".join(f"{name} arm: {', '.join(c.reasons)}" for name, c in failing)
+            + "."
+        )
     return (
         f"Recommended case {options.case} set: simulated RMS(p̃) = {recommended.rms_position_mm:.3g} mm, RMS(φ̃) = "
         f"{recommended.rms_orientation_rad:.3g} rad, uniform gain margin in K {recommended.uniform_K_gain_margin:.3g}; "
-        + verdict + chapter_text
+        + verdict
+        + chapter_text
     )
 
 
@@ -862,12 +871,13 @@ def format_tracking(result: TrackingResult) -> str:
     lines = [result.statement, f"  {result.evaluations} candidates in {result.wall_time_s:.0f} s"]
     if result.verdicts is not None:
         lines.append(f"  certified on every arm: {'yes' if result.certified else 'NO'}")
-        for name, c in result.verdicts.certificates.items():
-            gain, phase, disk = c.gain_extreme(), c.phase_extreme(), c.disk_extreme()
-            lines.append(f"    {name}: {'certified' if c.certified else 'not certified'} at {c.configurations.count} "
-                         f"configurations; smallest gain margin {gain.value:.3g}, phase margin {phase.value:.3g}°, disk "
-                         f"margin α {disk.value:.3g}; Lyapunov ρ "
-                         + (f"{c.lyapunov.rho:.6g} ({c.lyapunov.route})" if c.lyapunov.found else "not found"))  # fmt: skip
+        for name, arm in result.verdicts.certificates.items():
+            gain, phase, disk = arm.gain_extreme(), arm.phase_extreme(), arm.disk_extreme()
+            lyapunov = f"{arm.lyapunov.rho:.6g} ({arm.lyapunov.route})" if arm.lyapunov.found else "not found"
+            verdict = "certified" if arm.certified else "not certified"
+            lines.append(f"    {name}: {verdict} at {arm.configurations.count} "
+                         f"configurations; smallest gain margin {gain.value:.3g}, phase margin {phase.value:.3g}°, "
+                         f"disk margin α {disk.value:.3g}; Lyapunov ρ {lyapunov}")  # fmt: skip
     if result.recommended is not None:
         gains = result.recommended.gains
         lines.append(f"  K [1/s] = {np.round(np.diag(gains.K), 4).tolist()}")

@@ -176,7 +176,9 @@ def _arms_text(row: Mapping[str, Any]) -> str:
     if row["verify_certified"]:
         return f"certified on every arm ({len(arms)})"
     passed = [name for name, certified in arms.items() if certified]
-    return f"not certified (certified on {len(passed)} of {len(arms)} arms" + (f": {', '.join(passed)})" if passed else ")")
+    return f"not certified (certified on {len(passed)} of {len(arms)} arms" + (
+        f": {', '.join(passed)})" if passed else ")"
+    )
 
 
 def _set_rows(results: Mapping[str, Any]) -> list[Block]:

@@ -83,7 +83,7 @@ class Sensitivity:
         (R, F, n, n)."""
         rows = np.arange(self.count) if rows is None else np.asarray(rows)
         z = np.exp(1j * omega)
-        N, n = self.right.shape[1:]
+        n = self.right.shape[2]
         weights = 1.0 / (z[:, :, None] - self.poles[rows, None, :])  # (R, F, N)
         residues = (
             self.full_residues

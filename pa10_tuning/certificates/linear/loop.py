@@ -202,8 +202,9 @@ def _torque_mode(plant: FrozenPlant, gains: GainSet, gain_part: np.ndarray, null
         inner = frame(np.zeros((n, 5 * n)), 5 * n)
         torque_in = np.zeros((5 * n, n))
         torque_in[r] = eye
-        torque = BreakingPoint("joint torque", _readonly(inner), _readonly(torque_in), _readonly(inner[r]), T,
-                               marginal=True)  # ξ + δq is kept whatever the gain, as the drives' I + K_i δq
+        torque = BreakingPoint(
+            "joint torque", _readonly(inner), _readonly(torque_in), _readonly(inner[r]), T, marginal=True
+        )  # ξ + δq is kept whatever the gain, as the drives' I + K_i δq
     blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r, "xi": xi}
     if frames > 1:
         blocks["velocity"] = held

@@ -140,13 +140,15 @@ class Margins:
 
 
 _ARRAYS = ("gain_upper", "gain_upper_frequency_rad_s", "gain_lower", "gain_lower_frequency_rad_s", "phase_deg",
-           "phase_frequency_rad_s", "disk", "disk_frequency_rad_s", "confirmed", "rescanned", "spectral_radius")  # fmt: skip
+           "phase_frequency_rad_s", "disk", "disk_frequency_rad_s", "confirmed", "rescanned",
+           "spectral_radius")  # fmt: skip
 
 
 def _crossings(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(config, frequency index, channel) of the sign changes of ``values`` (K, F, n) between f and f + 1."""
     sign = np.signbit(values)
-    return np.nonzero(sign[:, :-1, :] != sign[:, 1:, :])
+    k, f, i = np.nonzero(sign[:, :-1, :] != sign[:, 1:, :])
+    return k, f, i
 
 
 def _refine(
@@ -280,19 +282,19 @@ def _confirm(points: Sequence[BreakingPoint], margins: Margins) -> np.ndarray:
         ("gain", np.isfinite(value) & stable, g - 1.0, w, channel),
         ("phase", np.isfinite(phase) & stable, None, phase_w, phase_channel),
     ):
-        todo = np.nonzero(finite)[0]
-        if not todo.size:
+        todo = [int(r) for r in np.nonzero(finite)[0]]
+        if not todo:
             continue
         A = np.array([points[r].A for r in todo], dtype=complex if kind == "phase" else float)
         b = np.array([points[r].B[:, columns[r]] for r in todo])
         c = np.array([points[r].C[columns[r]] for r in todo])
-        z = np.exp(1j * where[todo])
+        z = np.exp(1j * np.asarray(where)[todo])
         if kind == "phase":
             # the shift e^{jφ} that puts a pole at e^{jω}: −1/L_i there, with L_i from the channel's S_ii
             s = np.array([_channel_value(points[r], columns[r], z[j]) for j, r in enumerate(todo)])
             delta = s / (s - 1.0) - 1.0
         else:
-            delta = scale[todo]
+            delta = np.asarray(scale)[todo]
         perturbed = A + delta[:, None, None] * (b[:, :, None] * c[:, None, :])
         eigenvalues = np.linalg.eigvals(perturbed)
         on_circle = np.min(np.abs(eigenvalues - z[:, None]), axis=1) <= CONFIRMATION_TOLERANCE
@@ -311,7 +313,7 @@ def _channel_value(point: BreakingPoint, channel: int, z: complex) -> complex:
 def _rescan(points: Sequence[BreakingPoint], margins: Margins, confirmed: np.ndarray) -> Margins:
     """The margins with the unconfirmed configurations' loop-at-a-time values from the eigenvalue scan."""
     arrays = {name: np.array(getattr(margins, name)) for name in _ARRAYS}
-    for r in np.nonzero(~confirmed)[0]:
+    for r in [int(i) for i in np.nonzero(~confirmed)[0]]:
         scanned = scan_point(points[r])
         arrays["gain_lower"][r], arrays["gain_upper"][r], arrays["phase_deg"][r] = scanned.T
         for name in ("gain_upper_frequency_rad_s", "gain_lower_frequency_rad_s", "phase_frequency_rad_s"):

@@ -264,25 +264,13 @@ def build_plants(
     arrays = [_readonly(a) for a in (configurations, M, G, J, J_pinv, null_direction, transition, frame_input,
                                      disturbance)]  # fmt: skip
     ramps = _readonly(ramp) if ramp is not None else None
-    return [
-        FrozenPlant(
-            arrays[0][k],
-            key,
-            arrays[1][k],
-            arrays[2][k],
-            arrays[3][k],
-            arrays[4][k],
-            arrays[5][k],
-            frame_period,
-            frames,
-            arrays[6][k],
-            arrays[7][k],
-            arrays[8][k],
-            None if ramps is None else ramps[k],
-            drive_loops[k],
-        )  # fmt: skip
-        for k in range(count)
-    ]
+    plants = []
+    for k in range(count):
+        plants.append(FrozenPlant(
+            arrays[0][k], key, arrays[1][k], arrays[2][k], arrays[3][k], arrays[4][k], arrays[5][k], frame_period,
+            frames, arrays[6][k], arrays[7][k], arrays[8][k], None if ramps is None else ramps[k], drive_loops[k],
+        ))  # fmt: skip
+    return plants
 
 
 class PlantCache:

@@ -194,8 +194,8 @@ class LinearCertificate:
         for name, m in self.breaking_points.items():
             g, p, d = self.gain_extreme(name), self.phase_extreme(name), self.disk_extreme(name)
             per_point[name] = {
-                "gain_margin_min": g.value, "gain_margin_channel": g.channel, "gain_margin_at_q": self.q(g.configuration),
-                "gain_margin_frequency_rad_s": g.frequency_rad_s,
+                "gain_margin_min": g.value, "gain_margin_channel": g.channel,
+                "gain_margin_at_q": self.q(g.configuration), "gain_margin_frequency_rad_s": g.frequency_rad_s,
                 "phase_margin_deg_min": p.value, "phase_margin_channel": p.channel,
                 "phase_margin_at_q": self.q(p.configuration), "phase_margin_frequency_rad_s": p.frequency_rad_s,
                 "disk_margin_min": d.value, "disk_gain_margin": _disk_gain(d.value),
@@ -324,5 +324,5 @@ class ArmVerdicts:
         return [name for name, c in self.certificates.items() if not c.certified]
 
     def to_json(self) -> dict[str, Any]:
-        return {"certified_on_every_arm": self.certified, "arms": {n: c.verdict() for n, c in self.certificates.items()},
-                "lyapunov_skipped": self.lyapunov_skipped}  # fmt: skip
+        arms = {name: c.verdict() for name, c in self.certificates.items()}
+        return {"certified_on_every_arm": self.certified, "arms": arms, "lyapunov_skipped": self.lyapunov_skipped}

@@ -163,13 +163,15 @@ def _margin_reasons(margins: Mapping[str, Margins], options: VerifyOptions) -> l
         short_phase = int(np.sum(m.smallest_phase < required.phase_margin_deg))
         if short_phase:
             k, i = np.unravel_index(int(np.argmin(m.phase_deg)), m.phase_deg.shape)
-            reasons.append(f"phase margin {m.phase_deg[k, i]:.3g}° below {required.phase_margin_deg:g}° at the {name} "
-                           f"breaking point (joint {i + 1}; short at {short_phase} of {count} configurations)")  # fmt: skip
+            reasons.append(f"phase margin {m.phase_deg[k, i]:.3g}° below {required.phase_margin_deg:g}° at the "
+                           f"{name} breaking point (joint {i + 1}; short at {short_phase} of {count} "
+                           "configurations)")  # fmt: skip
         if options.disk_margin is not None:
             short_disk = int(np.sum(m.disk < options.disk_margin))
             if short_disk:
-                reasons.append(f"disk margin α = {np.min(m.disk):.3g} below the required {options.disk_margin:g} at "
-                               f"the {name} breaking point (short at {short_disk} of {count} configurations)")  # fmt: skip
+                reasons.append(f"disk margin α = {np.min(m.disk):.3g} below the required {options.disk_margin:g} "
+                               f"at the {name} breaking point (short at {short_disk} of {count} "
+                               "configurations)")  # fmt: skip
     return reasons
 
 
