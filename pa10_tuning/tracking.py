@@ -399,7 +399,8 @@ class Problem:
                 continue
             plants = self.cache.plants(arm, np.array(qs), self.key)
             loops = [p.close(gains) for p in plants]
-            radii = np.max(np.abs(np.linalg.eigvals(np.array([loop.A for loop in loops]))), axis=1)
+            eigen = np.linalg.eig(np.array([loop.A for loop in loops]))
+            radii = np.max(np.abs(eigen[0]), axis=1)
             worst = max(worst, float(radii.max()))
             unstable = radii >= 1.0
             if unstable.any():  # instability weighs more than any shortfall of margins
@@ -407,7 +408,8 @@ class Problem:
                 reasons.append(f"unstable on the {name} arm (ρ = {radii.max():.4g})")
             rows = np.nonzero(with_margins & ~unstable)[0]
             if rows.size:
-                margin = self.margin_violation([loops[i] for i in rows], [plants[i] for i in rows])
+                shared = (eigen[0][rows], eigen[1][rows])
+                margin = self.margin_violation([loops[i] for i in rows], [plants[i] for i in rows], shared)
                 if margin > 0:
                     reasons.append(f"margins below the requirement on the {name} arm")
                 violation += margin
@@ -442,17 +444,22 @@ class Problem:
                 kept += 1
         return kept
 
-    def margin_violation(self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant]) -> float:
+    def margin_violation(
+        self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
+        eigen: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> float:  # fmt: skip
         """How far the loops' smallest gain and phase margins (every breaking point, exact, loop at a time) fall
-        short of the requirement: the sum over configurations and breaking points of the relative shortfalls."""
+        short of the requirement: the sum over configurations and breaking points of the relative shortfalls
+        (``eigen``: the loops' eigenvalues and eigenvectors, when already computed)."""
         requirement = self.options.margins
         total = 0.0
         for name in loops[0].breaking_points:
             if name == "drive torque":  # depends on the drives and the arm only: computed once per plant
                 margins = linear.fixed_margins(self.cache, list(plants), name)
             else:
+                shared = eigen if loops[0].breaking_points[name].A is loops[0].A else None
                 margins = linear.loop_margins([loop.breaking_points[name] for loop in loops], disk=False,
-                                              confirm=False)  # fmt: skip
+                                              confirm=False, eigen=shared)  # fmt: skip
             gain = np.maximum(0.0, requirement.gain_margin / np.maximum(margins.smallest_gain, 1e-9) - 1.0)
             phase = np.maximum(0.0, 1.0 - margins.smallest_phase / requirement.phase_margin_deg)
             short = (gain > 0) | (phase > 0)

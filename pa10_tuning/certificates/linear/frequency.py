@@ -128,13 +128,14 @@ class Sensitivity:
         return np.take_along_axis(self.poles, order, axis=1)
 
 
-def sensitivity(points: Sequence[BreakingPoint]) -> Sensitivity:
+def sensitivity(points: Sequence[BreakingPoint], eigen: tuple[np.ndarray, np.ndarray] | None = None) -> Sensitivity:
     """The modal form of S at every configuration (``points``: one breaking point per configuration, the same
-    name and size), the structural modes of marginal breaking points dropped."""
+    name and size), the structural modes of marginal breaking points dropped. ``eigen``: the eigenvalues and
+    eigenvectors of the points' A, when already computed (breaking points of one loop share it)."""
     A = np.array([p.A for p in points])
     B = np.array([p.B for p in points], dtype=complex)
     C = np.array([p.C for p in points])
-    poles, vectors = np.linalg.eig(A)
+    poles, vectors = np.linalg.eig(A) if eigen is None else eigen
     schur: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     try:
         inverse = np.linalg.inv(vectors)

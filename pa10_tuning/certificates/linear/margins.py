@@ -197,10 +197,14 @@ def _extreme(values: np.ndarray, groups: np.ndarray, size: int, smallest: bool) 
     return best, where
 
 
-def loop_margins(points: Sequence[BreakingPoint], disk: bool = True, confirm: bool = True) -> Margins:
+def loop_margins(
+    points: Sequence[BreakingPoint], disk: bool = True, confirm: bool = True,
+    eigen: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Margins:  # fmt: skip
     """The loop-at-a-time margins of every channel and the disk margin of one breaking point at every
-    configuration (``points``: the breaking point at each, one name), module docstring."""
-    response = sensitivity(points)
+    configuration (``points``: the breaking point at each, one name), module docstring. ``eigen``: the
+    eigenvalues and eigenvectors of the points' closed loops, when already computed."""
+    response = sensitivity(points, eigen)
     K, n = response.count, points[0].channels
     period = points[0].period_s
     omega = frequency_grid(

@@ -103,13 +103,15 @@ def screen(
     started = time.perf_counter()
     plants = cache.plants(robot, configurations.all, PlantKey.of(options, gains, task))
     loops = tuple(p.close(gains) for p in plants)
+    eigen = np.linalg.eig(np.array([loop.A for loop in loops]))  # the loops' own, shared by their breaking points
     margins: dict[str, Margins] = {}
-    for name in loops[0].breaking_points:
+    for name, point in loops[0].breaking_points.items():
         if name == "drive torque":
             margins[name] = fixed_margins(cache, plants, name)
         else:
-            margins[name] = loop_margins([loop.breaking_points[name] for loop in loops])
-    radii = margins["velocity command"].spectral_radius
+            shared = eigen if point.A is loops[0].A else None
+            margins[name] = loop_margins([loop.breaking_points[name] for loop in loops], eigen=shared)
+    radii = np.max(np.abs(eigen[0]), axis=1)
     domain = len(configurations.domain)
     reasons: list[str] = []
     stable = bool(np.all(radii < 1.0))
