@@ -694,7 +694,7 @@ def _refine_and_verify(
     fallback: tuple[int, linear.ArmVerdicts] | None = None
     lyapunov_tries = 0
     screened: set[int] = set()
-    searched_blind = False  # the last search started where nothing passed
+    blind_violation = math.inf  # the least violation when the last search started where nothing passed
 
     def ranked() -> list[int]:
         return sorted(
@@ -704,16 +704,21 @@ def _refine_and_verify(
     for round_index in range(options.refinement_rounds + 1):
         feasible = [i for i in ranked() if i not in screened]
         if not feasible:
-            if round_index == options.refinement_rounds or not problem.history or searched_blind:
-                break  # a search from an infeasible start found nothing that passes: the rounds stop
+            least = min(problem.history, key=lambda c: c.violation) if problem.history else None
+            if round_index == options.refinement_rounds or least is None or least.violation >= blind_violation:
+                break  # the searches from infeasible starts stopped getting closer: the rounds stop
             # nothing passes the grown constraints: search again from the least violating, towards gentler gains
-            least = min(problem.history, key=lambda c: c.violation)
+            blind_violation = least.violation
             _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
-            searched_blind = True
             refinement.append({"round": round_index, "rms_position_mm": None, "parameters": least.parameters,
-                               "short_on": {}, "searched_from_least_violating": least.reason})  # fmt: skip
+                               "short_on": {}, "searched_from_least_violating": least.reason,
+                               "least_violation": least.violation})  # fmt: skip
+            if progress:
+                elapsed = time.perf_counter() - started
+                progress(f"case {options.case}, round {round_index + 1}: nothing passes; searched again from the "
+                         f"least violating candidate (violation {least.violation:.3g}; {elapsed:.0f} s)")  # fmt: skip
             continue
-        searched_blind = False
+        blind_violation = math.inf
         index = feasible[0]
         best = problem.history[index]
         screened.add(index)
@@ -744,9 +749,10 @@ def _refine_and_verify(
                     _search(
                         problem, minimize, problem.point(problem.history[still[0]]), 0.15, options.refinement_budget
                     )
-                else:  # from an infeasible start, towards gentler gains, with a longer budget
-                    _search(problem, minimize, problem.point(best), -0.3, 2 * options.refinement_budget)
-                    searched_blind = True
+                else:  # from the least violating, towards gentler gains, with a longer budget
+                    least = min(problem.history, key=lambda c: c.violation)
+                    blind_violation = least.violation
+                    _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
             continue
         # every arm's screen passes: the Lyapunov function, searched on every arm, decides
         lyapunov_tries += 1

@@ -79,6 +79,12 @@ def test_configurations_where_the_full_verification_finds_a_set_short_join_the_c
     full = linear.verify(pa10, gains, task, bounds.domain, check)
     found = _short_of(full)
     assert full.margins["below_requirement"] and found  # the chapter's K x1.2 lacks the default margins somewhere
+    # every configuration that falls short joins the checks, not only the worst few
+    assert (
+        len(found)
+        == len(set(full.short().tolist()) | set(full.unstable().tolist()))
+        == len(full.margins["below_requirement"])
+    )
     for entry in full.margins["below_requirement"]:
         assert entry["gain_margin"] < 2.0 or entry["phase_margin_deg"] < 30.0
     candidate = Candidate({"K_position_per_s": 1.0, "K_orientation_per_s": 1.0}, gains, True, 0.0, 1e-3, 0.5, 1e-3)
