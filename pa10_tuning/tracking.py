@@ -444,6 +444,24 @@ class Problem:
                 kept += 1
         return kept
 
+    def least_violating(self, count: int = 8) -> Candidate:
+        """The candidate closest to meeting the current constraints: the ``count`` with the smallest recorded
+        violation are re-judged at every check configuration (a violation recorded before configurations were
+        added understates it), their records updated."""
+        order = sorted(range(len(self.history)), key=lambda i: self.history[i].violation)[:count]
+        for index in order:
+            c = self.history[index]
+            if c.feasible:
+                continue
+            violation, radius, reason = self.constraints(c.gains)
+            if c.summary:  # it was simulated, and the run failed: it stays that far from passing
+                violation += 1e-3
+            self.history[index] = dataclasses.replace(
+                c, violation=violation, objective=1.0 + 100.0 * violation if not c.summary else c.objective,
+                reason=reason or c.reason, spectral_radius=radius,
+            )  # fmt: skip
+        return min((self.history[i] for i in order), key=lambda c: c.violation)
+
     def margin_violation(
         self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
         eigen: tuple[np.ndarray, np.ndarray] | None = None,
@@ -704,7 +722,7 @@ def _refine_and_verify(
     for round_index in range(options.refinement_rounds + 1):
         feasible = [i for i in ranked() if i not in screened]
         if not feasible:
-            least = min(problem.history, key=lambda c: c.violation) if problem.history else None
+            least = problem.least_violating() if problem.history else None
             if round_index == options.refinement_rounds or least is None or least.violation >= blind_violation:
                 break  # the searches from infeasible starts stopped getting closer: the rounds stop
             # nothing passes the grown constraints: search again from the least violating, towards gentler gains
@@ -750,7 +768,7 @@ def _refine_and_verify(
                         problem, minimize, problem.point(problem.history[still[0]]), 0.15, options.refinement_budget
                     )
                 else:  # from the least violating, towards gentler gains, with a longer budget
-                    least = min(problem.history, key=lambda c: c.violation)
+                    least = problem.least_violating()
                     blind_violation = least.violation
                     _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
             continue
