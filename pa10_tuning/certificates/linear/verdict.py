@@ -187,89 +187,11 @@ class LinearCertificate:
 
     @property
     def margins(self) -> dict[str, Any]:
-        """The margins' summary (the JSON's ``margins``)."""
-        gain, phase = self.gain_extreme(), self.phase_extreme()
-        disk = self.disk_extreme()
-        per_point: dict[str, Any] = {}
-        for name, m in self.breaking_points.items():
-            g, p, d = self.gain_extreme(name), self.phase_extreme(name), self.disk_extreme(name)
-            per_point[name] = {
-                "gain_margin_min": g.value, "gain_margin_channel": g.channel,
-                "gain_margin_at_q": self.q(g.configuration), "gain_margin_frequency_rad_s": g.frequency_rad_s,
-                "phase_margin_deg_min": p.value, "phase_margin_channel": p.channel,
-                "phase_margin_at_q": self.q(p.configuration), "phase_margin_frequency_rad_s": p.frequency_rad_s,
-                "disk_margin_min": d.value, "disk_gain_margin": _disk_gain(d.value),
-                "disk_phase_margin_deg": _disk_phase(d.value), "disk_margin_at_q": self.q(d.configuration),
-                "disk_margin_frequency_rad_s": d.frequency_rad_s,
-                "configurations": m.count, "confirmed_by_eigenvalues": int(m.confirmed.sum()),
-                "rescanned": int(m.rescanned.sum()), "period_s": m.period_s,
-                "short_of_requirement": int(m.short(self.requirement.gain_margin,
-                                                    self.requirement.phase_margin_deg).sum()),
-            }  # fmt: skip
-            if name == "drive torque":
-                per_point[name]["note"] = DRIVE_NOTE
-        below = []
-        for index in self.short():
-            worst_g = min(float(m.smallest_gain[index]) for m in self.breaking_points.values())
-            worst_p = min(float(m.smallest_phase[index]) for m in self.breaking_points.values())
-            worst_d = min(float(m.disk[index]) for m in self.breaking_points.values())
-            below.append({"configuration": int(index), "q": self.q(int(index)),
-                          "from_task_path": self.configurations.from_path(int(index)), "gain_margin": worst_g,
-                          "phase_margin_deg": worst_p, "disk_margin": worst_d})  # fmt: skip
-        uniform = self.uniform_K_gain_margin
-        return {
-            "gain_margin_min": gain.value if self.breaking_points else None,
-            "phase_margin_deg_min": phase.value if self.breaking_points else None,
-            "at_q": self.q(gain.configuration), "at_breaking_point": self.worst_point("gain"),
-            "phase_at_q": self.q(phase.configuration), "phase_at_breaking_point": self.worst_point("phase"),
-            "disk_margin_min": disk.value if self.breaking_points else None,
-            "disk_at_breaking_point": self.worst_point("disk"), "disk_at_q": self.q(disk.configuration),
-            "disk_margin_required": self.disk_margin_required,
-            "gain_margin_required": self.requirement.gain_margin,
-            "phase_margin_deg_required": self.requirement.phase_margin_deg,
-            "configurations": self.configurations.count if self.breaking_points else 0,
-            "per_breaking_point": per_point, "below_requirement": below,
-            "uniform_K_gain_margin_along_task": uniform["path"].value if "path" in uniform else None,
-            "uniform_K_gain_margin_domain_worst": uniform["domain"].value if "domain" in uniform else None,
-            "uniform_K_gain_margin": min((e.value for e in uniform.values()), default=None),
-        }  # fmt: skip
+        """The margins' summary (the JSON's ``margins``, :func:`margin_summary`)."""
+        return margin_summary(self)
 
     def to_json(self) -> dict[str, Any]:
-        from ...fileio import jsonable
-
-        return jsonable(  # type: ignore[no-any-return]
-            {
-                "schema": "pa10_tuning.linear_certificate",
-                "schema_version": 2,
-                "certified": self.certified,
-                "case": self.case,
-                "arm": self.arm,
-                "rho_max_required": self.rho_max_required,
-                "spectral_radius": self.spectral_radius,
-                "common_lyapunov": self.common_lyapunov,
-                "margins": self.margins,
-                "slowest_mode": self.slowest_mode,
-                "predicted_peak_error": self.predicted_peak_error,
-                "configurations": self.configurations.describe(),
-                "checked": [c.to_json() for c in self.checks],
-                "reasons": list(self.reasons),
-                "statement": self.statement,
-                "covers": list(self.covers),
-                "does_not_cover": list(self.does_not_cover),
-                "per_configuration": {
-                    "spectral_radius": self.radii.tolist(),
-                    "from_task_path": [self.configurations.from_path(i) for i in range(self.configurations.count)],
-                    "gain_margin": np.min([m.smallest_gain for m in self.breaking_points.values()], axis=0).tolist()
-                    if self.breaking_points
-                    else [],
-                    "phase_margin_deg": np.min(
-                        [m.smallest_phase for m in self.breaking_points.values()], axis=0
-                    ).tolist()
-                    if self.breaking_points
-                    else [],
-                },
-            }
-        )
+        return certificate_document(self)
 
     def verdict(self) -> dict[str, Any]:
         """The arm's verdict in a few numbers, as the gain files' provenance and the report show it."""
@@ -282,6 +204,97 @@ class LinearCertificate:
             "configurations": self.configurations.count,
             "checked": {c.name: c.domain + c.path for c in self.checks},
         }  # fmt: skip
+
+
+def margin_summary(certificate: LinearCertificate) -> dict[str, Any]:
+    """The margins' summary of a certificate (the JSON's ``margins``): the smallest loop-at-a-time and disk
+    margins, where, per breaking point, and every configuration below the requirement."""
+    gain, phase = certificate.gain_extreme(), certificate.phase_extreme()
+    disk = certificate.disk_extreme()
+    per_point: dict[str, Any] = {}
+    for name, m in certificate.breaking_points.items():
+        g, p, d = certificate.gain_extreme(name), certificate.phase_extreme(name), certificate.disk_extreme(name)
+        per_point[name] = {
+            "gain_margin_min": g.value, "gain_margin_channel": g.channel,
+            "gain_margin_at_q": certificate.q(g.configuration), "gain_margin_frequency_rad_s": g.frequency_rad_s,
+            "phase_margin_deg_min": p.value, "phase_margin_channel": p.channel,
+            "phase_margin_at_q": certificate.q(p.configuration), "phase_margin_frequency_rad_s": p.frequency_rad_s,
+            "disk_margin_min": d.value, "disk_gain_margin": _disk_gain(d.value),
+            "disk_phase_margin_deg": _disk_phase(d.value), "disk_margin_at_q": certificate.q(d.configuration),
+            "disk_margin_frequency_rad_s": d.frequency_rad_s,
+            "configurations": m.count, "confirmed_by_eigenvalues": int(m.confirmed.sum()),
+            "rescanned": int(m.rescanned.sum()), "period_s": m.period_s,
+            "short_of_requirement": int(m.short(certificate.requirement.gain_margin,
+                                                certificate.requirement.phase_margin_deg).sum()),
+        }  # fmt: skip
+        if name == "drive torque":
+            per_point[name]["note"] = DRIVE_NOTE
+    below = []
+    for index in certificate.short():
+        worst_g = min(float(m.smallest_gain[index]) for m in certificate.breaking_points.values())
+        worst_p = min(float(m.smallest_phase[index]) for m in certificate.breaking_points.values())
+        worst_d = min(float(m.disk[index]) for m in certificate.breaking_points.values())
+        below.append({"configuration": int(index), "q": certificate.q(int(index)),
+                      "from_task_path": certificate.configurations.from_path(int(index)), "gain_margin": worst_g,
+                      "phase_margin_deg": worst_p, "disk_margin": worst_d})  # fmt: skip
+    uniform = certificate.uniform_K_gain_margin
+    return {
+        "gain_margin_min": gain.value if certificate.breaking_points else None,
+        "phase_margin_deg_min": phase.value if certificate.breaking_points else None,
+        "at_q": certificate.q(gain.configuration), "at_breaking_point": certificate.worst_point("gain"),
+        "phase_at_q": certificate.q(phase.configuration), "phase_at_breaking_point": certificate.worst_point("phase"),
+        "disk_margin_min": disk.value if certificate.breaking_points else None,
+        "disk_at_breaking_point": certificate.worst_point("disk"), "disk_at_q": certificate.q(disk.configuration),
+        "disk_margin_required": certificate.disk_margin_required,
+        "gain_margin_required": certificate.requirement.gain_margin,
+        "phase_margin_deg_required": certificate.requirement.phase_margin_deg,
+        "configurations": certificate.configurations.count if certificate.breaking_points else 0,
+        "per_breaking_point": per_point, "below_requirement": below,
+        "uniform_K_gain_margin_along_task": uniform["path"].value if "path" in uniform else None,
+        "uniform_K_gain_margin_domain_worst": uniform["domain"].value if "domain" in uniform else None,
+        "uniform_K_gain_margin": min((e.value for e in uniform.values()), default=None),
+    }  # fmt: skip
+
+
+def certificate_document(certificate: LinearCertificate) -> dict[str, Any]:
+    """The certificate as JSON (schema ``pa10_tuning.linear_certificate`` version 2)."""
+    from ...fileio import jsonable
+
+    return jsonable(  # type: ignore[no-any-return]
+        {
+            "schema": "pa10_tuning.linear_certificate",
+            "schema_version": 2,
+            "certified": certificate.certified,
+            "case": certificate.case,
+            "arm": certificate.arm,
+            "rho_max_required": certificate.rho_max_required,
+            "spectral_radius": certificate.spectral_radius,
+            "common_lyapunov": certificate.common_lyapunov,
+            "margins": certificate.margins,
+            "slowest_mode": certificate.slowest_mode,
+            "predicted_peak_error": certificate.predicted_peak_error,
+            "configurations": certificate.configurations.describe(),
+            "checked": [c.to_json() for c in certificate.checks],
+            "reasons": list(certificate.reasons),
+            "statement": certificate.statement,
+            "covers": list(certificate.covers),
+            "does_not_cover": list(certificate.does_not_cover),
+            "per_configuration": {
+                "spectral_radius": certificate.radii.tolist(),
+                "from_task_path": [
+                    certificate.configurations.from_path(i) for i in range(certificate.configurations.count)
+                ],
+                "gain_margin": np.min([m.smallest_gain for m in certificate.breaking_points.values()], axis=0).tolist()
+                if certificate.breaking_points
+                else [],
+                "phase_margin_deg": np.min(
+                    [m.smallest_phase for m in certificate.breaking_points.values()], axis=0
+                ).tolist()
+                if certificate.breaking_points
+                else [],
+            },
+        }
+    )
 
 
 #: What the drive-torque margins are a property of.
