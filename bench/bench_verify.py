@@ -76,8 +76,9 @@ def main() -> int:
     arms = {"nominal": robot} | perturbed_arms(robot, 2.0)
     options = linear.VerifyOptions(case="B", configurations=args.configurations,
                                    task_configurations=args.task_configurations)  # fmt: skip
-    print(f"PA10-7CE, task paper_line, case B, K = {args.k_position:g} / {args.k_orientation:g} 1/s, "
-          f"{args.configurations} + {args.task_configurations} configurations, {len(arms)} arms, one BLAS thread")  # fmt: skip
+    counts = f"{args.configurations} + {args.task_configurations} configurations"
+    print(f"PA10-7CE, task paper_line, case B, K = {args.k_position:g} / {args.k_orientation:g} 1/s, {counts}, "
+          f"{len(arms)} arms, one BLAS thread")  # fmt: skip
 
     with Clock() as sampling:
         configurations = linear.configuration_set(robot, gains, task, domain, args.configurations,
@@ -88,8 +89,10 @@ def main() -> int:
     with Clock() as cold:
         verdicts = linear.verify_arms(arms, gains, task, domain, options, configurations=configurations, cache=cache,
                                       hints=hints)  # fmt: skip
-    print(f"verify on {len(arms)} arms, cold (plants built, drive margins computed): {cold}, "
-          f"{cold.cpu / len(arms):.2f} s CPU per arm [target <= 5 s per arm]")
+    print(
+        f"verify on {len(arms)} arms, cold (plants built, drive margins computed): {cold}, "
+        f"{cold.cpu / len(arms):.2f} s CPU per arm [target <= 5 s per arm]"
+    )
     for name, seconds in verdicts.timings_s.items():
         print(f"    {name:45s} {seconds:6.2f} s wall")
     for name, certificate in verdicts.certificates.items():
@@ -100,8 +103,10 @@ def main() -> int:
               + ", ".join(f"{c.name} {c.domain + c.path}" for c in certificate.checks))  # fmt: skip
     with Clock() as warm:
         linear.verify_arms(arms, gains, task, domain, options, configurations=configurations, cache=cache, hints=hints)
-    print(f"verify on {len(arms)} arms, warm (plants and Lyapunov matrices kept):   {warm}, "
-          f"{warm.cpu / len(arms):.2f} s CPU per arm")
+    print(
+        f"verify on {len(arms)} arms, warm (plants and Lyapunov matrices kept):   {warm}, "
+        f"{warm.cpu / len(arms):.2f} s CPU per arm"
+    )
 
     # --- margins per configuration: the new method against today's scan, the same configurations ---------------
     nominal = robot
@@ -119,19 +124,25 @@ def main() -> int:
     difference = 0.0
     for n in names:
         for row, i in enumerate(picks):
-            lower, upper, phase = scanned[n][row].T
+            _, upper, phase = scanned[n][row].T
             m = computed[n]
             for old, value in ((upper, m.gain_upper[i]), (phase, m.phase_deg[i])):
                 finite = np.isfinite(old) & (old < 1e3)
                 if finite.any():
                     difference = max(difference, float(np.max(np.abs(value[finite] - old[finite]) / old[finite])))
-    print(f"margins of both breaking points, new (every channel, disk margin, eigenvalue confirmation): {new} for "
-          f"{len(loops)} configurations = {1e3 * per_new:.2f} ms CPU per configuration")
-    print(f"margins of both breaking points, today's eigenvalue scan (baseline, same run):            {scan} for "
-          f"{len(picks)} configurations = {1e3 * per_scan:.1f} ms CPU per configuration")
-    print(f"ratio: {per_scan / per_new:.0f}x faster per configuration [target >= 20x]; the scan at all "
-          f"{len(loops)} configurations would take {per_scan * len(loops):.0f} s CPU per arm; largest relative "
-          f"difference of the upper gain and phase margins at the scanned configurations: {difference:.1e}")
+    print(
+        f"margins of both breaking points, new (every channel, disk margin, eigenvalue confirmation): {new} for "
+        f"{len(loops)} configurations = {1e3 * per_new:.2f} ms CPU per configuration"
+    )
+    print(
+        f"margins of both breaking points, today's eigenvalue scan (baseline, same run):            {scan} for "
+        f"{len(picks)} configurations = {1e3 * per_scan:.1f} ms CPU per configuration"
+    )
+    print(
+        f"ratio: {per_scan / per_new:.0f}x faster per configuration [target >= 20x]; the scan at all "
+        f"{len(loops)} configurations would take {per_scan * len(loops):.0f} s CPU per arm; largest relative "
+        f"difference of the upper gain and phase margins at the scanned configurations: {difference:.1e}"
+    )
     ok = cold.cpu / len(arms) <= 5.0 and per_scan / per_new >= 20 and math.isfinite(difference)
     print("targets met" if ok else "targets NOT all met")
     return 0
