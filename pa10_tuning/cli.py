@@ -270,7 +270,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--uncertainty", default=None, help="campaign uncertainty file (default: <robot>_default)")
     run.add_argument("--workers", type=int, default=None, help="processes for bounds and campaign (default: all)")
-    _add_engine_argument(run)
+    _add_simulation_engine_argument(run)
     run.set_defaults(handler=_run_pipeline)
 
     task = commands.add_parser("task", help="write a checked cycloid task file for any arm")

@@ -29,7 +29,7 @@ from .fileio import check_output_folder, jsonable, output_under, package_version
 from .gainfiles import write_gain_files
 from .gains import GainSet, load_gains
 from .robot import Robot, load_robot
-from .simulation import SimulationCase, SimulationOptions, simulate
+from .simulation import DEFAULT_ENGINE, SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
 from .task import Task, check_duration, load_task, task_from_dict
 from .taskfit import check_fits, make_task
@@ -54,7 +54,8 @@ class PipelineOptions:
         progress: Print a line per stage (and the bounds progress bar on a terminal).
         campaign_runs: Runs of the robustness campaign, shared evenly by the recommended sets (0: no campaign).
         uncertainty: Uncertainty file of the campaign; default the shipped ``<robot>_default`` when there is one.
-        engine: Tick engine of the simulations (``fast`` or ``reference``).
+        engine: Engine of the simulations: ``compiled``, ``fast`` or ``reference``
+            (:mod:`pa10_tuning.simulation.engines`).
         tracking_evaluations: Candidates of each tracking synthesis (0: no tracking synthesis).
         verify_configurations: Domain configurations of the frozen-configuration certificates (a fifth as many,
             at least 4, along the task's path; the default is ``pa10-tune verify``'s 500 + 100), on every arm.
@@ -74,7 +75,7 @@ class PipelineOptions:
     progress: bool = True
     campaign_runs: int = 200
     uncertainty: str | None = None
-    engine: str = "fast"
+    engine: str = DEFAULT_ENGINE
     tracking_evaluations: int = 60
     verify_configurations: int = 500
     verify_lyapunov: bool = True

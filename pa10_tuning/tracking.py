@@ -9,9 +9,9 @@ among the gain sets that the frozen-configuration certificate accepts, on the no
   [1/s] on the position and orientation coordinates;
 * Case B (velocity mode, the drives' own PI as given): K_pos and K_ori.
 
-**Objective.** The simulated tracking of the whole task (the fast engine, the emulated cabinet, the chapter's
-Table 3 measure): ``RMS(p̃) + w RMS(φ̃)`` with ``w`` [m/rad] (default 0.1 m/rad: an orientation error weighs as
-the position error it makes 10 cm from the flange).
+**Objective.** The simulated tracking of the whole task (by default the compiled twin of the loop, with the
+emulated cabinet; the chapter's Table 3 measure): ``RMS(p̃) + w RMS(φ̃)`` with ``w`` [m/rad] (default 0.1 m/rad:
+an orientation error weighs as the position error it makes 10 cm from the flange).
 
 **Constraints** (a candidate that fails one is not simulated, and scores a penalty that says how far it is):
 
@@ -67,7 +67,7 @@ from .gains import GainSet, check_pi_period, load_gains
 from .model import ArmModel
 from .robot import Robot
 from .sampled_data import MarginRequirement
-from .simulation import SimulationOptions, simulate
+from .simulation import DEFAULT_ENGINE, SimulationOptions, simulate
 from .task import Task
 from .uncertainty import Perturbation
 
@@ -114,7 +114,7 @@ class TrackingOptions:
     null_space_gain: float = 2.5
     controller_period_s: float = 0.01
     inner_period_s: float | None = None
-    engine: str = "fast"
+    engine: str = DEFAULT_ENGINE
     seed: int = 0
     final_candidates: int = 2
     payload_kg: float = 2.0
