@@ -88,8 +88,17 @@ def _add_simulation_engine_argument(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+#: What ``pa10-tune --help`` opens with: what the program does for its user.
+DESCRIPTION = (
+    "Choose, certify and validate the gains of the two-loop operational-space controller of an industrial arm "
+    "(resolved-motion-rate control outside, a joint-velocity PI inside; Campa et al. 2010), by default the "
+    "Mitsubishi PA10-7CE. 'pa10-tune run' does everything and ends by naming the gain file to load and why; the "
+    "other commands run one stage each."
+)
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pa10-tune", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="pa10-tune", description=DESCRIPTION)
     from . import __version__
 
     parser.add_argument("--version", action="version", version=f"pa10-tune {__version__}")
@@ -177,7 +186,7 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--gains", default=None, help="gain file or shipped set name (required without --campaign)")
     simulate.add_argument("--task", default=None, help="task file or shipped task name (required without --campaign)")
     simulate.add_argument(
-        "--case", choices=("A", "B", "C", "ideal"), default=None,
+        "--case", choices=("A", "B", "C", "ideal"), default=None, metavar="{A,B,ideal}",
         help="A torque mode, B velocity mode, ideal continuous time (default: from the gains' location)",
     )  # fmt: skip
     simulate.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
@@ -188,6 +197,10 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--coulomb", type=_angles, default=None, help="Coulomb friction per joint [N m]")
     simulate.add_argument("--offset-deg", type=_angles, default=None, help="start offset from the task's q0 [deg]")
     simulate.add_argument("--out", type=Path, default=None, help="output folder (default reports/<robot>/sim_<case>)")
+    simulate.add_argument(
+        "--overwrite", action="store_true",
+        help="replace a run in --out that was simulated from another gain file (without it, that is refused)",
+    )  # fmt: skip
     _add_simulation_engine_argument(simulate)
     simulate.add_argument("--campaign", type=Path, default=None, help="a campaign folder: re-run one of its runs")
     simulate.add_argument("--campaign-row", type=int, default=None, help="the row of the campaign table to re-run")
@@ -576,14 +589,54 @@ def _run_simulate(args: argparse.Namespace) -> int:
         initial_offset_rad=None if args.offset_deg is None else tuple(np.deg2rad(args.offset_deg)),
         engine=args.engine,
     )
+    replaced = _earlier_run(out, gains, args.overwrite)
     certificate = None
     if args.bounds is not None:
+        _same_model(args.bounds, robot)
         certificate = certify_files(args.bounds, args.gains, args.task, CertificateOptions())
     result = simulate(robot, gains, task, options, certificate)
     print(format_summary(result))
+    if replaced:
+        print(replaced)
     for path in result.save(out):
         print(f"wrote {path}")
     return 0 if not result.failed else 1
+
+
+def _same_model(bounds_path: str, robot: Any) -> None:
+    """Refuse a bounds file of another robot model than the one simulated (its certificate figures would be that
+    model's): one line, as ``certify`` and ``tune`` refuse it."""
+    from .bounds import ModelBounds
+
+    bounds = ModelBounds.load(bounds_path)
+    if bounds.model_hash != robot.model_hash:
+        raise InputError(
+            "--bounds", bounds_path,
+            f"the bounds of the simulated robot '{robot.name}' (model hash {robot.model_hash[:19]}...); this file "
+            f"bounds '{bounds.robot.get('name')}' ({bounds.model_hash[:19]}...), another model (--robot chooses the "
+            "simulated one)",
+        )  # fmt: skip
+
+
+def _earlier_run(out: Path, gains: Any, overwrite: bool) -> str:
+    """What replacing the run already in ``out`` means: refused (without ``overwrite``) when it was simulated from
+    another gain file; else the line to print (empty when the folder holds no run)."""
+    import json
+
+    try:
+        earlier = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+        source = earlier["inputs"]["gains"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return ""
+    same = source.get("source") == gains.source and source.get("name") == gains.name
+    described = f"gains {source.get('name')!r} ({source.get('source')})"
+    if not same and not overwrite:
+        raise InputError(
+            "--out", str(out),
+            f"a folder for runs of {gains.name!r} ({gains.source}): it holds a run of {described}; give another --out, "
+            "or --overwrite to replace it",
+        )  # fmt: skip
+    return f"replaces the earlier run in {out} ({'the same gain file' if same else described})"
 
 
 def _rerun_campaign_row(args: argparse.Namespace) -> int:
@@ -810,7 +863,18 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     )
     out = run_pipeline(options)
     print(f"report: {out / 'report.html'} and {out / 'report.pdf'}")
+    _print_what_to_load(out)
     return 0
+
+
+def _print_what_to_load(out: Path) -> None:
+    """The console's last lines: the gain file to load and one sentence on why (``results.json``'s recommendation,
+    the one the report opens with)."""
+    from .recommendation import console_lines
+    from .report import load_results
+
+    for line in console_lines(load_results(out)["recommendation"], str(out)):
+        print(line)
 
 
 def _run_task(args: argparse.Namespace) -> int:

@@ -1,17 +1,28 @@
 """Gain configuration files for runtime controllers, written atomically into an output folder.
 
-* ``gains.yaml``: the toolkit's own schema (:mod:`pa10_tuning.gains`), readable back by ``certify``
+Each file's name says what it holds:
+
+* ``proposition1_implementable.yaml`` (``.json``, ``.ros2_control.yaml``): Proposition 1's synthesis, the set
+  that fits the effort and sampled-data limits (certified or NOT certified, as its header says);
+* ``proposition1_certified_not_implementable.yaml``: on request, the set Proposition 1 certifies but that fails
+  those limits (do not load it);
+* ``tracking_case_a/``, ``tracking_case_b/``: the tracking synthesis of each architecture
+  (:func:`write_tracking_gain_files`);
+* ``gains.yaml`` (``.json``, ``.ros2_control.yaml``): written by ``pa10-tune run`` only, the set to load — a copy
+  of the best certified set's files with why it was chosen (:func:`write_loaded_gain_files`,
+  :mod:`pa10_tuning.recommendation`); none when no set is certified.
+
+The kinds of file:
+
+* ``<name>.yaml``: the toolkit's own schema (:mod:`pa10_tuning.gains`), readable back by ``certify``
   and the simulator, with provenance (bounds-file hash, model hash, mode, task, package versions)
   and the certificate summary;
-* ``gains.json``: the same document as JSON;
-* ``gains.ros2_control.yaml``: parameters for ros2_controllers' ``pid_controller`` (control_toolbox
+* ``<name>.json``: the same document as JSON;
+* ``<name>.ros2_control.yaml``: parameters for ros2_controllers' ``pid_controller`` (control_toolbox
   PID gains per joint: ``gains.<joint>.p, .i, .d, .i_clamp_max, .i_clamp_min, .u_clamp_max,
   .u_clamp_min, .antiwindup_strategy``) plus the RMRC parameters. The mapping between the
   continuous-time gains and the discrete runtime law is in the README ("Gain files for runtime
   controllers").
-
-A certified set that is not implementable is written only on request, to
-``gains.certified_not_implementable.yaml``, and says so inside.
 
 All files of one call are first written to temporary names and renamed together at the end: a
 failure leaves no partial set behind.
@@ -34,9 +45,19 @@ from .gains import GainSet
 from .synthesis import SynthesisResult, SynthesizedSet
 from .task import Task
 
-CERTIFIED_ONLY_FILE = "gains.certified_not_implementable.yaml"
+#: Proposition 1's implementable set (the synthesis's ``recommended``, certified or not): its three files.
+IMPLEMENTABLE_FILE = "proposition1_implementable.yaml"
+IMPLEMENTABLE_FILES = (
+    IMPLEMENTABLE_FILE,
+    "proposition1_implementable.json",
+    "proposition1_implementable.ros2_control.yaml",
+)
+#: Proposition 1's certified set that is not implementable (on request only).
+CERTIFIED_ONLY_FILE = "proposition1_certified_not_implementable.yaml"
+#: The set to load, written by ``pa10-tune run`` (:data:`pa10_tuning.recommendation.LOAD_FILES`).
+LOAD_FILES = ("gains.yaml", "gains.json", "gains.ros2_control.yaml")
 #: Every file a gain-file folder may receive.
-GAIN_FILES = ("gains.yaml", "gains.json", "gains.ros2_control.yaml", CERTIFIED_ONLY_FILE)
+GAIN_FILES = (*IMPLEMENTABLE_FILES, CERTIFIED_ONLY_FILE, *LOAD_FILES)
 
 
 def file_hash(path: str | Path) -> str:
@@ -63,7 +84,7 @@ def _origin(
 def gain_document(
     item: SynthesizedSet, bounds: ModelBounds, bounds_path: str | Path | None, task: Task, note: str
 ) -> dict[str, Any]:
-    """The gains.yaml mapping of a synthesized set: the gain schema plus provenance and verdicts.
+    """The gain-file mapping of a synthesized set: the gain schema plus provenance and verdicts.
 
     The certificate summary is :meth:`Certificate.summary` of the set's certificate, which is
     :func:`~pa10_tuning.certificates.proposition1.certify` of these gains with its default split search: the
@@ -149,10 +170,11 @@ def write_gain_files(
     bounds_path: str | Path | None = None,
     write_certified: bool = False,
 ) -> list[Path]:
-    """Write the recommended set (three files) and, on request, the certified-not-implementable set.
+    """Write Proposition 1's implementable set (:data:`IMPLEMENTABLE_FILES`) and, on request, its certified set
+    that is not implementable (:data:`CERTIFIED_ONLY_FILE`).
 
     Returns:
-        The files written. Nothing is written when there is no recommended set.
+        The files written. Nothing is written when there is no implementable set.
     """
     folder = Path(out_dir)
     recommended = result.recommended
@@ -162,22 +184,25 @@ def write_gain_files(
     effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)
     if recommended.certified:
         vacuous = " (vacuous: its bound excludes no error the arm can have)" if recommended.certificate.vacuous else ""
-        verdict = f"certified{vacuous} and implementable"
+        verdict = f"certified by Proposition 1{vacuous} and implementable"
     else:
-        verdict = "implementable, NOT certified"
-    note = f"Recommended set ({verdict}). {result.statement}"
+        verdict = "implementable, NOT certified by Proposition 1"
+    note = f"Proposition 1's implementable set ({verdict}). {result.statement}"
     document = gain_document(recommended, bounds, bounds_path, task, note)
     header = (
         "Gain set written by pa10-tune (schema pa10_tuning.gains v1; see README).\n"
-        f"Recommended: {verdict}. Not certified is not unstable."
+        f"Proposition 1 synthesis, implementable set: {verdict}."
+        + ("" if recommended.certified else " Not certified is not unstable.")
     )
+    yaml_name, json_name, ros2_name = IMPLEMENTABLE_FILES
     files: dict[str, str] = {
-        "gains.yaml": _yaml(document, header),
-        "gains.json": json.dumps(document, indent=2, allow_nan=False) + "\n",
-        "gains.ros2_control.yaml": _yaml(
+        yaml_name: _yaml(document, header),
+        json_name: json.dumps(document, indent=2, allow_nan=False) + "\n",
+        ros2_name: _yaml(
             ros2_control_document(recommended.gains, joints, effort),
-            "ros2_control parameters written by pa10-tune from gains.yaml (recommended set).\n"
-            "pid_controller on the joint-velocity error, effort command; see README for the discrete law.",
+            f"ros2_control parameters written by pa10-tune from {yaml_name} (Proposition 1's implementable set: "
+            f"{verdict}).\npid_controller on the joint-velocity error, effort command; see README for the discrete "
+            "law.",
         ),
     }
     if write_certified and result.certified is not None and result.certified is not recommended:
@@ -295,3 +320,32 @@ def write_tracking_gain_files(
         "gains.ros2_control.yaml": _yaml(ros2, f"ros2_control parameters written by pa10-tune (case {result.case})."),
     }
     return write_files_atomic(Path(out_dir), files)
+
+
+def write_loaded_gain_files(
+    folder: str | Path, chosen_json: str | Path, chosen_ros2: str | Path, load: Mapping[str, Any]
+) -> list[Path]:
+    """Write the set to load as :data:`LOAD_FILES` (``gains.yaml``, ``gains.json``, ``gains.ros2_control.yaml``)
+    in ``folder``: copies of the chosen set's files (its JSON document and its ros2_control file), with a header and
+    ``provenance.loaded_as`` saying which set they are and why it was chosen (``load``, the ``load`` entry of
+    :func:`pa10_tuning.recommendation.recommend`).
+
+    Returns:
+        The files written.
+    """
+    document = json.loads(Path(chosen_json).read_text(encoding="utf-8"))
+    document.setdefault("provenance", {})["loaded_as"] = dict(load)
+    document = jsonable(document)
+    header = (
+        "Gain set written by pa10-tune (schema pa10_tuning.gains v1; see README).\n"
+        f"THE SET TO LOAD, chosen by pa10-tune run: a copy of {load['copy_of']}.\n"
+        f"Why: {load['why']}"
+    )
+    ros2 = Path(chosen_ros2).read_text(encoding="utf-8")
+    files = {
+        LOAD_FILES[0]: _yaml(document, header),
+        LOAD_FILES[1]: json.dumps(document, indent=2, allow_nan=False) + "\n",
+        LOAD_FILES[2]: f"# The set to load (pa10-tune run): a copy of the ros2_control file beside {load['copy_of']}.\n"
+        + ros2,
+    }
+    return write_files_atomic(Path(folder), files)

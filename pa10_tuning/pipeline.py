@@ -26,8 +26,9 @@ from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
 from .errors import InputError
 from .fileio import check_output_folder, jsonable, output_under, package_versions, write_atomic, write_json_atomic
-from .gainfiles import write_gain_files
+from .gainfiles import LOAD_FILES, write_gain_files, write_loaded_gain_files
 from .gains import GainSet, load_gains
+from .recommendation import perturbed_flag, recommend, verified_envelope
 from .robot import Robot, load_robot
 from .simulation import DEFAULT_ENGINE, SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
@@ -164,6 +165,8 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             "task": task.describe() | {"fit": task_fit.to_json()},
             "samples": options.samples,
             "seed": options.seed,
+            "duration_s": options.duration_s,
+            "campaign_runs": options.campaign_runs,
         },
         "versions": package_versions(
             ("pa10-tuning", "pin", "numpy", "scipy", "casadi", "cvxpy", "clarabel", "control", "matplotlib")
@@ -177,6 +180,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     results["bounds"] = bounds.to_json()
 
     chapter_sets = {name: load_gains(name) for name in ("paper_case_a", "paper_case_b")} if _is_pa10(robot) else {}
+    results["chapter_gains"] = {name: gains.to_dict() for name, gains in chapter_sets.items()}
 
     def certify_chapter() -> dict[str, Any]:
         table: dict[str, Any] = {}
@@ -264,6 +268,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         )
         for case in ("A", "B"):
             document = results["tracking"][case]
+            results["gain_files"] += document.get("gain_files", [])
             if document.get("recommended_gains"):
                 recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
         chapter_verdicts = stages.run(
@@ -300,10 +305,13 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         results["sets"] = _set_table(results)
     if options.campaign_runs:
         campaign_sets = dict(recommended)
+        envelopes = {label: verified_envelope(results, label) for label in campaign_sets}
         results["campaigns"] = stages.run(
             f"robustness campaign ({options.campaign_runs} runs shared by the recommended sets)",
-            lambda: _campaigns(robot, task, campaign_sets, options, out, uncertainty),
+            lambda: _campaigns(robot, task, campaign_sets, options, out, uncertainty, envelopes),
         )
+    results["recommendation"] = recommend(results)
+    results["gain_files"] += _write_loaded(results["recommendation"], out)
     results["wall_time_s"] = {"compute": time.perf_counter() - started}
     write_json_atomic(out / "results.json", jsonable(results))
     stages.run("report (HTML and PDF)", lambda: render_report(out))
@@ -410,7 +418,8 @@ def _verify_chapter(
 PERTURBED_LABEL = "masses and inertias x1.2 with a 2 kg payload at the flange"
 
 
-def _perturbed_arm(robot: Robot) -> Robot:
+def _perturbation(robot: Robot) -> Any:
+    """The perturbation of the summary's perturbed arm (:data:`PERTURBED_LABEL`)."""
     from .uncertainty import Perturbation
 
     n = robot.n_joints
@@ -420,15 +429,31 @@ def _perturbed_arm(robot: Robot) -> Robot:
         viscous_Nm_s_per_rad=robot.viscous_friction_Nm_s_per_rad, coulomb_Nm=robot.coulomb_friction_Nm,
         angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
         start_offset_rad=np.zeros(n),
-    ).apply(robot)  # fmt: skip
+    )  # fmt: skip
+
+
+def perturbed_model_hash(nominal_hash: str, arm: Robot) -> str:
+    """``sha256:`` of a perturbed arm's model: the nominal model's hash followed by the dynamic parameters of
+    every body (mass, first moments, inertia, Pinocchio's order) and the friction the plant runs with."""
+    import hashlib
+
+    digest = hashlib.sha256(nominal_hash.encode("ascii"))
+    for joint in range(1, arm.model.njoints):
+        digest.update(np.asarray(arm.model.inertias[joint].toDynamicParameters(), dtype="<f8").tobytes())
+    for friction in (arm.viscous_friction_Nm_s_per_rad, arm.coulomb_friction_Nm):
+        digest.update(np.asarray(friction, dtype="<f8").tobytes())
+    return "sha256:" + digest.hexdigest()
 
 
 def _simulate_sets(
     robot: Robot, task: Any, chapter: dict[str, GainSet], recommended: dict[str, tuple[GainSet, str]],
     options: PipelineOptions, out: Path,
 ) -> dict[str, Any]:  # fmt: skip
-    """The recommended sets on the nominal arm, and every set of the summary on the perturbed arm."""
-    perturbed = _perturbed_arm(robot)
+    """The recommended sets on the nominal arm, and every set of the summary on the perturbed arm (each perturbed
+    run's summary records the perturbation and the perturbed model's hash)."""
+    perturbation = _perturbation(robot)
+    perturbed = perturbation.apply(robot)
+    perturbed_hash = perturbed_model_hash(robot.model_hash, perturbed)
     runs: dict[str, tuple[Robot, GainSet, str]] = {}
     for label, (gains, case) in recommended.items():
         runs[label] = (robot, gains, case)
@@ -443,12 +468,25 @@ def _simulate_sets(
     for name, (arm, gains, case) in runs.items():
         result = simulate(arm, gains, task, SimulationOptions(case=case, duration_s=options.duration_s,  # type: ignore[arg-type]
                                                               engine=options.engine))  # fmt: skip
+        if name.endswith("_perturbed"):
+            result = _on_perturbed_arm(result, perturbation, robot.model_hash, perturbed_hash)
         result.save(out / "sim" / name)
         summary = _summary(result, out) | {"gains": gains.name, "log": f"sim/{name}/log.npz"}
-        if name.endswith("_perturbed"):
-            summary["arm"] = PERTURBED_LABEL
         summaries[name] = summary
     return summaries
+
+
+def _on_perturbed_arm(result: Any, perturbation: Any, nominal_hash: str, perturbed_hash: str) -> Any:
+    """``result`` whose summary says which arm it ran on: the label, the perturbation applied, the perturbed model's
+    hash in place of the nominal one (kept as ``nominal_model_hash``)."""
+    from .simulation import SimulationResult
+
+    summary = dict(result.summary)
+    inputs = dict(summary.get("inputs") or {})
+    if "robot" in inputs:
+        inputs["robot"] = inputs["robot"] | {"model_hash": perturbed_hash, "nominal_model_hash": nominal_hash}
+    summary |= {"inputs": inputs, "arm": PERTURBED_LABEL, "perturbation": jsonable(perturbation.as_row())}
+    return SimulationResult(result.log, summary, result.wire)
 
 
 SUMMARY_SETS = (("paper_case_a", "case_a", "A"), ("paper_case_b", "case_b", "B"),
@@ -504,16 +542,25 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
             "proposition1_gamma_gap": proposition1.get("gamma_gap"),
             "perturbed_rms_position_error_mm": perturbed.get("rms_position_error_mm"),
             "perturbed_success": perturbed.get("success"),
+            "perturbed_beyond_certified": perturbed_flag(
+                arms.get("certified_on_every_arm") if arms else None,
+                verified_envelope(results, label)["payload_kg"],
+                float((perturbed.get("perturbation") or {}).get("payload_mass_kg", 2.0)),
+            )
+            if perturbed
+            else None,
         }
     return rows
 
 
 def _campaigns(
     robot: Robot, task: Any, sets: dict[str, tuple[GainSet, str]], options: PipelineOptions, out: Path,
-    uncertainty: Any,
+    uncertainty: Any, envelopes: dict[str, dict[str, Any]],
 ) -> dict[str, Any]:  # fmt: skip
-    """The robustness campaign of each recommended set; a note instead where none can run."""
-    from .campaign import CampaignInputs, CampaignSpec, run_campaign
+    """The robustness campaign of each recommended set, with how many of its runs drew an arm beyond what the set
+    was verified on (``envelopes``, :func:`~pa10_tuning.recommendation.verified_envelope`); a note instead where
+    none can run."""
+    from .campaign import CampaignInputs, CampaignSpec, read_table, run_campaign
 
     if uncertainty is None:
         return {"note": f"no campaign: the emulated cabinet is the PA10's, and {robot.name} is not a PA10"}
@@ -530,9 +577,54 @@ def _campaigns(
             import shutil
 
             shutil.rmtree(folder)  # a run rewrites its folder: an older campaign there is replaced
+        if options.progress:
+            print(f"    campaign of {label} (case {case}, {gains.name}): {per_set} runs", flush=True)
         summary = run_campaign(inputs, folder, workers=options.workers, progress=options.progress)
-        results[label] = {"folder": f"campaign/{label}", "gains": gains.name, "summary": summary}
+        results[label] = {
+            "folder": f"campaign/{label}", "gains": gains.name, "summary": summary,
+            "beyond_certified": beyond_envelope(read_table(folder), envelopes.get(label)),
+        }  # fmt: skip
     return results
+
+
+def beyond_envelope(table: dict[str, np.ndarray], envelope: dict[str, Any] | None) -> dict[str, Any] | None:
+    """How many runs of a campaign table drew an arm beyond what the set was verified on: a payload above the
+    verified one, or a link's mass or inertia factor outside the verified range (and how many of them succeeded).
+    None without an envelope."""
+    if envelope is None:
+        return None
+    low, high = envelope["mass_scale"]
+    payload = envelope["payload_kg"]
+    scales = [table[c] for c in table if c.startswith(("mass_scale_", "inertia_scale_"))]
+    outside = np.zeros(len(table["run"]), dtype=bool)
+    for column in scales:
+        outside |= (column < low - 1e-12) | (column > high + 1e-12)
+    heavier = table["payload_mass_kg"] > payload + 1e-12
+    beyond = outside | heavier
+    success = np.asarray(table["success"], dtype=bool)
+    return {
+        "verified": {"mass_and_inertia_scale": [low, high], "payload_kg": payload},
+        "runs": int(beyond.sum()), "successes": int((beyond & success).sum()),
+        "payload_above": int(heavier.sum()), "scale_outside": int(outside.sum()),
+        "definition": f"a payload above {payload:g} kg, or a link's mass or inertia factor outside x{low:g}..x{high:g} "
+        "(the set was verified on the uniform factors and the payload one at a time)",
+    }  # fmt: skip
+
+
+def _write_loaded(recommendation: dict[str, Any], out: Path) -> list[str]:
+    """Write ``gains/gains.yaml`` (and its JSON and ros2_control files) as the set to load; with no set to load,
+    remove those an earlier run left in the folder. Returns the files written, relative to ``out``."""
+    folder = out / "gains"
+    load = recommendation.get("load")
+    if load is None:
+        for name in LOAD_FILES:
+            (folder / name).unlink(missing_ok=True)
+        return []
+    files = recommendation["sets"][load["label"]]["files"]
+    chosen_json = next(f for f in files if f.endswith(".json"))
+    chosen_ros2 = next(f for f in files if f.endswith(".ros2_control.yaml"))
+    written = write_loaded_gain_files(folder, out / chosen_json, out / chosen_ros2, load)
+    return [str(p.relative_to(out)) for p in written]
 
 
 def _synthesized(synthesis: Any) -> dict[str, SynthesizedSet]:

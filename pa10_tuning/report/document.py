@@ -1,66 +1,38 @@
-"""The report's content as a renderer-independent model: sections of paragraphs, tables and figures.
+"""The report's sections, built from a run folder's ``results.json`` (:func:`build_report`).
 
-Both renderers (HTML, PDF) walk the same :class:`Report`, so the two files have the same content.
-Numbers keep the JSON path they come from (``Num.key``), so a test can check every printed number
-against ``results.json``.
+The first two, the gains to load and the summary, are in :mod:`.decision`; the document model (sections,
+paragraphs, tables, figures, and :class:`~.blocks.Num`, a number with its key) in :mod:`.blocks`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..recommendation import recommend
 from ..simulation import load_log
-from ..tracking import refinement_text
+from ..wording import plural
 from . import figures
+from .blocks import (
+    Block,
+    Cell,
+    Figure,
+    Items,
+    Num,
+    Paragraph,
+    Phrase,
+    Report,
+    Section,
+    Table,
+    format_number,
+    lookup,
+    num,
+)
+from .decision import load_section, run_text, set_title, summary_section
 
-
-@dataclass(frozen=True)
-class Num:
-    """A number from results.json, with the dotted path it comes from."""
-
-    value: float | int | bool | None
-    key: str
-    unit: str = ""
-
-    @property
-    def text(self) -> str:
-        return format_number(self.value) + (f" {self.unit}" if self.unit and self.value is not None else "")
-
-
-Cell = str | Num
-
-
-@dataclass(frozen=True)
-class Paragraph:
-    text: str
-    emphasis: bool = False
-
-
-@dataclass(frozen=True)
-class Items:
-    items: tuple[str, ...]
-
-
-@dataclass(frozen=True)
-class Table:
-    header: tuple[str, ...]
-    rows: tuple[tuple[Cell, ...], ...]
-    caption: str = ""
-
-
-@dataclass(frozen=True)
-class Figure:
-    image: figures.Image
-    caption: str
-    name: str
-
-    @property
-    def png(self) -> bytes:
-        return self.image.png
+__all__ = ["Report", "all_numbers", "build_report", "format_number", "lookup"]
 
 
 def _figure(drawn: Any, caption: str, name: str) -> Figure:
@@ -68,76 +40,8 @@ def _figure(drawn: Any, caption: str, name: str) -> Figure:
     return Figure(figures.render(drawn), caption, name)
 
 
-Block = Paragraph | Items | Table | Figure
-
-
-@dataclass(frozen=True)
-class Section:
-    id: str
-    title: str
-    blocks: tuple[Block, ...]
-
-
-@dataclass(frozen=True)
-class Report:
-    title: str
-    subtitle: str
-    sections: tuple[Section, ...] = field(default=())
-
-
-def format_number(value: Any) -> str:
-    """How every number is printed: 4 significant digits, yes/no for booleans, a dash for none."""
-    if value is None:
-        return "–"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return "–"
-        return f"{value:.4g}"
-    return str(value)
-
-
-def lookup(results: Mapping[str, Any], key: str) -> Any:
-    """The value at a dotted path of results.json (list indices as integers)."""
-    node: Any = results
-    for part in key.split("."):
-        node = node[int(part)] if isinstance(node, list) else node[part]
-    return node
-
-
 def _num(results: Mapping[str, Any], key: str, unit: str = "") -> Num:
-    return Num(lookup(results, key), key, unit)
-
-
-SET_TITLES = {
-    "paper_case_a": "chapter Case A",
-    "paper_case_b": "chapter Case B",
-    "prop1_implementable": "Proposition 1 synthesis, implementable (not certified)",
-    "prop1_certified": "Proposition 1 synthesis, certified (not implementable)",
-    "recommended_a": "recommended, case A (tracking synthesis)",
-    "recommended_b": "recommended, case B (tracking synthesis)",
-}
-
-
-SUMMARY_TITLES = {
-    "paper_case_a": "chapter Case A",
-    "paper_case_b": "chapter Case B",
-    "recommended_a": "recommended A (tracking)",
-    "recommended_b": "recommended B (tracking)",
-}
-
-
-def _run_text(row: Mapping[str, Any]) -> str:
-    """How a run went, never a plain success (or "completed") when it diverged, saturated, cycled or ran beyond
-    a speed limit."""
-    if row.get("success"):
-        return "success"
-    if row.get("ended") != "completed":
-        return f"FAILED: {row.get('ended')}"
-    return "FAILED (ran to the end): " + "; ".join(row.get("flags") or [])
+    return num(results, key, unit)
 
 
 def _verdict_text(certificate: Mapping[str, Any] | None) -> str:
@@ -166,148 +70,6 @@ def _verdict_text(certificate: Mapping[str, Any] | None) -> str:
     if failed:
         reasons.append(", ".join(failed) + " not met")
     return "not certified: " + "; ".join(reasons) if reasons else "not certified"
-
-
-def _arms_text(row: Mapping[str, Any]) -> str:
-    """The frozen-configuration verdict of a set over every arm it was verified on, in a few words."""
-    arms = row.get("verify_arms") or {}
-    if row.get("verify_certified") is None or not arms:
-        return "not assessed"
-    if row["verify_certified"]:
-        return f"certified on every arm ({len(arms)})"
-    passed = [name for name, certified in arms.items() if certified]
-    return f"not certified (certified on {len(passed)} of {len(arms)} arms" + (
-        f": {', '.join(passed)})" if passed else ")"
-    )
-
-
-def _set_rows(results: Mapping[str, Any]) -> list[Block]:
-    """The summary's table: one row per gain set (the chapter's A and B, the recommended A and B)."""
-    sets = results.get("sets")
-    if not sets:
-        return []
-    rows = []
-    for label, row in sets.items():
-        base = f"sets.{label}"
-        cycle = f"yes, {format_number(row['limit_cycle_frequency_Hz'])} Hz" if row.get("limit_cycle") else "no"
-        verify = _arms_text(row)
-        prop1 = _verdict_text(results["certificates"].get(label, {}).get("rigorous"))
-        rows.append((
-            SUMMARY_TITLES.get(label, label), row["case"], _run_text(row),
-            _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
-            _num(results, f"{base}.peak_position_error_after_settling_mm", "mm"),
-            _num(results, f"{base}.torque_saturation_share"), cycle,
-            verify, _num(results, f"{base}.verify_spectral_radius"), _num(results, f"{base}.verify_lyapunov_rho"),
-            prop1, _num(results, f"{base}.proposition1_gamma_gap"),
-            _num(results, f"{base}.perturbed_rms_position_error_mm", "mm"),
-        ))  # fmt: skip
-    blocks: list[Block] = [Table(
-        ("gain set", "case", "simulated run", "RMS(p̃)", "RMS(φ̃)", "peak |p̃| after 0.5 s", "share of frames at a torque limit",
-         "limit cycle", "frozen-configuration certificate", "max ρ", "Lyapunov ρ", "Proposition 1", "γ gap (required/available)",
-         "RMS(p̃), perturbed arm"),
-        tuple(rows),
-        "One row per gain set, on the default task. Simulated: the emulated cabinet, no friction. The frozen-configuration "
-        "certificate: the loop as implemented, linearised at sampled configurations, on every arm (nominal, masses and "
-        "inertias x0.8 and x1.2, a flange payload): its ρ per RMRC period and the Lyapunov ρ over the task path, on the "
-        "nominal arm. Perturbed arm (simulated): all masses and inertias x1.2 and a 2 kg payload at the flange.",
-    )]  # fmt: skip
-    targets = []
-    a, b, chapter_b = sets.get("recommended_a"), sets.get("recommended_b"), sets.get("paper_case_b")
-    if a:
-        met = a.get("success") and a["rms_position_error_mm"] <= 4.379
-        targets.append(f"Case A target, RMS(p̃) ≤ 4.379 mm (the chapter's measured Case A), a healthy run, aim 2.5 mm: "
-                       f"{'met' if met else 'NOT met'} ({format_number(a['rms_position_error_mm'])} mm).")  # fmt: skip
-    if b and chapter_b:
-        limit = 1.5 * chapter_b["rms_position_error_mm"]
-        tracks = b.get("success") and b["rms_position_error_mm"] <= limit
-        certified = bool(b.get("verify_certified"))
-        targets.append(
-            f"Case B target, RMS(p̃) ≤ 1.5 x the chapter's Case B ({format_number(limit)} mm) with the margins: tracking "
-            f"{'met' if tracks else 'NOT met'} ({format_number(b['rms_position_error_mm'])} mm), margins and certificate "
-            f"{'met' if certified else 'NOT met (see the frozen-configuration certificate)'}."
-        )
-    recommended = [row for row in (a, b) if row]
-    if recommended:
-        certified_all = all(row.get("verify_certified") for row in recommended)
-        targets.append(
-            "Target: every recommended set certified by the frozen-configuration certificate on every arm: "
-            f"{'met' if certified_all else 'NOT met'}."
-        )
-    for case in ("A", "B"):
-        document = results.get("tracking", {}).get(case, {})
-        if document:
-            targets.append(f"Tracking synthesis, case {case}: {document['statement']}")
-            rounds = document.get("refinement") or []
-            if rounds:
-                last = rounds[-1]
-                targets.append(
-                    f"Case {case} constraint generation: {len(rounds)} rounds of full verification on every arm; "
-                    + "; ".join(f"round {r['round'] + 1}: {refinement_text(r)}" for r in rounds)
-                    + ("." if last.get("screens_passed") else " (the rounds stopped there).")
-                )  # fmt: skip
-            limiting = (document.get("limiting") or {}).get("statement")
-            if limiting:
-                targets.append(f"What limits the recommended case {case} set: {limiting}")
-    if targets:
-        blocks.append(Items(tuple(targets)))
-    return blocks
-
-
-def _summary(results: Mapping[str, Any]) -> Section:
-    synthesis = results["synthesis"]
-    rows = []
-    for name in results["certificates"]:
-        sampled = results["sampled_data"].get(name, {})
-        rows.append((
-            SET_TITLES.get(name, name),
-            _verdict_text(results["certificates"][name].get("rigorous")),
-            _verdict_text(results["certificates"][name].get("paper")),
-            _num(results, f"certificates.{name}.rigorous.gamma_gap"),
-            Num(sampled.get("ok"), f"sampled_data.{name}.ok") if sampled else "not assessed",
-        ))  # fmt: skip
-    recommended = synthesis.get("recommended")
-    blocks: list[Block] = [
-        *_set_rows(results),
-        Paragraph(
-            "Proposition 1 (the chapter's certificate): " + synthesis["statement"], emphasis=not results.get("sets")
-        ),
-        Table(
-            (
-                "gain set",
-                "Proposition 1, rigorous mode",
-                "Proposition 1, paper mode",
-                "required / available γ",
-                "sampled-data check passes",
-            ),
-            tuple(rows),
-            "Verdicts. 'Not certified' means Proposition 1's sufficient conditions (or, in paper mode, variant A's own premise) "
-            "are not met; it is not a finding of instability. 'Vacuous': certified, but the bound allows errors larger than the "
-            "workspace, so it says nothing about this arm (docs/theory.md §5.3).",
-        ),
-    ]
-    if recommended:
-        gains = recommended["gains"]
-        blocks.append(Table(
-            ("recommended gains", "values"),
-            (
-                ("K [1/s]", ", ".join(format_number(v) for v in gains["outer_loop"]["K_per_s"])),
-                ("K_p [N m s/rad]", ", ".join(format_number(v) for v in _as_list(gains["inner_loop"]["Kp_Nm_s_per_rad"]))),
-                ("K_i [N m/rad]", ", ".join(format_number(v) for v in _as_list(gains["inner_loop"]["Ki_Nm_per_rad"]))),
-                ("controller / PI period [s]", f"{gains['controller']['period_s']:g} / {gains['inner_loop']['period_s']:g}"),
-                ("written to", ", ".join(results.get("gain_files", []))),
-            ),
-            "The recommended set, as written to gains.yaml (and gains.json, gains.ros2_control.yaml).",
-        ))  # fmt: skip
-    blocks.append(Items((
-        "Every certificate is conditional: q(t) must stay in the domain D_q of the bounds, and the analysis is in continuous time without friction or saturation.",
-        "The model constants are sampled bounds (estimates with safety factors), not proofs.",
-        "The sampled-data check is decoupled per axis on a rigid, frictionless model.",
-    )))  # fmt: skip
-    return Section("summary", "Summary", tuple(blocks))
-
-
-def _as_list(value: Any) -> list[Any]:
-    return value if isinstance(value, list) else [value]
 
 
 def _model(results: Mapping[str, Any]) -> Section:
@@ -383,7 +145,7 @@ def _conditions(results: Mapping[str, Any]) -> Section:
     for name, modes in results["certificates"].items():
         for mode, certificate in modes.items():
             base = f"certificates.{name}.{mode}"
-            cells: list[Cell] = [SET_TITLES.get(name, name), mode]
+            cells: list[Cell] = [set_title(results, name), mode]
             for condition in ("eq33", "eq39", "eq48", "eq49", "variant_a_speed"):
                 record = certificate["conditions"].get(condition)
                 if record is None and condition == "variant_a_speed":
@@ -414,7 +176,7 @@ def _conditions(results: Mapping[str, Any]) -> Section:
                 f"{base}.orientation_error_allowed_rad" if terms.get("orientation_error_allowed_rad") else None
             )
             terms_rows.append((
-                SET_TITLES.get(name, name), mode,
+                set_title(results, name), mode,
                 _num(results, f"{position}.uniform", "m") if position else "–",
                 _num(results, f"{position}.ultimate", "m") if position else "–",
                 _num(results, f"{orientation}.ultimate", "rad") if orientation else "–",
@@ -452,7 +214,7 @@ def _synthesis(results: Mapping[str, Any]) -> Section:
     for name, report in results["sampled_data"].items():
         for record in report.get("inner") or []:
             rows.append((
-                SET_TITLES.get(name, name), str(record["joint"]),
+                set_title(results, name), str(record["joint"]),
                 Num(record["at_M_min"]["spectral_radius"], f"sampled_data.{name}.inner.{record['joint'] - 1}.at_M_min.spectral_radius"),
                 Num(record["at_M_max"]["phase_margin_deg"], f"sampled_data.{name}.inner.{record['joint'] - 1}.at_M_max.phase_margin_deg"),
                 Num(record["at_M_min"]["phase_margin_deg"], f"sampled_data.{name}.inner.{record['joint'] - 1}.at_M_min.phase_margin_deg"),
@@ -499,25 +261,24 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
         base = f"verify.{label}"
         arms = every_arm.get(label) or {}
         over_arms = ("not assessed" if not arms else "certified on every arm" if arms.get("certified_on_every_arm")
-                     else "not certified on " + ", ".join(n for n, v in arms.get("arms", {}).items() if not v["certified"]))  # fmt: skip
-        counts = c.get("configurations") or {}
+                     else "NOT certified on " + ", ".join(n for n, v in arms.get("arms", {}).items() if not v["certified"]))  # fmt: skip
         rows.append((
-            SUMMARY_TITLES.get(label, label), c["case"], over_arms, "certified" if c["certified"] else "not certified",
-            f"{counts.get('domain', 0)} + {counts.get('task', 0)}",
+            set_title(results, label), c["case"], over_arms, "certified" if c["certified"] else "NOT certified",
+            Phrase((_num(results, f"{base}.configurations.domain"), " + ", _num(results, f"{base}.configurations.task"))),
             _num(results, f"{base}.spectral_radius.max"), _num(results, f"{base}.spectral_radius.along_task_max"),
             "found" if c["common_lyapunov"]["found"] else "not found", _num(results, f"{base}.common_lyapunov.rho"),
             _num(results, f"{base}.margins.gain_margin_min"), _num(results, f"{base}.margins.phase_margin_deg_min", "°"),
             _num(results, f"{base}.margins.disk_margin_min"), _num(results, f"{base}.margins.uniform_K_gain_margin"),
-            f"{c['slowest_mode']['kind']}, {format_number(c['slowest_mode']['decay_time_s'])} s",
+            _num(results, f"{base}.margins.uniform_K_gain_margin_along_task"),
+            Phrase((f"{c['slowest_mode']['kind']}, ", _num(results, f"{base}.slowest_mode.decay_time_s", "s"))),
             _num(results, f"{base}.predicted_peak_error.position_m", "m"),
         ))  # fmt: skip
     reasons = tuple(
-        f"{SUMMARY_TITLES.get(label, label)}, {arm} arm: {'; '.join(verdict['reasons'])}"
+        f"{set_title(results, label)}, {arm} arm: {'; '.join(verdict['reasons'])}"
         for label, c in verified.items()
         for arm, verdict in ((every_arm.get(label) or {}).get("arms") or {"nominal": c}).items()
         if verdict["reasons"]
     )
-    first = next(iter(verified.values()))
     blocks: list[Block] = [
         Paragraph(
             "The frozen-configuration sampled-data certificate (pa10-tune verify): the coupled loop as implemented — the "
@@ -543,14 +304,17 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
                 "gain margin",
                 "phase margin",
                 "disk margin α",
-                "uniform gain margin in K",
+                "uniform gain margin in K, every configuration",
+                "uniform gain margin in K, along the task's path",
                 "slowest mode",
                 "predicted peak |p̃| after 0.5 s",
             ),
             tuple(rows),
             "ρ per RMRC period (10 ms). Margins loop at a time (the disk margin: all joints at once), the smallest over the "
-            "breaking points and every sampled configuration of the nominal arm; the 'every arm' column gives the verdict on "
-            "all of them.",
+            "breaking points and every sampled configuration of the nominal arm (the configurations column: of D_q + on the "
+            "task's path); the 'every arm' column gives the verdict on all of them. The uniform gain margin in K: the factor "
+            "on all of K at which a frozen loop loses stability, the smallest over every configuration, and over the task's "
+            "path alone (the tracking synthesis's trade-off figure uses the latter).",
         ),
     ]
     if reasons:
@@ -578,8 +342,8 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
                 "pareto",
             )
         )
-    blocks += [Paragraph("What this certificate covers that Proposition 1 does not:"), Items(tuple(first["covers"])),
-               Paragraph("What it does not cover:"), Items(tuple(first["does_not_cover"]))]  # fmt: skip
+    blocks.append(Paragraph("What it covers and does not: see the limitations at the end, written from the "
+                            "certificate's own lists."))  # fmt: skip
     return Section("frozen", "The frozen-configuration certificate", tuple(blocks))
 
 
@@ -589,7 +353,7 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
         base = f"simulations.{name}"
         window = f"{base}.rms_window_s"
         rows.append((
-            figures.CASE_LABELS.get(name, name), _run_text(summary),
+            figures.CASE_LABELS.get(name, name), run_text(summary),
             _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
             _num(results, window, "s") if "rms_window_s" in summary else "–", _num(results, f"{base}.max_z_norm"),
         ))  # fmt: skip
@@ -633,11 +397,14 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
     certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate")
     if certified and certified.get("sigma") is not None:
         vacuous = (results["certificates"].get("prop1_certified", {}).get("rigorous") or {}).get("vacuous")
-        blocks.insert(1, Paragraph(
-            f"Continuous-time run of the certified set: max ‖z‖ ≤ σ = {format_number(certified['sigma'])}: "
-            f"{format_number(certified['max_z_within_sigma'])}; the ultimate bound is {format_number(certified['ultimate_bound'])}"
-            + (" (a vacuous bound: it allows errors larger than the workspace, so meeting it shows nothing)." if vacuous else ".")
-        ))  # fmt: skip
+        at = "simulations.prop1_certified_ideal"
+        blocks.insert(1, Paragraph(Phrase((
+            "Continuous-time run of Proposition 1's certified set: max ‖z‖ = ", _num(results, f"{at}.max_z_norm"),
+            " against σ = ", _num(results, f"{at}.certificate.sigma"), " (within: ",
+            _num(results, f"{at}.certificate.max_z_within_sigma"), "); the ultimate bound is ",
+            _num(results, f"{at}.certificate.ultimate_bound"),
+            " (a vacuous bound: it allows errors larger than the workspace, so meeting it shows nothing)." if vacuous else ".",
+        ))))  # fmt: skip
     if emulated:
         blocks.append(
             Table(
@@ -651,19 +418,39 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
 
 
 CAMPAIGN_QUANTITIES = (
-    ("rms_position_error_mm", "RMS(p̃) [mm]"),
-    ("rms_orientation_error_rad", "RMS(φ̃) [rad]"),
-    ("peak_position_error_mm", "peak |p̃| [mm]"),
-    ("peak_orientation_error_rad", "peak |φ̃| [rad]"),
-    ("peak_torque_share_of_limit", "peak |τ| / drive limit"),
-    ("torque_saturation_share", "share of frames at the torque limit"),
+    ("rms_position_error_mm", "RMS(p̃) [mm]", "number"),
+    ("rms_orientation_error_rad", "RMS(φ̃) [rad]", "number"),
+    ("peak_position_error_mm", "peak |p̃| [mm]", "number"),
+    ("peak_orientation_error_rad", "peak |φ̃| [rad]", "number"),
+    ("peak_torque_share_of_limit", "peak |τ| / drive limit", "percent"),
+    ("torque_saturation_share", "frames at the torque limit", "percent"),
 )
 
 
+def _beyond(run: Mapping[str, Any], verified: Mapping[str, Any] | None) -> str:
+    """Where a campaign run's arm lies beyond what the set was verified on (empty when within, or not known)."""
+    if not verified:
+        return ""
+    low, high = verified["mass_and_inertia_scale"]
+    parts = []
+    if run["payload_mass_kg"] > verified["payload_kg"] + 1e-12:
+        parts.append(f"payload above the {format_number(verified['payload_kg'])} kg certified")
+    scales = run.get("mass_scale") or []
+    if any(not low - 1e-12 <= v <= high + 1e-12 for v in scales):
+        parts.append(f"a link's mass factor outside x{format_number(low)}..x{format_number(high)}")
+    return "BEYOND THE CERTIFIED ARMS: " + "; ".join(parts) if parts else "within"
+
+
 def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
-    """The robustness campaigns: success rate with its interval, quantiles, histograms, the worst run."""
+    """The robustness campaigns: success rate with its interval, quantiles, histograms, the worst runs (flagged
+    where their arm lies beyond what the set was certified on); a line saying so when the run made none."""
     campaigns = results.get("campaigns")
     if not campaigns:
+        runs = (results.get("inputs") or {}).get("campaign_runs")
+        if runs == 0:
+            return Section("campaign", "Robustness campaign", (Paragraph(
+                "Skipped: this run was made with --runs 0, so no set's robustness was sampled (pa10-tune run --runs N "
+                "shares N runs among the recommended sets; pa10-tune campaign runs one set).", emphasis=True),))  # fmt: skip
         return None
     if "note" in campaigns:
         return Section("campaign", "Robustness campaign", (Paragraph(campaigns["note"]),))
@@ -673,25 +460,32 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
     for label, entry in campaigns.items():
         summary, base = entry["summary"], f"campaigns.{label}.summary"
         where = Path(entry["folder"]) if Path(entry["folder"]).is_absolute() else folder / entry["folder"]
-        low, high = summary["success_rate_ci95"]
-        blocks.append(Paragraph(
-            f"{summary['runs']} runs of {summary['gains']} (case {summary['case']}) on task {summary['task']}, each with its own "
-            f"draw from the uncertainty file {summary['uncertainty']} (seed {summary['seed']}): success in "
-            f"{summary['successes']} of {summary['runs']} runs, {100 * summary['success_rate']:.1f} % "
-            f"(Clopper–Pearson 95 % interval {100 * low:.1f}–{100 * high:.1f} %). A success {summary['success_definition']}.",
-            emphasis=True,
-        ))  # fmt: skip
-        rows = []
-        for key, name in CAMPAIGN_QUANTITIES:
+        whose = set_title(results, label) if label in (results.get("recommendation") or {}).get("sets", {}) else label
+        blocks.append(Paragraph(Phrase((
+            f"Campaign of {whose}: ", _num(results, f"{base}.runs"), f" runs of {summary['gains']} (case "
+            f"{summary['case']}) on task {summary['task']}, each with its own draw from the uncertainty file "
+            f"{summary['uncertainty']} (seed {summary['seed']}): success in ", _num(results, f"{base}.successes"),
+            " of ", _num(results, f"{base}.runs"), " runs, ", num(results, f"{base}.success_rate", kind="percent"),
+            " (Clopper–Pearson 95 % interval ", num(results, f"{base}.success_rate_ci95.0", kind="percent"), " to ",
+            num(results, f"{base}.success_rate_ci95.1", kind="percent"), f"). A success {summary['success_definition']}.",
+        )), emphasis=True))  # fmt: skip
+        beyond = entry.get("beyond_certified")
+        if beyond:
+            at = f"campaigns.{label}.beyond_certified"
+            blocks.append(Paragraph(Phrase((
+                _num(results, f"{at}.runs"), " of these runs drew an arm beyond what the set was certified on (",
+                beyond["definition"], "); ", _num(results, f"{at}.successes"), " of them succeeded.",
+            ))))  # fmt: skip
+        rows: list[tuple[Cell, ...]] = []
+        for key, name, kind in CAMPAIGN_QUANTITIES:
             q = f"{base}.quantiles.{key}"
-            rows.append((name, _num(results, f"{q}.p05"), _num(results, f"{q}.p50"), _num(results, f"{q}.p95"),
-                         _num(results, f"{q}.max")))  # fmt: skip
+            rows.append((name, *(num(results, f"{q}.{p}", kind=kind)  # type: ignore[arg-type]
+                                 for p in ("p05", "p50", "p95", "max"))))  # fmt: skip
         blocks.append(Table(("quantity", "5 %", "median", "95 %", "max"), tuple(rows),
                             f"Quantiles over the runs of {label} (completed and failed runs alike, over the time each ran)."))  # fmt: skip
         if summary["failure_reasons"]:
-            blocks.append(
-                Items(tuple(f"{count} run(s): {reason}" for reason, count in summary["failure_reasons"].items()))
-            )
+            blocks.append(Items(tuple(f"{plural(count, 'run')}: {reason}"
+                                      for reason, count in summary["failure_reasons"].items())))  # fmt: skip
         try:
             table = read_table(where)
         except Exception as exc:  # the report still renders without the table
@@ -702,15 +496,19 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
                 f"Histograms of RMS(p̃) and peak |p̃| over the runs of {label}; failed runs in red.",
                 f"campaign_{label}_histograms",
             ))  # fmt: skip
+        verified = (beyond or {}).get("verified")
         worst_rows = tuple(
             (str(w["row"]), w["ended"] + (f"; {w['flags']}" if w["flags"] else ""),
              Num(w["rms_position_error_mm"], f"{base}.worst_runs.{i}.rms_position_error_mm", "mm"),
              Num(w["payload_mass_kg"], f"{base}.worst_runs.{i}.payload_mass_kg", "kg"),
-             w["rerun"].replace("DIR", str(where)))
+             _beyond(w, verified) or "not known", w["rerun"].replace("DIR", str(where)))
             for i, w in enumerate(summary["worst_runs"])
         )  # fmt: skip
-        blocks.append(Table(("row", "how it ended", "RMS(p̃)", "payload", "re-run it"), worst_rows,
-                            "The worst runs: failures first, then the largest RMS(p̃); each row re-runs alone."))  # fmt: skip
+        blocks.append(Table(("row", "how it ended", "RMS(p̃)", "payload", "against the certified arms", "re-run it"),
+                            worst_rows,
+                            "The worst runs: failures first, then the largest RMS(p̃); each row re-runs alone. The "
+                            "certified arms: the nominal arm, masses and inertias x0.8 and x1.2, the payload the set was "
+                            "certified with, one at a time."))  # fmt: skip
         trace = where / "worst" / "log.npz"
         if trace.is_file() and summary["worst_runs"]:
             log = load_log(trace)
@@ -723,25 +521,47 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
     return Section("campaign", "Robustness campaign", tuple(blocks))
 
 
-LIMITATIONS = (
-    "The certificate is about a model: a rigid arm with the sampled model constants, driven in continuous time by an exact PI and RMRC. The real controller samples at 10 ms and the drives at 400 µs; that is not covered.",
-    "Friction, torque saturation and integrator wind-up are not in the proof. The chapter attributes Case A's error peaks to static friction.",
-    "The drives' own velocity PI and current loop (velocity mode, Cases B and C) are unknown, so their Proposition 1 cannot be evaluated.",
-    "Harmonic-drive compliance, measurement noise and velocity estimation are not modelled.",
-    "Nothing in the proof keeps the arm away from kinematic or representation singularities: the certificate holds only while q(t) stays in the domain D_q of the bounds.",
-    "The result is semi-global: it holds for initial errors up to r0 only, and its numbers depend on mixing metres, radians and radians per second in one norm.",
-    "A failed certificate is not a finding of instability: the bounds are conservative by many orders of magnitude (docs/theory.md §8.3).",
-)
+def _limitations(results: Mapping[str, Any]) -> Section:
+    """What the certificates assume and do not cover, in their own words (the lists each certificate carries), so
+    that this section cannot contradict them."""
+    blocks: list[Block] = []
+    verified = results.get("verify") or {}
+    frozen = next((c for c in verified.values() if c.get("covers")), None)
+    if frozen is not None:
+        blocks += [
+            Paragraph("The frozen-configuration certificate (the one that certifies the gains to load) covers:"),
+            Items(tuple(frozen["covers"])),
+            Paragraph("It does not cover:"),
+            Items(tuple(frozen["does_not_cover"])),
+        ]
+    proposition1 = next((m["rigorous"] for m in results["certificates"].values() if m.get("rigorous")), None)
+    if proposition1 is not None:
+        blocks += [
+            Paragraph("Proposition 1 (the chapter's certificate, in its rigorous mode) assumes:"),
+            Items(tuple(proposition1.get("assumptions", []))),
+        ]
+        if proposition1.get("cannot_assess"):
+            blocks += [Paragraph("Proposition 1 cannot assess:"), Items(tuple(proposition1["cannot_assess"]))]
+    blocks.append(Paragraph(
+        "Not certified is not unstable: both certificates give sufficient conditions only, and Proposition 1's bounds "
+        "are conservative by many orders of magnitude (docs/theory.md §8.3). The model constants are sampled bounds: "
+        "estimates, not proofs."
+    ))  # fmt: skip
+    return Section("limitations", "Limitations of the certificates", tuple(blocks))
 
 
 def build_report(results: Mapping[str, Any], folder: Path) -> Report:
-    """The whole report from a run folder's results.json content."""
+    """The whole report from a run folder's results.json content (a results.json without a ``recommendation``,
+    written before it existed, gets one from :func:`~pa10_tuning.recommendation.recommend`)."""
+    if "recommendation" not in results:
+        results = {**results, "recommendation": recommend(results)}
     robot = results["inputs"]["robot"]["name"]
     return Report(
         title=f"Stability report: {robot}, task {results['inputs']['task']['name']}",
         subtitle="RMRC + joint-velocity PI, Proposition 1 of Campa et al. (2010), checked against a sampled-data model and simulation",
         sections=(
-            _summary(results),
+            load_section(results),
+            summary_section(results, _verdict_text),
             _model(results),
             _bounds(results),
             _conditions(results),
@@ -749,16 +569,30 @@ def build_report(results: Mapping[str, Any], folder: Path) -> Report:
             *([frozen] if (frozen := _frozen(results)) is not None else []),
             _simulation(results, folder),
             *([campaign] if (campaign := _campaigns(results, folder)) is not None else []),
-            Section("limitations", "Limitations of the certificate", (Items(LIMITATIONS),)),
+            _limitations(results),
         ),
     )
 
 
 def all_numbers(report: Report) -> Sequence[Num]:
-    """Every :class:`Num` in the report (for tests)."""
-    out = []
+    """Every :class:`Num` in the report, in tables and in sentences (for tests)."""
+    out: list[Num] = []
+
+    def collect(item: Any) -> None:
+        if isinstance(item, Num):
+            out.append(item)
+        elif isinstance(item, Phrase):
+            out.extend(item.numbers())
+
     for section in report.sections:
         for block in section.blocks:
             if isinstance(block, Table):
-                out += [cell for row in block.rows for cell in row if isinstance(cell, Num)]
+                for row in block.rows:
+                    for cell in row:
+                        collect(cell)
+            elif isinstance(block, Paragraph):
+                collect(block.text)
+            elif isinstance(block, Items):
+                for entry in block.items:
+                    collect(entry)
     return out

@@ -9,7 +9,8 @@ Layout rules, so that the printed report reads well:
   compound up to a ``/`` or ``-``), so that no word is broken inside; the font shrinks, down to
   :data:`SMALLEST_TABLE_FONT_PT`, until the columns fit;
 * sections follow each other on the page; a heading is kept with the start of what follows it, a paragraph
-  ending in a colon with the block it introduces, and a list that fits on a page is never split.
+  ending in a colon with the block it introduces, and a short list (at most :data:`SHORT_LIST_SHARE` of a page)
+  is never split; a longer one starts where it is and flows on, so that it leaves no page half empty.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from fpdf import FPDF, XPos, YPos
 from fpdf.enums import MethodReturnValue
 from fpdf.fonts import FontFace
 
-from .document import Block, Figure, Items, Num, Paragraph, Report, Table
+from .blocks import Block, Figure, Items, Paragraph, Report, Table, plain
 
 FONT = "DejaVu"
 #: Table font sizes tried in turn [pt]: the first at which every column fits its longest piece of text.
@@ -37,6 +38,8 @@ _BREAK_AFTER = re.compile(r"(?<=[-/])(?=\w)")
 _PIECES = re.compile(r"\s+|(?<=[-/])")
 #: Keep at least this much of a section's first block with its heading [mm].
 HEADING_KEEP_MM = 30.0
+#: A list at most this share of a page high moves whole to the next page rather than be split.
+SHORT_LIST_SHARE = 1 / 3
 
 
 def _font_path(name: str) -> str:
@@ -109,9 +112,9 @@ def render_pdf(report: Report) -> bytes:
         pdf.ln(1)
         for index, block in enumerate(section.blocks):
             following = section.blocks[index + 1] if index + 1 < len(section.blocks) else None
-            if isinstance(block, Paragraph) and following is not None and block.text.rstrip().endswith(":"):
-                whole = _height(pdf, following)  # a list that fits on a page moves whole: keep it all
-                start = whole if isinstance(following, Items) and whole <= pdf.page_height else None
+            if isinstance(block, Paragraph) and following is not None and block.plain.rstrip().endswith(":"):
+                whole = _height(pdf, following)  # a short list moves whole: keep it all
+                start = whole if isinstance(following, Items) and _short(pdf, whole) else None
                 pdf.keep(_height(pdf, block) + (start if start is not None else _height(pdf, following, True)))
             _block(pdf, block)
     return bytes(pdf.output())
@@ -121,16 +124,21 @@ def _height(pdf: _Document, block: Block, start_only: bool = False) -> float:
     """The height [mm] a block takes (for lists and tables with ``start_only``: their first entry)."""
     if isinstance(block, Paragraph):
         pdf.set_font(FONT, "B" if block.emphasis else "", 8.5)
-        return pdf.text_height(block.text, 4.4) + 1.5
+        return pdf.text_height(block.plain, 4.4) + 1.5
     if isinstance(block, Items):
         pdf.set_font(FONT, size=8)
         items = block.items[:1] if start_only else block.items
-        return sum(pdf.text_height(f"• {item}", 4.2) for item in items) + 1.5
+        return sum(pdf.text_height(f"• {plain(item)}", 4.2) for item in items) + 1.5
     if isinstance(block, Figure):
         return _figure_size(pdf, block)[1] + _caption_height(pdf, block.caption) + 2
     if isinstance(block, Table):
         return 20.0  # the heading and a row or two; the rest may flow onto the next page
     return 0.0
+
+
+def _short(pdf: _Document, height: float) -> bool:
+    """A list this high [mm] is kept whole (:data:`SHORT_LIST_SHARE`)."""
+    return height <= SHORT_LIST_SHARE * pdf.page_height
 
 
 def _caption_height(pdf: _Document, caption: str) -> float:
@@ -176,13 +184,9 @@ def column_widths(pdf: FPDF, header: Sequence[str], rows: Sequence[Sequence[str]
     return [n + spare * extra / total for n, extra in zip(needed, lacking, strict=True)]
 
 
-def _cell_text(cell: object) -> str:
-    return cell.text if isinstance(cell, Num) else str(cell)
-
-
 def _table(pdf: _Document, block: Table) -> None:
     header = list(block.header)
-    rows = [[_cell_text(cell) for cell in values] for values in block.rows]
+    rows = [[plain(cell) for cell in values] for values in block.rows]
     widths = None
     size = SMALLEST_TABLE_FONT_PT
     for size in TABLE_FONT_PT:
@@ -197,10 +201,11 @@ def _table(pdf: _Document, block: Table) -> None:
         width=pdf.epw, col_widths=widths, line_height=size * 0.55, headings_style=heading, text_align="LEFT",
         padding=(0.5, CELL_PADDING_MM),
     ) as table:  # fmt: skip
-        for values in [header, *rows]:
+        bold = FontFace(emphasis="BOLD")
+        for r, values in enumerate([header, *rows]):
             row = table.row()
-            for text in values:
-                row.cell(_BREAK_AFTER.sub("\u200b", text))
+            for c, text in enumerate(values):
+                row.cell(_BREAK_AFTER.sub("\u200b", text), style=bold if block.row_headers and c == 0 and r else None)
     if block.caption:
         pdf.set_font(FONT, size=7)
         pdf.multi_cell(0, 3.8, block.caption, new_x=XPos.LMARGIN, new_y=YPos.NEXT)
@@ -210,13 +215,14 @@ def _table(pdf: _Document, block: Table) -> None:
 def _block(pdf: _Document, block: Block) -> None:
     if isinstance(block, Paragraph):
         pdf.set_font(FONT, "B" if block.emphasis else "", 8.5)
-        pdf.multi_cell(0, 4.4, block.text, new_x=XPos.LMARGIN, new_y=YPos.NEXT)
+        pdf.multi_cell(0, 4.4, block.plain, new_x=XPos.LMARGIN, new_y=YPos.NEXT)
         pdf.ln(1.5)
     elif isinstance(block, Items):
-        pdf.keep(_height(pdf, block))
+        whole = _height(pdf, block)
+        pdf.keep(whole if _short(pdf, whole) else _height(pdf, block, True))
         pdf.set_font(FONT, size=8)
         for item in block.items:
-            pdf.multi_cell(0, 4.2, f"• {item}", new_x=XPos.LMARGIN, new_y=YPos.NEXT)
+            pdf.multi_cell(0, 4.2, f"• {plain(item)}", new_x=XPos.LMARGIN, new_y=YPos.NEXT)
         pdf.ln(1.5)
     elif isinstance(block, Table):
         _table(pdf, block)

@@ -1,5 +1,6 @@
 """The frozen-configuration certificate in words: its statement, what it covers and does not, and the plain-text
-report ``pa10-tune verify`` prints (docs/theory.md §15.5)."""
+report ``pa10-tune verify`` prints (docs/theory.md §15.5). Numbers are printed as everywhere else
+(:func:`pa10_tuning.wording.format_number`: 4 significant digits, never rounded onto 1)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from ...wording import format_number
 from .verdict import Check, LinearCertificate
 
 COVERS = (
@@ -66,10 +68,10 @@ def format_linear_certificate(certificate: LinearCertificate) -> str:
     ly = c.lyapunov
     lines = [
         c.statement,
-        f"  spectral radius per RMRC period: max {sr['max']:.6g} (along the task {_fmt(sr['along_task_max'])}) over "
+        f"  spectral radius per RMRC period: max {_fmt(sr['max'])} (along the task {_fmt(sr['along_task_max'])}) over "
         f"{len(c.configurations.domain)} domain and {len(c.configurations.path)} task-path configurations",
         "  common quadratic Lyapunov function over the task path's configurations: "
-        + (f"found by {ly.route}, ρ = {ly.rho:.6g}, decreasing at all {ly.checked}"
+        + (f"found by {ly.route}, ρ = {_fmt(ly.rho)}, decreasing at all {ly.checked}"
            + (f" (the program held {len(ly.program_configurations)} of them)" if ly.program_configurations else "")
            if ly.found else ("not found" if ly.searched else f"not searched ({ly.note})")),
     ]  # fmt: skip
@@ -85,11 +87,11 @@ def format_linear_certificate(certificate: LinearCertificate) -> str:
     lines.append(f"  uniform gain margin in K: {_fmt(mg['uniform_K_gain_margin'])} (along the task "
                  f"{_fmt(mg['uniform_K_gain_margin_along_task'])}, over the domain "
                  f"{_fmt(mg['uniform_K_gain_margin_domain_worst'])})")  # fmt: skip
-    lines.append(f"  slowest mode: |λ| = {sm['rho']:.6g} per {sm['per']}, decay time {_fmt(sm['decay_time_s'])} s, "
+    lines.append(f"  slowest mode: |λ| = {_fmt(sm['rho'])} per {sm['per']}, decay time {_fmt(sm['decay_time_s'])} s, "
                  f"{sm['kind']}")  # fmt: skip
     if pe.get("position_m") is not None:
         lines.append(
-            f"  predicted peak error over the task: |p̃| ≤ {1e3 * pe['position_m']:.4g} mm, |φ̃| ≤ "
+            f"  predicted peak error over the task: |p̃| ≤ {_fmt(1e3 * pe['position_m'])} mm, |φ̃| ≤ "
             f"{_fmt(pe['orientation_rad'])} rad (frozen-configuration approximation)"
         )
     lines.append("  covers: " + "; ".join(c.covers))
@@ -98,8 +100,7 @@ def format_linear_certificate(certificate: LinearCertificate) -> str:
 
 
 def _fmt(value: Any) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, float) and not math.isfinite(value):
-        return "∞"
-    return f"{value:.4g}"
+    """A number as everywhere (:func:`~pa10_tuning.wording.format_number`), ``∞`` for an infinite one."""
+    if isinstance(value, float) and math.isinf(value):
+        return "∞" if value > 0 else "-∞"
+    return format_number(None if value is None else float(value))

@@ -26,6 +26,7 @@ from ...errors import InputError
 from ...gains import GainSet
 from ...robot import Robot
 from ...task import Task
+from ...wording import format_number
 from .configurations import ConfigurationSet, configuration_set
 from .loop import FrozenLoop
 from .lyapunov import LyapunovHints, LyapunovResult, screen_lyapunov, solve_lyapunov
@@ -117,9 +118,9 @@ def screen(
     stable = bool(np.all(radii < 1.0))
     if not stable:
         reasons.append(f"unstable at {int(np.sum(radii >= 1.0))} of {radii.size} configurations (ρ up to "
-                       f"{radii.max():.4g})")  # fmt: skip
+                       f"{format_number(float(radii.max()))})")  # fmt: skip
     elif options.rho_max is not None and radii.max() > options.rho_max:
-        reasons.append(f"spectral radius {radii.max():.6g} above the required {options.rho_max:g}")
+        reasons.append(f"spectral radius {format_number(float(radii.max()))} above the required {options.rho_max:g}")
     if stable:
         reasons += _margin_reasons(margins, options)
     path_loops = loops[domain:]
@@ -160,18 +161,21 @@ def _margin_reasons(margins: Mapping[str, Margins], options: VerifyOptions) -> l
         short_gain = int(np.sum(m.smallest_gain < required.gain_margin))
         if short_gain:
             k, i = np.unravel_index(int(np.argmin(gain)), gain.shape)
-            reasons.append(f"gain margin {gain[k, i]:.3g} below {required.gain_margin:g} at the {name} breaking point "
+            worst = format_number(float(gain[k, i]))
+            reasons.append(f"gain margin {worst} below {required.gain_margin:g} at the {name} breaking point "
                            f"(joint {i + 1}; short at {short_gain} of {count} configurations)")  # fmt: skip
         short_phase = int(np.sum(m.smallest_phase < required.phase_margin_deg))
         if short_phase:
             k, i = np.unravel_index(int(np.argmin(m.phase_deg)), m.phase_deg.shape)
-            reasons.append(f"phase margin {m.phase_deg[k, i]:.3g}° below {required.phase_margin_deg:g}° at the "
+            worst = format_number(float(m.phase_deg[k, i]))
+            reasons.append(f"phase margin {worst}° below {required.phase_margin_deg:g}° at the "
                            f"{name} breaking point (joint {i + 1}; short at {short_phase} of {count} "
                            "configurations)")  # fmt: skip
         if options.disk_margin is not None:
             short_disk = int(np.sum(m.disk < options.disk_margin))
             if short_disk:
-                reasons.append(f"disk margin α = {np.min(m.disk):.3g} below the required {options.disk_margin:g} "
+                worst = format_number(float(np.min(m.disk)))
+                reasons.append(f"disk margin α = {worst} below the required {options.disk_margin:g} "
                                f"at the {name} breaking point (short at {short_disk} of {count} "
                                "configurations)")  # fmt: skip
     return reasons
@@ -210,7 +214,8 @@ def finish(screening: Screening, lyapunov: LyapunovResult) -> LinearCertificate:
             reasons.append(f"the common Lyapunov function was not searched ({lyapunov.note})")
     elif options.rho_max is not None and lyapunov.rho > options.rho_max:
         reasons.append(
-            f"the common Lyapunov function's ρ = {lyapunov.rho:.6g} is above the required {options.rho_max:g}"
+            f"the common Lyapunov function's ρ = {format_number(float(lyapunov.rho))} is above the required "
+            f"{options.rho_max:g}"
         )
     certified = s.stable and lyapunov.found and not reasons
     domain, path = len(s.configurations.domain), len(s.configurations.path)
