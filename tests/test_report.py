@@ -1,9 +1,14 @@
-"""The one-command pipeline and its report (HTML parsed, PDF read back, headless Chromium)."""
+"""The one-command pipeline and its report (HTML parsed, PDF read back, headless Chromium).
+
+The run of this module certifies its case B tracking set (the Lyapunov program on, few configurations), so the
+report, the console lines and ``gains/gains.yaml`` name a set to load; case A finds no candidate there.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -13,25 +18,31 @@ from bs4 import BeautifulSoup
 from pypdf import PdfReader
 
 from pa10_tuning.cli import main
+from pa10_tuning.gains import load_gains
 from pa10_tuning.pipeline import PipelineOptions, run_pipeline
+from pa10_tuning.recommendation import console_lines
+from pa10_tuning.report.blocks import Num
 from pa10_tuning.report.document import format_number, lookup
 
-SECTIONS = ("summary", "model", "bounds", "conditions", "synthesis", "frozen", "simulation", "campaign", "limitations")
+SECTIONS = ("load", "summary", "model", "bounds", "conditions", "synthesis", "frozen", "simulation", "campaign",
+            "limitations")  # fmt: skip
 #: A short campaign keeps the pipeline tests quick; the default of ``run`` is 200 runs per recommended set.
 CAMPAIGN_RUNS = 6
-#: Few tracking candidates and frozen configurations, for the same reason (defaults: 60 and 200).
+#: Few tracking candidates and frozen configurations, for the same reason (defaults: 60 and 500).
 TRACKING_EVALUATIONS = 6
+
+
+def _options(out: Path, campaign_runs: int) -> PipelineOptions:
+    return PipelineOptions(
+        out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=campaign_runs,
+        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8, verify_lyapunov=True,
+        tracking_refinement_rounds=1,
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("run") / "pa10"
-    options = PipelineOptions(
-        out_dir=out, samples=3000, seed=0, workers=1, duration_s=2.0, progress=False, campaign_runs=CAMPAIGN_RUNS,
-        tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
-        verify_lyapunov=False, tracking_refinement_rounds=1,
-    )  # fmt: skip
-    return run_pipeline(options)
+    return run_pipeline(_options(tmp_path_factory.mktemp("run") / "pa10", CAMPAIGN_RUNS))
 
 
 @pytest.fixture(scope="module")
@@ -40,10 +51,16 @@ def results(run_folder) -> dict:
 
 
 def test_pipeline_writes_every_stage(run_folder, results):
-    names = ("bounds.json", "results.json", "report.html", "report.pdf", "gains/gains.yaml", "gains/gains.json",
-             "gains/gains.ros2_control.yaml", "certificates/paper_case_a_rigorous.json")  # fmt: skip
+    names = ("bounds.json", "results.json", "report.html", "report.pdf", "gains/proposition1_implementable.yaml",
+             "gains/proposition1_implementable.json", "gains/proposition1_implementable.ros2_control.yaml",
+             "gains/proposition1_certified_not_implementable.yaml",
+             "certificates/paper_case_a_rigorous.json")  # fmt: skip
     for name in names:
         assert (run_folder / name).is_file(), name
+    # results.json lists every gain file written, the tracking syntheses' and the set to load's too (issue 19)
+    written = sorted(str(p.relative_to(run_folder)) for p in (run_folder / "gains").rglob("*") if p.is_file())
+    assert sorted(results["gain_files"]) == written
+    assert any(f.startswith("gains/tracking_case_") for f in written)
     assert set(results["certificates"]) >= {"paper_case_a", "paper_case_b", "prop1_implementable"}
     assert set(results["simulations"]) >= {"case_a", "case_b", "prop1_implementable"}
     for summary in results["simulations"].values():
@@ -63,13 +80,7 @@ def test_html_has_every_section_and_the_json_numbers(run_folder, results):
     cells = soup.find_all(attrs={"data-key": True})
     assert len(cells) > 100
     for cell in cells:
-        expected = lookup(results, cell["data-key"])
-        value = json.loads(cell["data-value"])
-        if isinstance(expected, float) and isinstance(value, float):
-            assert math.isclose(value, expected, rel_tol=0, abs_tol=0), cell["data-key"]
-        else:
-            assert value == expected, cell["data-key"]
-        assert cell.get_text().split(" ")[0] == format_number(expected).split(" ")[0], cell["data-key"]
+        _check_printed_number(cell, results)
     paragraphs = [p.get_text() for p in soup.find_all("p")]
     assert any(results["synthesis"]["statement"] in text for text in paragraphs)  # Proposition 1's synthesis
     summary = soup.find("section", id="summary").get_text()
@@ -80,13 +91,160 @@ def test_html_has_every_section_and_the_json_numbers(run_folder, results):
     assert not soup.find_all("link") and not soup.find_all("script")  # self-contained
 
 
+def _check_printed_number(cell, results: dict) -> None:
+    """A number printed in the HTML is the value at its key in results.json, printed the one way."""
+    key = cell["data-key"]
+    expected = lookup(results, key)
+    value = json.loads(cell["data-value"])
+    if isinstance(expected, float) and isinstance(value, float):
+        assert math.isclose(value, expected, rel_tol=0, abs_tol=0), key
+    else:
+        assert value == expected, key
+    text = cell.get_text()
+    printed = Num(expected, key, kind=cell["data-kind"]).text
+    assert text == printed or text.startswith(printed + " ") or text == printed + "°", (key, text, printed)
+
+
+def test_the_report_opens_with_the_gains_to_load(run_folder, results):
+    # Issue 19: the first section names the file to load and how sure to be, from results.json's recommendation.
+    recommendation = results["recommendation"]
+    load = recommendation["load"]
+    assert (
+        load is not None
+        and load["file"] == "gains/gains.yaml"
+        and load["copy_of"] == "gains/tracking_case_b/gains.yaml"
+    )
+    soup = BeautifulSoup((run_folder / "report.html").read_text(encoding="utf-8"), "html.parser")
+    first = soup.find("section")
+    assert first["id"] == "load" and first.find("h2").get_text() == "Gains to load"
+    lead = first.find("p").get_text()
+    assert lead.startswith("Load gains/gains.yaml (a copy of gains/tracking_case_b/gains.yaml): ")
+    assert "certified by the frozen-configuration certificate on every arm" in lead
+    header = [th.get_text() for th in first.find("thead").find_all("th")]
+    assert header[1:] == [entry["title"] for entry in recommendation["sets"].values()]
+    assert header[1:3] == ["case A (tracking): nothing recommended", "recommended case B (tracking), certified"]
+    rows = {tr.find("th").get_text(): tr for tr in first.find("tbody").find_all("tr")}
+    for name in (
+        "file",
+        "K",
+        "simulated RMS(p̃)",
+        "simulated RMS(φ̃)",
+        "nominal arm",
+        "masses and inertias x0.8",
+        "masses and inertias x1.2",
+        "payload arm",
+        "configurations per arm",
+        "robustness campaign",
+        "caveats",
+    ):
+        assert name in rows, name  # fmt: skip
+    assert "gains/tracking_case_b/gains.yaml" in rows["file"].get_text()
+    campaign = rows["robustness campaign"].get_text()
+    entry = recommendation["sets"]["recommended_b"]
+    assert f"{CAMPAIGN_RUNS // 2} of {CAMPAIGN_RUNS // 2} runs" in campaign or "runs succeeded" in campaign
+    assert "95 % interval" in campaign and entry["campaign"]["runs"] == CAMPAIGN_RUNS // len(results["campaigns"])
+    # the file the report names is the set it describes, and says why it was chosen
+    loaded = run_folder / load["file"]
+    assert load_gains(loaded).name == "tracking_case_b"
+    assert (loaded.read_text(encoding="utf-8").splitlines()[1]
+            == "# THE SET TO LOAD, chosen by pa10-tune run: a copy of gains/tracking_case_b/gains.yaml.")  # fmt: skip
+    document = json.loads((run_folder / "gains" / "gains.json").read_text())
+    assert document["provenance"]["loaded_as"] == load
+    assert (
+        document["outer_loop"]
+        == json.loads((run_folder / "gains/tracking_case_b/gains.json").read_text())["outer_loop"]
+    )
+
+
+#: Decimal numbers a sentence may hold that are not figures of the run: arm names (x0.8) and the chapter's targets.
+_NOT_FIGURES = re.compile(r"[x×]\d+\.\d+|4\.379|2\.5 mm|0\.5 s|1\.5 x")
+
+
+@pytest.mark.parametrize("section", ["load", "summary"])
+def test_every_figure_of_the_first_sections_is_the_json_s(run_folder, results, section):
+    # Issue 19, "one number, one place": every figure printed in the first two sections carries its key in
+    # results.json and is that value printed the one way; no decimal number is printed without a key.
+    soup = BeautifulSoup((run_folder / "report.html").read_text(encoding="utf-8"), "html.parser")
+    part = soup.find("section", id=section)
+    keyed = part.find_all(attrs={"data-key": True})
+    assert len(keyed) > 20
+    for cell in keyed:
+        _check_printed_number(cell, results)
+    for cell in keyed:
+        if cell["data-kind"] != "number" or cell.get("class") == ["quote"]:
+            cell.decompose()  # a quoted text from results.json (a caveat) holds its own rounded numbers
+        else:
+            cell.string = "#"
+    for caption in part.find_all("caption"):
+        caption.decompose()  # captions describe, they carry no figures of the run
+    text = _NOT_FIGURES.sub("", part.get_text(" "))
+    stray = re.findall(r"(?<![\w.])\d+\.\d+", text)
+    assert not stray, stray
+
+
+def test_the_console_ends_with_the_file_to_load(run_folder, results):
+    lines = console_lines(results["recommendation"], str(run_folder))
+    load = results["recommendation"]["load"]
+    assert lines[0] == f"Load {run_folder}/gains/gains.yaml (a copy of gains/tracking_case_b/gains.yaml)."
+    assert lines[1] == f"  Why: {load['why']}"
+    rms = results["recommendation"]["sets"]["recommended_b"]["simulation"]["rms_position_error_mm"]
+    assert f"simulated RMS(p̃) {format_number(rms)} mm" in lines[1]  # the figure the report prints
+    assert lines[2].startswith("  Torque mode (case A): nothing to load")
+
+
+def test_no_set_is_called_recommended_without_its_verdict(run_folder):
+    html = (run_folder / "report.html").read_text(encoding="utf-8")
+    text = BeautifulSoup(html, "html.parser").get_text(" ")
+    for match in re.finditer(r"recommended case [AB] \(tracking[^)]*\)[^,;.]{0,3}", text):
+        tail = text[match.end() - 3 : match.end() + 20]
+        assert "certified" in tail or "nothing" in text[match.start() : match.end() + 20], text[
+            match.start() - 40 : match.end() + 40
+        ]
+    assert "The recommended set, as written to gains.yaml" not in text
+
+
+def test_perturbed_runs_record_their_arm(run_folder, results):
+    nominal = results["inputs"]["robot"]["model_hash"]
+    for name in ("recommended_b_perturbed", "case_a_perturbed"):
+        summary = json.loads((run_folder / "sim" / name / "summary.json").read_text())
+        assert summary["perturbation"]["payload_mass_kg"] == 2.0 and summary["perturbation"]["mass_scale_3"] == 1.2
+        robot = summary["inputs"]["robot"]
+        assert robot["nominal_model_hash"] == nominal and robot["model_hash"].startswith("sha256:")
+        assert robot["model_hash"] != nominal
+    sets = results["sets"]
+    assert sets["recommended_b"]["perturbed_beyond_certified"].startswith("beyond the certified arms")
+    assert sets["paper_case_a"]["perturbed_beyond_certified"] == "beyond any certified arm: the set is not certified"
+
+
+def test_campaign_runs_beyond_the_certified_arms_are_counted(results):
+    beyond = results["campaigns"]["recommended_b"]["beyond_certified"]
+    assert beyond["verified"] == {"mass_and_inertia_scale": [0.8, 1.2], "payload_kg": 2.0}
+    assert 0 <= beyond["successes"] <= beyond["runs"] <= results["campaigns"]["recommended_b"]["summary"]["runs"]
+
+
+def test_the_pdf_s_first_page_is_filled(run_folder):
+    # Issue 19: the first page held only the summary table, 55 % of it blank. Its text now reaches the bottom
+    # quarter of the page (the footer excluded).
+    page = PdfReader(run_folder / "report.pdf").pages[0]
+    heights: list[float] = []
+
+    def visit(text, cm, tm, font, size):
+        if text.strip():
+            heights.append(max(tm[5], cm[5]))
+
+    text = page.extract_text(visitor_text=visit)
+    body = [y for y in heights if y > 40.0]  # the footer sits at 12 mm from the bottom
+    assert min(body) < 0.25 * float(page.mediabox.height)
+    assert "Gains to load" in text and "gains/gains.yaml" in text
+
+
 def test_pdf_has_the_same_content(run_folder, results):
     reader = PdfReader(run_folder / "report.pdf")
     assert len(reader.pages) >= 6
     text = "\n".join(page.extract_text() for page in reader.pages)
-    for title in ("Summary", "Model and provenance", "Model-constant bounds", "The certificate: conditions and margins",
-                  "Synthesized gains and their sampled-data margins", "Simulation against the emulated servo cabinet",
-                  "Limitations of the certificate"):  # fmt: skip
+    for title in ("Gains to load", "Summary", "Model and provenance", "Model-constant bounds",
+                  "The certificate: conditions and margins", "Synthesized gains and their sampled-data margins",
+                  "Simulation against the emulated servo cabinet", "Limitations of the certificates"):  # fmt: skip
         assert title in text
     for key in (
         "bounds.constants.k_C.value",
@@ -112,21 +270,26 @@ def test_report_from_a_folder_without_results_exits_2(tmp_path, capsys):
 def test_same_inputs_give_the_same_numbers_and_no_campaign_skips_only_it(tmp_path, results):
     # The second run differs only in its campaign stage, the last one: it is left out (campaign_runs = 0),
     # which keeps the suite short and checks that a run without a campaign mentions none.
-    again = run_pipeline(
-        PipelineOptions(
-            out_dir=tmp_path / "again", samples=3000, seed=0, workers=1, duration_s=2.0, progress=False,
-            campaign_runs=0, tracking_evaluations=TRACKING_EVALUATIONS, verify_configurations=8,
-            verify_lyapunov=False, tracking_refinement_rounds=1,
-        )
-    )  # fmt: skip
+    # which keeps the suite short and checks that a run without a campaign says so (issue 19: it used to drop the
+    # section without a word).
+    again = run_pipeline(_options(tmp_path / "again", 0))
     second = json.loads((again / "results.json").read_text())
     assert "campaigns" not in second and not (again / "campaign").exists()
-    assert 'id="campaign"' not in (again / "report.html").read_text(encoding="utf-8")
+    soup = BeautifulSoup((again / "report.html").read_text(encoding="utf-8"), "html.parser")
+    assert (
+        soup.find("section", id="campaign").find("p").get_text().startswith("Skipped: this run was made with --runs 0")
+    )
+    assert (
+        "no campaign: the run was made with --runs 0"
+        in second["recommendation"]["sets"]["recommended_b"]["campaign_note"]
+    )
 
     def numbers(document: dict) -> dict:
         document = json.loads(json.dumps(document))
         document.pop("wall_time_s")
         document.pop("campaigns", None)
+        document.pop("recommendation")  # it quotes the campaign
+        document["inputs"].pop("campaign_runs")
         document["bounds"].pop("wall_time_s")
         for summary in document["simulations"].values():
             summary.pop("log", None)
@@ -174,11 +337,16 @@ def test_a_report_without_emulated_runs_leaves_out_what_does_not_apply(run_folde
     document = json.loads((copy / "results.json").read_text())
     document["inputs"]["robot"]["name"] = "other_arm"
     document["simulations"] = {k: v for k, v in document["simulations"].items() if k.endswith("_ideal")}
-    for key in ("tracking", "verify", "sets", "campaigns"):
-        document.pop(key, None)
+    for key in ("tracking", "verify", "verify_arms", "sets", "campaigns", "recommendation"):
+        document.pop(key, None)  # a results.json without a recommendation gets one built from what it holds
     (copy / "results.json").write_text(json.dumps(document))
     assert main(["report", "--from", str(copy)]) == 0
     soup = BeautifulSoup((copy / "report.html").read_text(encoding="utf-8"), "html.parser")
+    load = soup.find("section", id="load")
+    assert (
+        load.find("p").get_text().startswith("No set is certified with a healthy simulated run, so no gains/gains.yaml")
+    )
+    assert "Proposition 1 synthesis, implementable, NOT certified" in load.find("thead").get_text()
     simulation = soup.find("section", id="simulation")
     assert simulation.find("h2").get_text() == "Simulation (continuous time)"
     text = simulation.get_text()

@@ -12,7 +12,7 @@ from typing import Any
 
 from ..recommendation import arms_text, title
 from ..wording import plural
-from .blocks import Block, Cell, Items, Num, Paragraph, Phrase, Section, Table, num
+from .blocks import Block, Cell, Items, Num, Paragraph, Phrase, Section, Table, lookup, num
 
 #: The arms of the frozen-configuration certificate, in the order the pipeline verifies them.
 ARM_ROWS = ("nominal arm", "masses and inertias x0.8", "masses and inertias x1.2", "payload arm")
@@ -40,7 +40,7 @@ def _arm_cell(base: str, arm: Mapping[str, Any], payload: bool) -> Cell:
     if arm.get("lyapunov_rho") is not None:
         parts += [", Lyapunov ρ ", Num(arm["lyapunov_rho"], f"{base}.lyapunov_rho")]
     if not arm["certified"] and arm.get("reasons"):
-        parts.append(f" ({arm['reasons'][0]})")
+        parts += [" (", Num(arm["reasons"][0], f"{base}.reasons.0"), ")"]
     return Phrase(tuple(parts))
 
 
@@ -77,7 +77,8 @@ def _simulation_cell(entry: Mapping[str, Any], base: str, key: str, unit: str) -
     at = f"{base}.simulation"
     parts: list[str | Num] = [Num(simulation[key], f"{at}.{key}", unit)]
     if key == "rms_position_error_mm":
-        parts += [" over ", Num(simulation["simulated_s"], f"{at}.simulated_s", "s"), f", {simulation['outcome']}"]
+        parts += [" over ", Num(simulation["simulated_s"], f"{at}.simulated_s", "s"), ", ",
+                  Num(simulation["outcome"], f"{at}.outcome")]  # fmt: skip
     return Phrase(tuple(parts))
 
 
@@ -146,9 +147,9 @@ def load_section(results: Mapping[str, Any]) -> Section:
     recommendation = results["recommendation"]
     load = recommendation.get("load")
     base = "recommendation"
-    lead = (f"Load {load['file']} (a copy of {load['copy_of']}): {load['why']}" if load is not None
-            else recommendation["why_none"])  # fmt: skip
-    blocks: list[Block] = [Paragraph(Phrase((lead,)), emphasis=True)]
+    lead = (Phrase((f"Load {load['file']} (a copy of {load['copy_of']}): ", Num(load["why"], f"{base}.load.why")))
+            if load is not None else Phrase((Num(recommendation["why_none"], f"{base}.why_none"),)))  # fmt: skip
+    blocks: list[Block] = [Paragraph(lead, emphasis=True)]
     entries = [(f"{base}.sets.{label}", entry) for label, entry in recommendation["sets"].items()]
     if not entries:
         return Section("load", "Gains to load", tuple(blocks))
@@ -187,14 +188,48 @@ def load_section(results: Mapping[str, Any]) -> Section:
 # --- the summary: every set side by side -------------------------------------------------------------------
 
 
-def run_text(row: Mapping[str, Any]) -> str:
-    """How a run went, never a plain success (or "completed") when it diverged, saturated, cycled or ran beyond
-    a speed limit."""
+def run_text(row: Mapping[str, Any], key: str) -> Cell:
+    """How a run went (``row`` at ``key`` of results.json), never a plain success (or "completed") when it diverged,
+    saturated, cycled or ran beyond a speed limit; its texts quoted with their keys."""
     if row.get("success"):
         return "success"
     if row.get("ended") != "completed":
-        return f"FAILED: {row.get('ended')}"
-    return "FAILED (ran to the end): " + "; ".join(row.get("flags") or [])
+        return Phrase(("FAILED: ", Num(row.get("ended"), f"{key}.ended")))
+    parts: list[str | Num] = ["FAILED (ran to the end): "]
+    for i, flag in enumerate(row.get("flags") or []):
+        parts += ["; "] if i else []
+        parts.append(Num(flag, f"{key}.flags.{i}"))
+    return Phrase(tuple(parts))
+
+
+def verdict_text(results: Mapping[str, Any], key: str) -> Cell:
+    """A Proposition 1 verdict (the certificate at ``key`` of results.json) in a few words: certified (vacuous or
+    not), or what failed."""
+    try:
+        certificate = lookup(results, key)
+    except (KeyError, IndexError, TypeError):
+        certificate = None
+    if not certificate:
+        return "not assessed"
+    if certificate.get("certified"):
+        if certificate.get("vacuous"):
+            terms = f"{key}.bound_in_task_terms"
+            return Phrase(("certified, VACUOUS: allows |p̃| up to ",
+                           num(results, f"{terms}.position_error_allowed_m.ultimate", "m"), " against a workspace ",
+                           num(results, f"{terms}.workspace_diameter_m", "m"), " across"))  # fmt: skip
+        return "certified"
+    if not certificate.get("assessable", True):
+        return "not assessable (inner gains unknown)"
+    conditions = certificate.get("conditions", {})
+    failed = [
+        c["equation"] for k, c in conditions.items() if c["required"] and not c["holds"] and k != "variant_a_speed"
+    ]
+    reasons = []
+    if not conditions.get("variant_a_speed", {}).get("holds", True):
+        reasons.append("variant A's premise (W1) fails")
+    if failed:
+        reasons.append(", ".join(failed) + " not met")
+    return "not certified: " + "; ".join(reasons) if reasons else "not certified"
 
 
 def set_title(results: Mapping[str, Any], label: str) -> str:
@@ -206,7 +241,7 @@ def set_title(results: Mapping[str, Any], label: str) -> str:
     return title(label, row.get("verify_certified"))
 
 
-def _set_rows(results: Mapping[str, Any], verdict_text: Any) -> list[Block]:
+def _set_rows(results: Mapping[str, Any]) -> list[Block]:
     """The comparison table: one row per gain set (the chapter's A and B, the recommended A and B), and the targets."""
     sets = results.get("sets")
     if not sets:
@@ -222,12 +257,12 @@ def _set_rows(results: Mapping[str, Any], verdict_text: Any) -> list[Block]:
             perturbed = Phrase((num(results, f"{at}.perturbed_rms_position_error_mm", "mm"),
                                 "" if row.get("perturbed_success") else ", FAILED", f" ({flag})" if flag else ""))  # fmt: skip
         rows.append((
-            set_title(results, label), row["case"], run_text(row),
+            set_title(results, label), row["case"], run_text(row, at),
             num(results, f"{at}.rms_position_error_mm", "mm"), num(results, f"{at}.rms_orientation_error_rad", "rad"),
             num(results, f"{at}.peak_position_error_after_settling_mm", "mm"),
             num(results, f"{at}.torque_saturation_share", kind="percent"), cycle,
             _verify_text(row), num(results, f"{at}.verify_spectral_radius"), num(results, f"{at}.verify_lyapunov_rho"),
-            verdict_text(results["certificates"].get(label, {}).get("rigorous")),
+            verdict_text(results, f"certificates.{label}.rigorous"),
             num(results, f"{at}.proposition1_gamma_gap"), perturbed,
         ))  # fmt: skip
     blocks: list[Block] = [Table(
@@ -340,20 +375,20 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
     return lines
 
 
-def summary_section(results: Mapping[str, Any], verdict_text: Any) -> Section:
+def summary_section(results: Mapping[str, Any]) -> Section:
     """Every set side by side (simulated, certified, perturbed), the targets, Proposition 1's verdicts."""
     rows = []
     for name in results["certificates"]:
         sampled = results["sampled_data"].get(name, {})
         rows.append((
             set_title(results, name),
-            verdict_text(results["certificates"][name].get("rigorous")),
-            verdict_text(results["certificates"][name].get("paper")),
+            verdict_text(results, f"certificates.{name}.rigorous"),
+            verdict_text(results, f"certificates.{name}.paper"),
             num(results, f"certificates.{name}.rigorous.gamma_gap"),
             Num(sampled.get("ok"), f"sampled_data.{name}.ok") if sampled else "not assessed",
         ))  # fmt: skip
     blocks: list[Block] = [
-        *_set_rows(results, verdict_text),
+        *_set_rows(results),
         Table(
             (
                 "gain set",

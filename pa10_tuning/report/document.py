@@ -44,34 +44,6 @@ def _num(results: Mapping[str, Any], key: str, unit: str = "") -> Num:
     return num(results, key, unit)
 
 
-def _verdict_text(certificate: Mapping[str, Any] | None) -> str:
-    """A Proposition 1 verdict in a few words: certified (vacuous or not), or what failed."""
-    if not certificate:
-        return "not assessed"
-    if certificate.get("certified"):
-        terms = certificate.get("bound_in_task_terms") or {}
-        if certificate.get("vacuous"):
-            allowed = (terms.get("position_error_allowed_m") or {}).get("ultimate")
-            diameter = terms.get("workspace_diameter_m")
-            return (
-                f"certified, VACUOUS: allows |p̃| up to {format_number(allowed)} m against a workspace "
-                f"{format_number(diameter)} m across"
-            )
-        return "certified"
-    if not certificate.get("assessable", True):
-        return "not assessable (inner gains unknown)"
-    conditions = certificate.get("conditions", {})
-    failed = [
-        c["equation"] for k, c in conditions.items() if c["required"] and not c["holds"] and k != "variant_a_speed"
-    ]
-    reasons = []
-    if not conditions.get("variant_a_speed", {}).get("holds", True):
-        reasons.append("variant A's premise (W1) fails")
-    if failed:
-        reasons.append(", ".join(failed) + " not met")
-    return "not certified: " + "; ".join(reasons) if reasons else "not certified"
-
-
 def _model(results: Mapping[str, Any]) -> Section:
     robot = results["inputs"]["robot"]
     rows = (
@@ -228,6 +200,15 @@ def _synthesis(results: Mapping[str, Any]) -> Section:
             f"{options['gain_margin']:g}, phase margin {options['phase_margin_deg']:g}°. casadi/Ipopt solves the nonconvex "
             "programs, cvxpy/Clarabel the LMI bounds; every candidate is re-certified and re-checked."
         ),
+        Paragraph(
+            Phrase(
+                (
+                    "Proposition 1's synthesis (its 'recommended' set is the implementable one, certified or "
+                    "not; it is not the set to load): ",
+                    Num(synthesis["statement"], "synthesis.statement"),
+                )
+            )
+        ),
         Table(
             (
                 "gain set",
@@ -353,7 +334,7 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
         base = f"simulations.{name}"
         window = f"{base}.rms_window_s"
         rows.append((
-            figures.CASE_LABELS.get(name, name), run_text(summary),
+            figures.run_label(results, name), run_text(summary, base),
             _num(results, f"{base}.rms_position_error_mm", "mm"), _num(results, f"{base}.rms_orientation_error_rad", "rad"),
             _num(results, window, "s") if "rms_window_s" in summary else "–", _num(results, f"{base}.max_z_norm"),
         ))  # fmt: skip
@@ -363,7 +344,7 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
         if frames:
             base = f"simulations.{name}.frames"
             frame_rows.append((
-                figures.CASE_LABELS.get(name, name), _num(results, f"{base}.frames_received"), _num(results, f"{base}.replies_sent"),
+                figures.run_label(results, name), _num(results, f"{base}.frames_received"), _num(results, f"{base}.replies_sent"),
                 _num(results, f"{base}.rejected_total"), _num(results, f"{base}.watchdog_trips"),
             ))  # fmt: skip
     emulated = bool(frame_rows)  # a run against the emulated cabinet (the PA10's), not only continuous-time ones
@@ -427,18 +408,19 @@ CAMPAIGN_QUANTITIES = (
 )
 
 
-def _beyond(run: Mapping[str, Any], verified: Mapping[str, Any] | None) -> str:
-    """Where a campaign run's arm lies beyond what the set was verified on (empty when within, or not known)."""
-    if not verified:
-        return ""
+def _beyond(table: Mapping[str, Any] | None, row: int, verified: Mapping[str, Any] | None) -> str:
+    """Where the arm of a campaign table's row lies beyond what the set was verified on, in words."""
+    if not verified or table is None:
+        return "not known"
     low, high = verified["mass_and_inertia_scale"]
     parts = []
-    if run["payload_mass_kg"] > verified["payload_kg"] + 1e-12:
-        parts.append(f"payload above the {format_number(verified['payload_kg'])} kg certified")
-    scales = run.get("mass_scale") or []
-    if any(not low - 1e-12 <= v <= high + 1e-12 for v in scales):
-        parts.append(f"a link's mass factor outside x{format_number(low)}..x{format_number(high)}")
-    return "BEYOND THE CERTIFIED ARMS: " + "; ".join(parts) if parts else "within"
+    if float(table["payload_mass_kg"][row]) > verified["payload_kg"] + 1e-12:
+        parts.append(f"a payload above the {format_number(verified['payload_kg'])} kg certified")
+    for kind in ("mass", "inertia"):
+        factors = [float(table[c][row]) for c in table if c.startswith(f"{kind}_scale_")]
+        if any(not low - 1e-12 <= v <= high + 1e-12 for v in factors):
+            parts.append(f"a link's {kind} factor outside x{format_number(low)}..x{format_number(high)}")
+    return "BEYOND THE CERTIFIED ARMS: " + "; ".join(parts) if parts else "within the certified factors and payload"
 
 
 def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
@@ -486,6 +468,7 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
         if summary["failure_reasons"]:
             blocks.append(Items(tuple(f"{plural(count, 'run')}: {reason}"
                                       for reason, count in summary["failure_reasons"].items())))  # fmt: skip
+        table: dict[str, Any] | None = None
         try:
             table = read_table(where)
         except Exception as exc:  # the report still renders without the table
@@ -501,7 +484,7 @@ def _campaigns(results: Mapping[str, Any], folder: Path) -> Section | None:
             (str(w["row"]), w["ended"] + (f"; {w['flags']}" if w["flags"] else ""),
              Num(w["rms_position_error_mm"], f"{base}.worst_runs.{i}.rms_position_error_mm", "mm"),
              Num(w["payload_mass_kg"], f"{base}.worst_runs.{i}.payload_mass_kg", "kg"),
-             _beyond(w, verified) or "not known", w["rerun"].replace("DIR", str(where)))
+             _beyond(table, int(w["row"]), verified), w["rerun"].replace("DIR", str(where)))
             for i, w in enumerate(summary["worst_runs"])
         )  # fmt: skip
         blocks.append(Table(("row", "how it ended", "RMS(p̃)", "payload", "against the certified arms", "re-run it"),
@@ -561,7 +544,7 @@ def build_report(results: Mapping[str, Any], folder: Path) -> Report:
         subtitle="RMRC + joint-velocity PI, Proposition 1 of Campa et al. (2010), checked against a sampled-data model and simulation",
         sections=(
             load_section(results),
-            summary_section(results, _verdict_text),
+            summary_section(results),
             _model(results),
             _bounds(results),
             _conditions(results),

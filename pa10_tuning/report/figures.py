@@ -67,6 +67,20 @@ CASE_LABELS = {
 P = ParamSpec("P")
 
 
+def run_label(results: Mapping[str, Any], name: str) -> str:
+    """A run's label in a legend: a recommended set's says whether it is certified (``..., NOT certified``), from the
+    run's ``recommendation``."""
+    label = CASE_LABELS.get(name, name)
+    base = name.removesuffix("_perturbed")
+    entry = ((results.get("recommendation") or {}).get("sets") or {}).get(base)
+    if base.startswith("recommended") and entry is not None:
+        label += ", certified" if entry.get("certified") else ", NOT certified"
+    elif base.startswith("prop1_implementable"):
+        certified = ((results.get("synthesis") or {}).get("recommended") or {}).get("certified")
+        label += ", certified by Proposition 1" if certified else ", NOT certified"
+    return label
+
+
 @dataclass(frozen=True)
 class Image:
     """A rendered figure: PNG bytes at :data:`DPI` and its printed size [in]."""
@@ -274,8 +288,9 @@ def effort(results: Mapping[str, Any]) -> Figure:
     synthesis = results["synthesis"]
     figure, axes = _figure(3.0)
     axis = axes[0][0]
+    implementable = synthesis.get("recommended") or {}
     entries = [
-        ("recommended", synthesis.get("recommended")),
+        ("implementable, " + ("certified" if implementable.get("certified") else "NOT certified"), implementable),
         ("certified, not implementable", synthesis.get("certified_not_implementable")),
     ]
     values: list[float] = []
@@ -330,7 +345,7 @@ def tracking(results: Mapping[str, Any], folder: Path) -> Figure:
     for name, log in _logs(results, folder).items():
         if log["t"].size == 0:
             continue
-        label = CASE_LABELS.get(name, name)
+        label = run_label(results, name)
         axes[0][0].semilogy(
             log["t"], np.maximum(np.linalg.norm(log["x_error"][:, position], axis=1) * 1e3, 1e-6), label=label, lw=1
         )
@@ -356,7 +371,7 @@ def z_norm(results: Mapping[str, Any], folder: Path) -> Figure:
     axis = axes[0][0]
     for name, log in _logs(results, folder).items():
         if log["t"].size:
-            axis.semilogy(log["t"], np.maximum(log["z_norm"], 1e-9), label=CASE_LABELS.get(name, name), lw=1)
+            axis.semilogy(log["t"], np.maximum(log["z_norm"], 1e-9), label=run_label(results, name), lw=1)
     certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate") or {}
     if certified.get("sigma") is not None:
         axis.axhline(certified["sigma"], color="#c44e52", ls="--", label="σ (uniform bound, certified)")
@@ -384,7 +399,7 @@ def torques(results: Mapping[str, Any], folder: Path) -> Figure:
         for j in range(ratio.shape[1]):
             axis.plot(log["t"], ratio[:, j], lw=0.8, label=f"joint {j + 1}")
         axis.axhline(1.0, color="#c44e52", lw=1.2, label="robot file's limit")
-        axis.set_title(textwrap.fill(CASE_LABELS.get(name, name), 40))
+        axis.set_title(textwrap.fill(run_label(results, name), 40))
         axis.set_xlabel("t [s]")
         axis.set_ylabel("|τ_j| / τ_max,j")
     for axis in flat[len(logs) :]:
@@ -499,14 +514,17 @@ def pareto(results: Mapping[str, Any]) -> Figure:
             axis.plot(margins, rms, "-o", ms=3, color="#4c72b0", label="Pareto front")
         recommended = document.get("recommended")
         if recommended and recommended.get("uniform_K_gain_margin") is not None:
+            verdict = "certified" if document.get("certified_on_every_arm") else "NOT certified"
             axis.scatter([recommended["uniform_K_gain_margin"]], [recommended["rms_position_mm"]], marker="*", s=160,
-                         color="#55a868", zorder=5, label="recommended")  # fmt: skip
+                         color="#55a868", zorder=5, label=f"recommended, {verdict}")  # fmt: skip
         chapter = document.get("chapter")
         if chapter and chapter.get("uniform_K_gain_margin") is not None and chapter.get("rms_position_mm"):
             value = chapter["rms_position_mm"]
             axis.scatter([chapter["uniform_K_gain_margin"]], [value], marker="D", s=50, color="#c44e52", zorder=5,
                          label="the chapter's set" + ("" if chapter["feasible"] else " (fails the constraints)"))  # fmt: skip
-        axis.set_xlabel("uniform gain margin in K along the task")
+        axis.set_xlabel(
+            "uniform gain margin in K, the synthesis's estimate\n(nominal arm, two of the path's configurations)"
+        )
         axis.set_ylabel("simulated RMS(p̃) [mm]")
         axis.set_yscale("log")
         rms_values = [v for _, v in points + front if v and v > 0]
