@@ -21,7 +21,7 @@ from pa10_tuning.certificate import (
     task_constants,
 )
 from pa10_tuning.cli import main
-from pa10_tuning.gainfiles import CERTIFIED_ONLY_FILE, write_gain_files
+from pa10_tuning.gainfiles import CERTIFIED_ONLY_FILE, IMPLEMENTABLE_FILES, write_gain_files
 from pa10_tuning.gains import GainSet, load_gains
 from pa10_tuning.robot import load_robot
 from pa10_tuning.synthesis import Limits, Start, SynthesisOptions, build_problem, solve_problem, synthesize
@@ -112,16 +112,18 @@ def test_gain_files_round_trip(pa10_setup, tmp_path):
     bounds, path, task, result = pa10_setup
     written = write_gain_files(result, bounds, task, tmp_path / "out", path, write_certified=True)
     names = sorted(p.name for p in written)
-    assert names == sorted(["gains.yaml", "gains.json", "gains.ros2_control.yaml", CERTIFIED_ONLY_FILE])
-    loaded = load_gains(tmp_path / "out" / "gains.yaml")
+    # issue 19: each file's name says what it holds (gains.yaml is only ever the set 'pa10-tune run' chose to load)
+    assert names == sorted([*IMPLEMENTABLE_FILES, CERTIFIED_ONLY_FILE])
+    assert CERTIFIED_ONLY_FILE == "proposition1_certified_not_implementable.yaml"
+    loaded = load_gains(tmp_path / "out" / "proposition1_implementable.yaml")
     original = result.recommended.gains
     np.testing.assert_allclose(loaded.K, original.K, rtol=1e-15)
     np.testing.assert_allclose(loaded.Kp, original.Kp, rtol=1e-15)
     np.testing.assert_allclose(loaded.Ki, original.Ki, rtol=1e-15)
     assert loaded.controller_period_s == original.controller_period_s
     assert loaded.null_space_gain == original.null_space_gain
-    as_json = json.loads((tmp_path / "out" / "gains.json").read_text())
-    assert as_json == yaml.safe_load((tmp_path / "out" / "gains.yaml").read_text())
+    as_json = json.loads((tmp_path / "out" / "proposition1_implementable.json").read_text())
+    assert as_json == yaml.safe_load((tmp_path / "out" / "proposition1_implementable.yaml").read_text())
     assert as_json["provenance"]["bounds_file_hash"].startswith("sha256:")
     assert as_json["provenance"]["model_hash"] == bounds.model_hash
     assert as_json["provenance"]["certificate"]["certified"] is False
@@ -129,14 +131,14 @@ def test_gain_files_round_trip(pa10_setup, tmp_path):
     from pa10_tuning.certificate import certify_files
 
     recorded = as_json["provenance"]["certificate"]
-    for name in ("gains.yaml", CERTIFIED_ONLY_FILE):
+    for name in ("proposition1_implementable.yaml", CERTIFIED_ONLY_FILE):
         document = yaml.safe_load((tmp_path / "out" / name).read_text())["provenance"]["certificate"]
         again = certify_files(str(path), str(tmp_path / "out" / name), "paper_line").summary()
         for key in ("certified", "vacuous", "verdict", "gamma_available", "gamma_required_min", "gamma_gap", "sigma"):
             assert document[key] == again[key], (name, key)
     assert recorded["gamma_available"] == result.recommended.certificate.gamma_available
     assert "pin" in as_json["provenance"]["versions"]
-    ros = yaml.safe_load((tmp_path / "out" / "gains.ros2_control.yaml").read_text())
+    ros = yaml.safe_load((tmp_path / "out" / "proposition1_implementable.ros2_control.yaml").read_text())
     parameters = ros["pa10_joint_velocity_pi"]["ros__parameters"]
     joints = bounds.robot["joint_names"]
     assert parameters["dof_names"] == joints
@@ -186,11 +188,14 @@ def test_cli_tune_writes_files_and_exits_0(planar_setup, tmp_path, capsys):
     )
     printed = capsys.readouterr().out
     assert code == 0
-    assert "recommended" in printed and "sampled data" in printed and f"wrote {out / 'gains.yaml'}" in printed
-    assert (out / "gains.ros2_control.yaml").exists() and json.loads((tmp_path / "s.json").read_text())["recommended"]
-    assert main(
-        ["certify", "--bounds", str(path), "--gains", str(out / "gains.yaml"), "--task", str(PLANAR / "task.yaml")]
-    ) in (0, 1)
+    written = out / "proposition1_implementable.yaml"
+    assert "recommended" in printed and "sampled data" in printed and f"wrote {written}" in printed
+    assert (out / "proposition1_implementable.ros2_control.yaml").exists()
+    assert json.loads((tmp_path / "s.json").read_text())["recommended"] and not (out / "gains.yaml").exists()
+    assert main(["certify", "--bounds", str(path), "--gains", str(written), "--task", str(PLANAR / "task.yaml")]) in (
+        0,
+        1,
+    )
 
 
 def test_cli_tune_without_an_implementable_set_exits_1(planar_setup, tmp_path, capsys):
