@@ -285,3 +285,67 @@ def test_control_refuses_a_session_longer_than_an_hour(capsys):
     assert main(["control", "--gains", "paper_case_b", "--task", "paper_line", "--duration-s", "7200"]) == 2
     error = capsys.readouterr().err
     assert "--duration-s = 7200" in error and error.count("\n") == 1
+
+
+# --- Issue 19, section 4: the emulator's own stalls are not the controller's silence --------------------------
+
+
+def _emulator(*options: str) -> tuple[subprocess.Popen[str], int]:
+    """``pa10-tune emulate`` in its own process (so that it can be stopped), and its port."""
+    emulator = subprocess.Popen(
+        [sys.executable, "-m", "pa10_tuning.cli", "emulate", "--port", "0", "--duration-s", "120", *options],
+        cwd=REPOSITORY, env={**os.environ, "PYTHONPATH": str(REPOSITORY)},
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert emulator.stdout is not None
+    banner = emulator.stdout.readline()
+    assert banner.startswith("serving the emulated PA10 cabinet"), banner
+    emulator.stdout.readline()  # where the arm is
+    return emulator, int(banner.strip().rsplit(":", 1)[1])
+
+
+def _stopped(emulator: subprocess.Popen[str]) -> str:
+    """SIGINT, then the emulator's last line: its frame and watchdog counts."""
+    emulator.send_signal(signal.SIGINT)
+    stdout, stderr = emulator.communicate(timeout=30)
+    assert emulator.returncode == 0 and stderr == "", stderr
+    return stdout.strip().splitlines()[-1]
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGSTOP"), reason="needs SIGSTOP to stop the emulator's process")
+def test_a_control_session_survives_the_emulator_stalling(pa10):
+    # The issue's scenario: the emulator's process is stopped for 105 ms while the controller sends 'C' every
+    # 10 ms, on time, from its session's socket. Before the fix the watchdog tripped (it judged the queued frames
+    # by when they were read) and every later reply came back alarmed. The controller here is the runtime's
+    # session, as `control` runs it, with a reply timeout shorter than its period and lost replies tolerated, so
+    # that it keeps sending on time while the replies are late; the watchdog (60 ms) is shorter than the stall.
+    from pa10_tuning.gains import load_gains
+    from pa10_tuning.runtime import TwoLoopController, run_session
+
+    stall_s, watchdog_s = 0.105, 0.06
+    emulator, port = _emulator("--watchdog-s", str(watchdog_s), "--task", "paper_line")
+    stalled = threading.Event()
+    try:
+        controller = TwoLoopController(pa10, load_gains("paper_case_b"), load_task("paper_line"), "B")
+        period = controller.period_s
+        started = time.perf_counter()
+
+        def between(k: int) -> bool:
+            if k == 30 and not stalled.is_set():  # 0.3 s into the session, once
+                os.kill(emulator.pid, signal.SIGSTOP)
+                threading.Timer(stall_s, lambda: (os.kill(emulator.pid, signal.SIGCONT), stalled.set())).start()
+            delay = started + (k + 1) * period - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            return delay > 0
+
+        with UdpLink(("127.0.0.1", port), timeout_s=0.6 * period) as link:
+            session = run_session(controller, link, 0.8, between, tolerate_lost_replies=True, start_tolerance_rad=0.01)
+        assert stalled.wait(5.0)
+    finally:
+        os.kill(emulator.pid, signal.SIGCONT)
+        last = _stopped(emulator)
+    assert session.ended == "completed", session.ended  # no reply after the stall was alarmed
+    assert session.lost_replies >= 5  # the stall came in the middle of the session: its replies were late
+    assert session.periods >= 60
+    assert last.endswith(", 0 rejected, 0 watchdog trips"), last

@@ -240,6 +240,12 @@ _PAUSED_SERVER = """
 import json, sys
 from pa10_tuning.emulator import Cabinet, CabinetSettings, InertiaPlant, UdpCabinetServer
 cabinet = Cabinet(InertiaPlant([7.0, 7.0, 1.0, 1.0, 0.1, 0.05, 0.0058]), CabinetSettings(watchdog_s=float(sys.argv[1])))
+handled = []  # (type letter, seq, cabinet time [s]) of every frame, in the order the cabinet handled them
+handle_frame = cabinet.handle_frame
+def recording(frame, form="compact", source=None):
+    handled.append((chr(frame[3]), frame[2], cabinet.time_s))
+    return handle_frame(frame, form, source)
+cabinet.handle_frame = recording
 server = UdpCabinetServer(cabinet)
 server.start()
 print(server.address[1], flush=True)
@@ -247,7 +253,7 @@ sys.stdin.readline()
 server.stop()
 stats = cabinet.stats_snapshot()
 print(json.dumps({"trips": stats.watchdog_trips, "commands": dict(stats.commands), "state": cabinet.state.name,
-                  "kernel_timestamps": server.kernel_timestamps}), flush=True)
+                  "kernel_timestamps": server.kernel_timestamps, "handled": handled}), flush=True)
 """
 
 
@@ -255,7 +261,9 @@ print(json.dumps({"trips": stats.watchdog_trips, "commands": dict(stats.commands
 def test_udp_watchdog_is_judged_on_arrival_times_when_the_server_stalls() -> None:
     # The controller keeps sending 'C' every 10 ms while the server's process is paused for 200 ms, 2.5 x the
     # watchdog: the datagrams queue up meanwhile, each stamped with its arrival. The server must not blame its
-    # own stall on the controller (before the fix it advanced its clock to "now" before reading them: a trip).
+    # own stall on the controller (before the fix it advanced its clock to "now" before reading them: a trip),
+    # and while it catches up it must apply each queued command at its arrival time, as a cabinet would have:
+    # the cabinet's clock when it handled each 'C' follows the client's clock when it sent it (issue 19, §4).
     watchdog_s, pause_s = 0.08, 0.2
     server = subprocess.Popen(
         [sys.executable, "-c", _PAUSED_SERVER, str(watchdog_s)], cwd=REPOSITORY, env=_worktree_env(),
@@ -265,7 +273,10 @@ def test_udp_watchdog_is_judged_on_arrival_times_when_the_server_stalls() -> Non
         assert server.stdout is not None and server.stdin is not None
         address = ("127.0.0.1", int(server.stdout.readline()))
         sent = 0
+        sent_at: dict[int, float] = {}  # seq -> client clock when sent [s]
+        paused: list[int] = []  # the seqs sent while the server was stopped
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as client:
+            started = time.perf_counter()
             client.sendto(encode_compact(command_packet(SimpleCommand(0, "S"))), address)
 
             def send_for(seconds: float) -> None:
@@ -273,13 +284,16 @@ def test_udp_watchdog_is_judged_on_arrival_times_when_the_server_stalls() -> Non
                 until = time.perf_counter() + seconds
                 while time.perf_counter() < until:
                     sent += 1
+                    sent_at[sent] = time.perf_counter() - started
                     client.sendto(control_frame(sent), address)
                     time.sleep(0.01)
 
             send_for(0.2)
             os.kill(server.pid, signal.SIGSTOP)
             try:
+                first = sent + 1
                 send_for(pause_s)
+                paused = list(range(first, sent + 1))
             finally:
                 os.kill(server.pid, signal.SIGCONT)
             send_for(0.2)
@@ -295,8 +309,51 @@ def test_udp_watchdog_is_judged_on_arrival_times_when_the_server_stalls() -> Non
         server.wait()
     if not result["kernel_timestamps"]:
         pytest.skip("no kernel receive timestamps on this platform: the read time cannot see a stall")
+    assert sent < 128  # seqs did not wrap: each names one frame
     assert result["commands"] == {"S": 1, "C": sent, "E": 1}
     assert result["trips"] == 0 and result["state"] == "STOP"
+    handled = {seq: t for letter, seq, t in result["handled"] if letter == "C"}
+    start = next(t for letter, _, t in result["handled"] if letter == "S")
+    late = {seq: (handled[seq] - start) - sent_at[seq] for seq in sent_at}
+    # Each 'C' reached the cabinet within a few ticks of when it was sent (the sender's own clock: it was sent on
+    # time), those sent during the pause too; before the fix they all waited for the end of the pause (>= 100 ms).
+    assert len(paused) >= 10
+    assert max(abs(late[seq]) for seq in paused) < 0.01, {seq: late[seq] for seq in paused}
+    assert max(abs(d) for d in late.values()) < 0.01
+
+
+def test_udp_watchdog_trips_within_its_period_when_the_controller_stops_sending() -> None:
+    # The other side of judging the controller on arrival times: a controller that really stops sending still trips
+    # the watchdog, with no datagram to prompt the server, one watchdog period after its last 'C' (to the tick).
+    from pa10_tuning.runtime import reply_alarm
+
+    watchdog_s = 0.05
+    cabinet = make_cabinet(watchdog_s=watchdog_s)
+    handled: list[float] = []  # cabinet time [s] of every 'C' handled
+    handle_frame = cabinet.handle_frame
+
+    def recording(frame: bytes, form: str = "compact", source: object = None) -> bytes | None:
+        if frame[3:4] == b"C":
+            handled.append(cabinet.time_s)
+        return handle_frame(frame, form, source)
+
+    cabinet.handle_frame = recording  # type: ignore[method-assign]
+    with UdpCabinetServer(cabinet) as server, UdpLink(server.address, timeout_s=1.0) as link:
+        assert link.exchange(command_packet(SimpleCommand(0, "S"))) is not None
+        for seq in range(1, 11):
+            reply = link.exchange(command_packet(ControlCommand.from_arrays(seq, SERVO_ON, speed_counts=500)))
+            assert reply is not None and reply_alarm(decode_reply(reply.data)) is None
+            time.sleep(0.01)
+        deadline = time.perf_counter() + 5.0  # a liveness bound: the trip comes from the serving loop alone
+        while server.stats_snapshot().watchdog_trips == 0 and time.perf_counter() < deadline:
+            time.sleep(0.005)
+        stats = server.stats_snapshot()
+        reply = link.exchange(command_packet(ControlCommand.from_arrays(11, SERVO_ON, speed_counts=500)))
+    assert stats.watchdog_trips == 1 and stats.commands["C"] == 10
+    tick = cabinet.drives.settings.velocity_period_s
+    assert stats.watchdog_trip_times_s[0] - handled[9] == pytest.approx(watchdog_s, abs=2 * tick)
+    assert reply is not None and "watchdog tripped" in (reply_alarm(decode_reply(reply.data)) or "")
+    assert cabinet.state is CabinetState.ALARM
 
 
 def _worktree_env() -> dict[str, str]:
