@@ -262,6 +262,7 @@ def write_tracking_gain_files(
         "versions": package_versions(("pa10-tuning", "pin", "numpy", "scipy", "cvxpy", "clarabel", "control")),
         "parameters": recommended.parameters,
         "simulation": {
+            "simulated_s": summary.get("simulated_s"),
             "rms_position_error_mm": summary.get("rms_position_error_mm"),
             "rms_orientation_error_rad": summary.get("rms_orientation_error_rad"),
             "peak_position_error_after_settling_m": summary.get("peak_position_error_after_settling_m"),

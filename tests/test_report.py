@@ -192,6 +192,25 @@ def test_the_console_ends_with_the_file_to_load(run_folder, results):
     assert lines[2].startswith("  Torque mode (case A): nothing to load")
 
 
+def test_verify_of_the_file_to_load_gives_the_report_s_figures(run_folder, results, tmp_path, monkeypatch):
+    # Issue 19: `verify` of the tracking B file gave other margins than the report, which did not say at how many
+    # configurations it computed them. The report's row now gives the count and the command; it gives the same
+    # figures for the nominal arm.
+    entry = results["recommendation"]["sets"]["recommended_b"]
+    assert entry["configurations"]["total"] == entry["arms"][0]["configurations"] == 12
+    command = entry["reproduce"].split()
+    assert command[:2] == ["pa10-tune", "verify"]
+    monkeypatch.chdir(run_folder)
+    assert main([*command[1:], "--json", str(tmp_path / "verify.json")]) == 0
+    verified = json.loads((tmp_path / "verify.json").read_text())
+    nominal = entry["arms"][0]
+    assert verified["margins"]["gain_margin_min"] == pytest.approx(nominal["gain_margin_min"], rel=1e-9)
+    assert verified["margins"]["phase_margin_deg_min"] == pytest.approx(nominal["phase_margin_deg_min"], rel=1e-9)
+    assert verified["margins"]["disk_margin_min"] == pytest.approx(nominal["disk_margin_min"], rel=1e-9)
+    assert verified["spectral_radius"]["max"] == pytest.approx(nominal["spectral_radius"], rel=1e-12)
+    assert sum(verified["configurations"][k] for k in ("domain", "task")) == 12
+
+
 def test_no_set_is_called_recommended_without_its_verdict(run_folder):
     html = (run_folder / "report.html").read_text(encoding="utf-8")
     text = BeautifulSoup(html, "html.parser").get_text(" ")
@@ -201,6 +220,7 @@ def test_no_set_is_called_recommended_without_its_verdict(run_folder):
             match.start() - 40 : match.end() + 40
         ]
     assert "The recommended set, as written to gains.yaml" not in text
+    assert "margin_configurations" not in html  # no variable name leaks into the report
 
 
 def test_perturbed_runs_record_their_arm(run_folder, results):
