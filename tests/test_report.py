@@ -282,6 +282,21 @@ def test_report_from_saved_results_rerenders_identically(run_folder, capsys):
     assert (run_folder / "report.html").read_bytes() == before
 
 
+def test_the_example_report_can_be_refreshed_from_a_run(run_folder, tmp_path, capsys):
+    # reports/example/ is regenerated from a fresh run with this command (the README's picture needs chromium).
+    from pa10_tuning.report.example import main as refresh
+
+    copy = tmp_path / "run"
+    shutil.copytree(run_folder, copy)
+    assert refresh(["--from", str(copy), "--to", str(tmp_path / "example")]) == 0
+    for name in ("report.html", "report.pdf", "tracking.png"):
+        assert (tmp_path / "example" / name).stat().st_size > 10_000, name
+    assert (tmp_path / "example" / "report.html").read_bytes() == (copy / "report.html").read_bytes()
+    assert shutil.which("chromium") is None or (tmp_path / "example" / "report_summary.png").stat().st_size > 50_000
+    assert refresh(["--from", str(tmp_path / "nothing"), "--to", str(tmp_path / "x")]) == 2
+    assert "expected a folder written by 'pa10-tune run'" in capsys.readouterr().err
+
+
 def test_report_from_a_folder_without_results_exits_2(tmp_path, capsys):
     assert main(["report", "--from", str(tmp_path)]) == 2
     assert "expected a folder written by 'pa10-tune run'" in capsys.readouterr().err
