@@ -414,6 +414,11 @@ def _verify_chapter(
     return table
 
 
+#: What an earlier version named Proposition 1's certified, not implementable set (now
+#: :data:`~pa10_tuning.gainfiles.CERTIFIED_ONLY_FILE`): removed from a run folder it is rewritten into.
+LEGACY_CERTIFIED_ONLY_FILE = "gains.certified_not_implementable.yaml"
+
+
 #: The perturbed arm of the summary's "perturbed RMS": masses and inertias x1.2 and a 2 kg flange payload.
 PERTURBED_LABEL = "masses and inertias x1.2 with a 2 kg payload at the flange"
 
@@ -616,6 +621,7 @@ def _write_loaded(recommendation: dict[str, Any], out: Path) -> list[str]:
     remove those an earlier run left in the folder. Returns the files written, relative to ``out``."""
     folder = out / "gains"
     load = recommendation.get("load")
+    (folder / LEGACY_CERTIFIED_ONLY_FILE).unlink(missing_ok=True)  # an earlier version's name, not rewritten now
     if load is None:
         for name in LOAD_FILES:
             (folder / name).unlink(missing_ok=True)
