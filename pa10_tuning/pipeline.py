@@ -9,6 +9,11 @@ Gain sets assessed: the chapter's Case A and B sets (for the PA10 models only) a
 sets. Simulations: Case A without friction and with the HuMAnS placeholder viscous friction, Case B
 (the chapter's sets), the recommended synthesized set in torque mode, and the continuous-time ideal
 loop for the certified synthesized set.
+
+The run ends with one answer (:func:`pa10_tuning.recommendation.recommend`, ``results.json``'s
+``recommendation``): the set to load, written as ``gains/gains.yaml`` (a copy of its files, none when no set is
+certified), which the report opens with and the console's last lines name. The other sets keep names that say
+what they are (``gains/tracking_case_a/``, ``gains/proposition1_implementable.yaml``, ...).
 """
 
 from __future__ import annotations

@@ -46,6 +46,8 @@ def _arm_cell(base: str, arm: Mapping[str, Any], payload: bool) -> Cell:
 
 def _arm_row(entry: Mapping[str, Any], base: str, index: int) -> Cell:
     arms = entry.get("arms") or []
+    if index == 3 and len(arms) == 3:
+        return "none: verified without a payload"
     if index >= len(arms):
         return "not assessed" if entry.get("certificate") == "frozen-configuration" else "–"
     return _arm_cell(f"{base}.arms.{index}", arms[index], payload=index == 3)
