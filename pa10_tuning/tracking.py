@@ -398,9 +398,9 @@ class Problem:
             if not qs:
                 continue
             plants = self.cache.plants(arm, np.array(qs), self.key)
-            loops = [p.close(gains) for p in plants]
-            eigen = np.linalg.eig(np.array([loop.A for loop in loops]))
-            radii = np.max(np.abs(eigen[0]), axis=1)
+            loops = linear.close_many(plants, gains)
+            eigen = linear.LoopEigen.of(np.array([loop.A for loop in loops]))
+            radii = eigen.spectral_radius
             worst = max(worst, float(radii.max()))
             unstable = radii >= 1.0
             if unstable.any():  # instability weighs more than any shortfall of margins
@@ -408,7 +408,7 @@ class Problem:
                 reasons.append(f"unstable on the {name} arm (ρ = {radii.max():.4g})")
             rows = np.nonzero(with_margins & ~unstable)[0]
             if rows.size:
-                shared = (eigen[0][rows], eigen[1][rows])
+                shared = linear.LoopEigen(eigen.values[rows], eigen.vectors[rows])
                 margin = self.margin_violation([loops[i] for i in rows], [plants[i] for i in rows], shared)
                 if margin > 0:
                     reasons.append(f"margins below the requirement on the {name} arm")
@@ -464,7 +464,7 @@ class Problem:
 
     def margin_violation(
         self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
-        eigen: tuple[np.ndarray, np.ndarray] | None = None,
+        eigen: linear.LoopEigen | None = None,
     ) -> float:  # fmt: skip
         """How far the loops' smallest gain and phase margins (every breaking point, exact, loop at a time) fall
         short of the requirement: the sum over configurations and breaking points of the relative shortfalls

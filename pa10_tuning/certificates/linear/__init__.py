@@ -26,8 +26,8 @@ dynamics, the coupling through M(q) and J(q), the gravity stiffness.
 """
 
 from .configurations import ConfigurationSet, configuration_set, domain_configurations, task_path_configurations
-from .frequency import Sensitivity, sensitivity
-from .loop import BreakingPoint, FrozenLoop, close
+from .frequency import LoopEigen, Sensitivity, sensitivity
+from .loop import BreakingPoint, FrozenLoop, close, close_many
 from .lyapunov import LyapunovHints, LyapunovResult, common_lyapunov, lyapunov_rates, screen_lyapunov, solve_lyapunov
 from .margins import Margins, disk_margins, loop_margins, uniform_gain_margin
 from .options import Case, Integration, VerifyOptions
@@ -52,6 +52,7 @@ __all__ = [
     "FrozenPlant",
     "Integration",
     "LinearCertificate",
+    "LoopEigen",
     "LyapunovHints",
     "LyapunovResult",
     "Margins",
@@ -62,6 +63,7 @@ __all__ = [
     "VerifyOptions",
     "build_plants",
     "close",
+    "close_many",
     "common_lyapunov",
     "configuration_set",
     "disk_margins",

@@ -21,9 +21,10 @@ no residue in S; they are dropped, and their residues checked to be negligible.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -69,11 +70,14 @@ class Sensitivity:
         K, N, n = self.right.shape
         return np.einsum("kin,knj->knij", self.left, self.right).reshape(K, N, n * n)
 
-    def diagonal(self, omega: np.ndarray) -> np.ndarray:
-        """``S_ii(e^{jω})`` for ω [rad per sample] of shape (K, F): (K, F, n)."""
+    def diagonal(self, omega: np.ndarray, resolvent: np.ndarray | None = None) -> np.ndarray:
+        """``S_ii(e^{jω})`` for ω [rad per sample] of shape (K, F): (K, F, n). ``resolvent``: ``1/(e^{jω} − λ_k)``,
+        (K, F, N), when already computed for these poles and frequencies."""
         z = np.exp(1j * omega)
         residues = self.left.transpose(0, 2, 1) * self.right  # (K, N, n): R_k,ii
-        values = 1.0 + (1.0 / (z[:, :, None] - self.poles[:, None, :])) @ residues
+        if resolvent is None:
+            resolvent = resolvent_of(self.poles, omega)
+        values = 1.0 + resolvent @ residues
         for k, form in self.schur.items():
             values[k] = np.diagonal(_schur_response(form, z[k]), axis1=1, axis2=2)
         return values
@@ -109,18 +113,28 @@ class Sensitivity:
     ) -> tuple[np.ndarray, np.ndarray]:
         """``S_ii(e^{jω})`` and ``dS_ii/dω`` of configuration ``rows[r]``, channel ``channels[r]`` at ``omega[r]``
         (``residues``: :meth:`channel_residues` of the same rows and channels, when already computed)."""
+        value, derivative, _ = self.channel_terms(rows, channels, omega, residues)
+        return value, derivative
+
+    def channel_terms(
+        self, rows: np.ndarray, channels: np.ndarray, omega: np.ndarray, residues: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`channel`, and the sum of the magnitudes of the terms that make up S_ii, ``1 + Σ|R_k/(z − λ_k)|``
+        (the scale of S_ii's round-off: a value below about 1e-16 of it is zero to machine precision)."""
         z = np.exp(1j * omega)
         residue = self.channel_residues(rows, channels) if residues is None else residues
         inverse = 1.0 / (z[:, None] - self.poles[rows])
         weighted = residue * inverse
         value = 1.0 + np.sum(weighted, axis=1)
         derivative = -1j * z * np.sum(weighted * inverse, axis=1)
+        magnitude = 1.0 + np.sum(np.abs(weighted), axis=1)
         for k, form in self.schur.items():
             for r in np.nonzero(rows == k)[0]:
                 first, second = _schur_response(form, z[r : r + 1], derivative=True)
                 value[r] = first[0, channels[r], channels[r]]
                 derivative[r] = 1j * z[r] * second[0, channels[r], channels[r]]
-        return value, derivative
+                magnitude[r] = 1.0 + abs(value[r])
+        return value, derivative, magnitude
 
     def significant_poles(self, count: int) -> np.ndarray:
         """The ``count`` poles nearest the unit circle per configuration (those the grid refines around), (K, count)."""
@@ -128,21 +142,73 @@ class Sensitivity:
         return np.take_along_axis(self.poles, order, axis=1)
 
 
-def sensitivity(points: Sequence[BreakingPoint], eigen: tuple[np.ndarray, np.ndarray] | None = None) -> Sensitivity:
+@dataclass(frozen=True, eq=False)
+class LoopEigen:
+    """The eigen-decomposition of a stack of closed loops ``A = V diag(λ) V⁻¹``, (K, N, N), computed once and
+    shared by the breaking points that live in those loops (with its inverse and its condition number).
+
+    Attributes:
+        values: λ, (K, N); vectors: V, (K, N, N).
+    """
+
+    values: np.ndarray
+    vectors: np.ndarray
+    _memo: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def shared(self, name: str, compute: Callable[[], Any]) -> Any:
+        """A result that depends on the decomposition alone (a frequency grid, the resolvent on it), computed once
+        for every breaking point that asks for it under ``name``."""
+        if name not in self._memo:
+            self._memo[name] = compute()
+        return self._memo[name]
+
+    @classmethod
+    def of(cls, matrices: np.ndarray) -> LoopEigen:
+        values, vectors = np.linalg.eig(matrices)
+        return cls(values, vectors)
+
+    @cached_property
+    def _inverse(self) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            inverse = np.linalg.inv(self.vectors)
+            condition = np.abs(self.vectors).sum(axis=1).max(axis=1) * np.abs(inverse).sum(axis=1).max(axis=1)
+        except np.linalg.LinAlgError:
+            inverse = np.zeros_like(self.vectors)
+            condition = np.full(self.values.shape[0], np.inf)
+        return inverse, condition
+
+    @property
+    def inverse(self) -> np.ndarray:
+        """V⁻¹, (K, N, N) (zeros where V is singular)."""
+        return self._inverse[0]
+
+    @property
+    def condition(self) -> np.ndarray:
+        """The condition number of V in the ∞-norm, (K,) (inf where V is singular)."""
+        return self._inverse[1]
+
+    @property
+    def spectral_radius(self) -> np.ndarray:
+        """max |λ| per loop, (K,)."""
+        return np.max(np.abs(self.values), axis=1)  # type: ignore[no-any-return]
+
+
+def sensitivity(
+    points: Sequence[BreakingPoint], eigen: LoopEigen | tuple[np.ndarray, np.ndarray] | None = None
+) -> Sensitivity:
     """The modal form of S at every configuration (``points``: one breaking point per configuration, the same
-    name and size), the structural modes of marginal breaking points dropped. ``eigen``: the eigenvalues and
-    eigenvectors of the points' A, when already computed (breaking points of one loop share it)."""
+    name and size), the structural modes of marginal breaking points dropped. ``eigen``: the eigen-decomposition of
+    the points' A, when already computed (breaking points of one loop share it)."""
     A = np.array([p.A for p in points])
-    B = np.array([p.B for p in points], dtype=complex)
-    C = np.array([p.C for p in points])
-    poles, vectors = np.linalg.eig(A) if eigen is None else eigen
+    B = _stack([p.B for p in points]).astype(complex)
+    C = _stack([p.C for p in points])
+    if eigen is None:
+        eigen = LoopEigen.of(A)
+    elif not isinstance(eigen, LoopEigen):
+        eigen = LoopEigen(*eigen)
+    poles, vectors = eigen.values, eigen.vectors
     schur: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    try:
-        inverse = np.linalg.inv(vectors)
-        condition = np.abs(vectors).sum(axis=1).max(axis=1) * np.abs(inverse).sum(axis=1).max(axis=1)
-    except np.linalg.LinAlgError:
-        inverse = np.zeros_like(vectors)
-        condition = np.full(len(points), np.inf)
+    inverse, condition = eigen.inverse, eigen.condition
     right = inverse @ B
     left = C @ vectors
     structural = np.zeros(poles.shape, dtype=bool)
@@ -161,6 +227,20 @@ def sensitivity(points: Sequence[BreakingPoint], eigen: tuple[np.ndarray, np.nda
         schur[int(k)] = (T, Q.conj().T @ B[k], C[k] @ Q)
         left[k], right[k] = 0.0, 0.0
     return Sensitivity(poles, left, right, condition, structural_residue, schur, eigenvalues)
+
+
+def resolvent_of(poles: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``1/(e^{jω} − λ_k)`` for poles (K, N) and frequencies (K, F) [rad per sample]: (K, F, N)."""
+    return 1.0 / (np.exp(1j * omega)[:, :, None] - poles[:, None, :])  # type: ignore[no-any-return]
+
+
+def _stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """The arrays stacked (K, ...), without copying when they are all the same array (a breaking point's constant
+    input matrix)."""
+    first = arrays[0]
+    if all(a is first for a in arrays):
+        return np.broadcast_to(first, (len(arrays), *first.shape))
+    return np.array(arrays)
 
 
 def _schur_response(

@@ -27,6 +27,7 @@ once give the MIMO return ratio ``L(z) = −C (zI − A_open)⁻¹ B``. They are
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,108 +112,194 @@ class FrozenLoop:
 
 def close(plant: FrozenPlant, gains: GainSet, gain_scale: float = 1.0) -> FrozenLoop:
     """The closed loop of ``plant`` with ``gains``, K scaled by ``gain_scale`` (module docstring)."""
-    gain_part = gain_scale * plant.gain_part(gains)
-    null_part = plant.null_space_part(gains)
-    if plant.key.case == "A":
-        return _torque_mode(plant, gains, gain_part, null_part)
-    return _velocity_mode(plant, gains, gain_part, null_part)
+    return close_many([plant], gains, gain_scale)[0]
+
+
+def close_many(plants: Sequence[FrozenPlant], gains: GainSet, gain_scale: float = 1.0) -> list[FrozenLoop]:
+    """The closed loops of ``plants`` (one key, any number of configurations) with ``gains``, assembled for the
+    whole stack at once (module docstring); each loop's arrays are read-only views of the stacks."""
+    if not plants:
+        return []
+    key = plants[0].key
+    if any(p.key is not key and p.key != key for p in plants):
+        raise InputError("plants", next(p.key for p in plants if p.key != key), f"frozen plants built for {key}")
+    stack = _PlantStack.of(plants)
+    gain_part = -gain_scale * (stack.pseudo_inverse @ gains.K @ stack.jacobian)  # −J†K J, Eq. (13)
+    if gains.null_space_gain > 0:
+        null_part = gains.null_space_gain * stack.null_space_direction
+    else:
+        null_part = np.zeros_like(stack.null_space_direction)
+    if plants[0].key.case == "A":
+        return _torque_modes(plants, stack, gains, gain_part, null_part)
+    return _velocity_modes(plants, stack, gain_part, null_part)
 
 
 def _velocity_mode(plant: FrozenPlant, gains: GainSet, gain_part: np.ndarray, null_part: np.ndarray) -> FrozenLoop:
-    """Case B: z = [x, u] per RMRC period, x = [δq, δq̇, I, τ]."""
-    n, m = plant.n_joints, plant.jacobian.shape[0]
-    L = gain_part + null_part
-    size = 5 * n
-    A = np.zeros((size, size))
-    A[: 4 * n, : 4 * n] = plant.transition
-    A[: 4 * n, 4 * n :] = plant.frame_input
-    A[4 * n :, :n] = L
-    A = _readonly(A)
-    command = np.zeros((size, n))
-    command[4 * n :] = np.eye(n)
-    blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "integrator": slice(2 * n, 3 * n),
-              "torque": slice(3 * n, 4 * n), "command": slice(4 * n, 5 * n)}  # fmt: skip
-    velocity = BreakingPoint("velocity command", A, _readonly(command), A[4 * n :], plant.frame_period_s)
-    points = {"velocity command": velocity}
-    if plant.drive_loop is not None:
-        points["drive torque"] = plant.drive_loop
-    M, pinv = plant.mass_matrix, plant.pseudo_inverse
-    ramp = plant.ramp_input if plant.ramp_input is not None else np.zeros_like(plant.frame_input)
-    disturbance = {
-        "acceleration": np.vstack([plant.disturbance_input @ (M @ pinv) - ramp @ pinv, np.zeros((n, m))]),
-        "torque": np.vstack([plant.disturbance_input, np.zeros((n, n))]),
-    }
-    task_error = np.hstack([-plant.jacobian, np.zeros((m, 4 * n))])
-    return FrozenLoop(plant, A, plant.frame_period_s, blocks, points, task_error, disturbance, null_part, gain_part)
+    """Case B at one plant with the given RMRC parts ``−J†K J`` and ``λ N ∂q̇0/∂q``, (n, n)."""
+    return _velocity_modes([plant], _PlantStack.of([plant]), gain_part[None], null_part[None])[0]
 
 
 def _torque_mode(plant: FrozenPlant, gains: GainSet, gain_part: np.ndarray, null_part: np.ndarray) -> FrozenLoop:
+    """Case A at one plant with the given RMRC parts ``−J†K J`` and ``λ N ∂q̇0/∂q``, (n, n)."""
+    return _torque_modes([plant], _PlantStack.of([plant]), gains, gain_part[None], null_part[None])[0]
+
+
+@dataclass(frozen=True, eq=False)
+class _PlantStack:
+    """The gain-independent arrays of several frozen plants, stacked along a first axis (K, ...)."""
+
+    mass_matrix: np.ndarray
+    jacobian: np.ndarray
+    pseudo_inverse: np.ndarray
+    null_space_direction: np.ndarray
+    transition: np.ndarray
+    frame_input: np.ndarray
+    disturbance_input: np.ndarray
+    ramp_input: np.ndarray | None
+
+    @classmethod
+    def of(cls, plants: Sequence[FrozenPlant]) -> _PlantStack:
+        def stacked(name: str) -> np.ndarray:
+            return np.array([getattr(p, name) for p in plants])
+
+        ramps = [p.ramp_input for p in plants]
+        return cls(
+            stacked("mass_matrix"), stacked("jacobian"), stacked("pseudo_inverse"), stacked("null_space_direction"),
+            stacked("transition"), stacked("frame_input"), stacked("disturbance_input"),
+            None if any(r is None for r in ramps) else np.array(ramps),
+        )  # fmt: skip
+
+
+def _velocity_modes(
+    plants: Sequence[FrozenPlant], stack: _PlantStack, gain_part: np.ndarray, null_part: np.ndarray
+) -> list[FrozenLoop]:
+    """Case B: z = [x, u] per RMRC period, x = [δq, δq̇, I, τ]."""
+    count, m, n = stack.jacobian.shape
+    L = gain_part + null_part
+    size = 5 * n
+    A = np.zeros((count, size, size))
+    A[:, : 4 * n, : 4 * n] = stack.transition
+    A[:, : 4 * n, 4 * n :] = stack.frame_input
+    A[:, 4 * n :, :n] = L
+    A = _readonly(A)
+    command = np.zeros((size, n))
+    command[4 * n :] = np.eye(n)
+    command = _readonly(command)
+    blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "integrator": slice(2 * n, 3 * n),
+              "torque": slice(3 * n, 4 * n), "command": slice(4 * n, 5 * n)}  # fmt: skip
+    ramp = stack.ramp_input if stack.ramp_input is not None else np.zeros_like(stack.frame_input)
+    acceleration = np.zeros((count, size, m))
+    acceleration[:, : 4 * n] = stack.disturbance_input @ (stack.mass_matrix @ stack.pseudo_inverse)
+    acceleration[:, : 4 * n] -= ramp @ stack.pseudo_inverse
+    torque = np.zeros((count, size, n))
+    torque[:, : 4 * n] = stack.disturbance_input
+    task_error = np.zeros((count, m, size))
+    task_error[:, :, :n] = -stack.jacobian
+    acceleration, torque, task_error = _readonly(acceleration), _readonly(torque), _readonly(task_error)
+    null_part, gain_part = _readonly(null_part), _readonly(gain_part)
+    loops = []
+    for k, plant in enumerate(plants):
+        A_k = A[k]  # one view: the loop and its breaking point share it (and so their eigen-decomposition)
+        points = {"velocity command": BreakingPoint("velocity command", A_k, command, A_k[4 * n :],
+                                                    plant.frame_period_s)}  # fmt: skip
+        if plant.drive_loop is not None:
+            points["drive torque"] = plant.drive_loop
+        disturbance = {"acceleration": acceleration[k], "torque": torque[k]}
+        loops.append(FrozenLoop(plant, A_k, plant.frame_period_s, blocks, points, task_error[k], disturbance,
+                                null_part[k], gain_part[k]))  # fmt: skip
+    return loops
+
+
+def _torque_modes(
+    plants: Sequence[FrozenPlant], stack: _PlantStack, gains: GainSet, gain_part: np.ndarray, null_part: np.ndarray
+) -> list[FrozenLoop]:
     """Case A: z = [x, r, ξ] per RMRC period, x = [δq, δq̇, τ], and the held RMRC output v when the PI runs
     faster than the RMRC (F > 1 frames per RMRC period)."""
     if not gains.inner_gains_known:
         raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
-    n, m = plant.n_joints, plant.jacobian.shape[0]
+    count, m, n = stack.jacobian.shape
     L = gain_part + null_part
     Kp_vector, Ki_vector = gains.joint_gains(n)
     Kp, Ki = np.diag(Kp_vector), np.diag(Ki_vector)
-    T, frames = plant.frame_period_s, plant.frames_per_rmrc
+    T, frames = plants[0].frame_period_s, plants[0].frames_per_rmrc
     eye = np.eye(n)
     size = 6 * n if frames > 1 else 5 * n
     x, r, xi = slice(0, 3 * n), slice(3 * n, 4 * n), slice(4 * n, 5 * n)
     held = slice(5 * n, 6 * n) if frames > 1 else slice(5 * n, 5 * n)
 
     def frame(velocity: np.ndarray, dimension: int) -> np.ndarray:
-        """One PI frame on the first ``dimension`` states, the speed reference v = ``velocity`` @ z."""
-        F = np.zeros((dimension, dimension))
-        F[x, x] = plant.transition
-        F[x, r] = plant.frame_input
+        """One PI frame on the first ``dimension`` states, the speed reference v = ``velocity`` @ z, for the stack
+        ((K, n, dimension) → (K, dimension, dimension))."""
+        F = np.zeros((count, dimension, dimension))
+        F[:, x, x] = stack.transition
+        F[:, x, r] = stack.frame_input
         speed_error = velocity.copy()
-        speed_error[:, n : 2 * n] -= eye  # ṽ = v − q̇
-        F[r] = Kp @ speed_error
-        F[r, xi] += Ki
-        F[xi] = T * speed_error
-        F[xi, xi] += eye
+        speed_error[:, :, n : 2 * n] -= eye  # ṽ = v − q̇
+        F[:, r] = Kp @ speed_error
+        F[:, r, xi] += Ki
+        F[:, xi] = T * speed_error
+        F[:, xi, xi] += eye
         return F
 
-    rmrc = np.zeros((n, size))
-    rmrc[:, :n] = L
+    rmrc = np.zeros((count, n, size))
+    rmrc[:, :, :n] = L
     update = frame(rmrc, size)
     if frames > 1:
-        update[held] = rmrc
-        holding = np.zeros((n, size))
-        holding[:, held] = eye
+        update[:, held] = rmrc
+        holding = np.zeros((count, n, size))
+        holding[:, :, held] = eye
         hold = frame(holding, size)
-        hold[held] = holding
+        hold[:, held] = holding
         lead = np.linalg.matrix_power(hold, frames - 1)
+        A = lead @ update
     else:
-        hold = lead = np.eye(size)
-    A = _readonly(lead @ update)
+        hold = lead = np.broadcast_to(np.eye(size), (count, size, size))
+        A = update
+    A = _readonly(A)
     # the velocity command: v enters the frame that updates it (r through K_p, ξ through T, and the held copy)
     enters = np.zeros((size, n))
     enters[r] = Kp
     enters[xi] = T * eye
     if frames > 1:
         enters[held] = eye
-    velocity = BreakingPoint("velocity command", A, _readonly(lead @ enters), _readonly(rmrc), frames * T)
+    velocity_in = _readonly(lead @ enters) if frames > 1 else _readonly(np.broadcast_to(enters, (count, size, n)))
+    rmrc = _readonly(rmrc)
     if frames == 1:
         torque_in = np.zeros((size, n))
         torque_in[r] = eye
-        torque = BreakingPoint("joint torque", A, _readonly(torque_in), A[r], T)
+        torque_in = _readonly(torque_in)
+        inner = None
     else:  # the PI loop at its frame with the RMRC's output held (zero as a deviation): the outer loop open
-        inner = frame(np.zeros((n, 5 * n)), 5 * n)
+        inner = _readonly(frame(np.zeros((count, n, 5 * n)), 5 * n))
         torque_in = np.zeros((5 * n, n))
         torque_in[r] = eye
-        torque = BreakingPoint(
-            "joint torque", _readonly(inner), _readonly(torque_in), _readonly(inner[r]), T, marginal=True
-        )  # ξ + δq is kept whatever the gain, as the drives' I + K_i δq
+        torque_in = _readonly(torque_in)
     blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r, "xi": xi}
     if frames > 1:
         blocks["velocity"] = held
-    torque_input = np.zeros((size, n))
-    torque_input[x] = plant.disturbance_input
-    per_period = sum(np.linalg.matrix_power(hold, frames - 1 - f) @ torque_input for f in range(frames))
-    M, pinv = plant.mass_matrix, plant.pseudo_inverse
-    disturbance = {"acceleration": per_period @ (M @ pinv), "torque": per_period}
-    task_error = np.hstack([-plant.jacobian, np.zeros((m, size - n))])
-    points = {"joint torque": torque, "velocity command": velocity}
-    return FrozenLoop(plant, A, frames * T, blocks, points, task_error, disturbance, null_part, gain_part)
+    torque_input = np.zeros((count, size, n))
+    torque_input[:, x] = stack.disturbance_input
+    per_period = torque_input.copy()
+    if frames > 1:
+        power = torque_input
+        for _ in range(frames - 1):
+            power = hold @ power
+            per_period = per_period + power
+    acceleration = _readonly(per_period @ (stack.mass_matrix @ stack.pseudo_inverse))
+    per_period = _readonly(per_period)
+    task_error = np.zeros((count, m, size))
+    task_error[:, :, :n] = -stack.jacobian
+    task_error = _readonly(task_error)
+    null_part, gain_part = _readonly(null_part), _readonly(gain_part)
+    loops = []
+    for k, plant in enumerate(plants):
+        A_k = A[k]  # one view: the loop and its breaking points share it (and so their eigen-decomposition)
+        velocity = BreakingPoint("velocity command", A_k, velocity_in[k], rmrc[k], frames * T)
+        if inner is None:
+            torque = BreakingPoint("joint torque", A_k, torque_in, A_k[r], T)
+        else:  # ξ + δq is kept whatever the gain, as the drives' I + K_i δq
+            torque = BreakingPoint("joint torque", inner[k], torque_in, inner[k, r], T, marginal=True)
+        loops.append(FrozenLoop(plant, A_k, frames * T, blocks, {"joint torque": torque, "velocity command": velocity},
+                                task_error[k], {"acceleration": acceleration[k], "torque": per_period[k]},
+                                null_part[k], gain_part[k]))  # fmt: skip
+    return loops

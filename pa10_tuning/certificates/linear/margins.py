@@ -36,7 +36,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frequency import LOWEST_FREQUENCY, STRUCTURAL_TOLERANCE, Sensitivity, frequency_grid, sensitivity
+from .frequency import (
+    LOWEST_FREQUENCY,
+    STRUCTURAL_TOLERANCE,
+    LoopEigen,
+    Sensitivity,
+    frequency_grid,
+    resolvent_of,
+    sensitivity,
+)
 from .loop import BreakingPoint, FrozenLoop
 from .scan import scan_point
 
@@ -151,34 +159,52 @@ def _crossings(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return k, f, i
 
 
+#: A crossover's function value is zero to machine precision when it is below this fraction of the magnitude of
+#: the terms it sums (:meth:`~.frequency.Sensitivity.channel_terms`).
+ROUND_OFF = 4.0 * np.finfo(float).eps
+
+
 def _refine(
-    response: Sensitivity, rows: np.ndarray, channels: np.ndarray, low: np.ndarray, high: np.ndarray, real: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    """The roots of Im S_ii (``real`` False) or Re S_ii − 1/2 (True) in [low, high] [rad per sample]: safeguarded
-    Newton steps on the exact derivative, bisection where a step leaves the bracket. Returns (ω, S_ii(ω))."""
+    response: Sensitivity, rows: np.ndarray, channels: np.ndarray, low: np.ndarray, high: np.ndarray, real: bool,
+    f_low: np.ndarray, f_high: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The roots of Im S_ii (``real`` False) or Re S_ii − 1/2 (True) in [low, high] [rad per sample], where the
+    function is ``f_low`` and ``f_high`` (of opposite signs): from the secant's root, Newton steps on the exact
+    derivative while they stay inside the bracket, else the Illinois variant of regula falsi. A root is done when
+    the step or the bracket is at the precision of ω, or the function value at the round-off of the terms it sums.
+    Returns (ω, S_ii(ω))."""
 
     def part(value: np.ndarray) -> np.ndarray:
         return value.real - 0.5 if real else value.imag
 
     residues = response.channel_residues(rows, channels)
     a, b = low.copy(), high.copy()
-    fa = part(response.channel(rows, channels, a, residues)[0])
-    x = 0.5 * (a + b)
+    fa, fb = f_low.copy(), f_high.copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = a - fa * (b - a) / (fb - fa)
+    x = np.where(np.isfinite(x) & (x > a) & (x < b), x, 0.5 * (a + b))
     active = np.arange(rows.size)
     for _ in range(60):
         if not active.size:
             break
-        value, derivative = response.channel(rows[active], channels[active], x[active], residues[active])
+        value, derivative, magnitude = response.channel_terms(rows[active], channels[active], x[active],
+                                                              residues[active])  # fmt: skip
         fx, dfx = part(value), (derivative.real if real else derivative.imag)
-        xa, aa, ba, faa = x[active], a[active], b[active], fa[active]
-        same = np.signbit(fx) == np.signbit(faa)
-        aa, faa, ba = np.where(same, xa, aa), np.where(same, fx, faa), np.where(same, ba, xa)
+        xa, aa, ba, faa, fba = x[active], a[active], b[active], fa[active], fb[active]
+        same = np.signbit(fx) == np.signbit(faa)  # the root lies in [x, b]: x becomes a; else in [a, x]
+        # Illinois: the end kept has its value halved, so that the next secant moves towards it
+        aa, faa, ba, fba = (np.where(same, xa, aa), np.where(same, fx, 0.5 * faa), np.where(same, ba, xa),
+                            np.where(same, 0.5 * fba, fx))  # fmt: skip
         with np.errstate(divide="ignore", invalid="ignore"):
             step = xa - fx / dfx
-        inside = np.isfinite(step) & (step > aa) & (step < ba)
-        new = np.where(inside, step, 0.5 * (aa + ba))
-        done = (np.abs(new - xa) <= 1e-13 * np.maximum(1.0, xa)) | (ba - aa <= 1e-14 * np.maximum(1.0, ba))
-        x[active], a[active], b[active], fa[active] = new, aa, ba, faa
+            secant = aa - faa * (ba - aa) / (fba - faa)
+        inside = np.isfinite(step) & (step >= aa) & (step <= ba)  # a root at an end (ω = π, by symmetry) is one
+        fallback = np.where(np.isfinite(secant) & (secant > aa) & (secant < ba), secant, 0.5 * (aa + ba))
+        new = np.where(inside, step, fallback)
+        done = ((np.abs(new - xa) <= 1e-13 * np.maximum(1.0, xa)) | (ba - aa <= 1e-14 * np.maximum(1.0, ba))
+                | (np.abs(fx) <= ROUND_OFF * magnitude))  # fmt: skip
+        new = np.where(np.abs(fx) <= ROUND_OFF * magnitude, xa, new)
+        x[active], a[active], b[active], fa[active], fb[active] = new, aa, ba, faa, fba
         active = active[~done]
     return x, response.channel(rows, channels, x, residues)[0]
 
@@ -199,23 +225,32 @@ def _extreme(values: np.ndarray, groups: np.ndarray, size: int, smallest: bool) 
 
 def loop_margins(
     points: Sequence[BreakingPoint], disk: bool = True, confirm: bool = True,
-    eigen: tuple[np.ndarray, np.ndarray] | None = None,
+    eigen: LoopEigen | tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Margins:  # fmt: skip
     """The loop-at-a-time margins of every channel and the disk margin of one breaking point at every
     configuration (``points``: the breaking point at each, one name), module docstring. ``eigen``: the
     eigenvalues and eigenvectors of the points' closed loops, when already computed."""
+    if eigen is not None and not isinstance(eigen, LoopEigen):
+        eigen = LoopEigen(*eigen)
     response = sensitivity(points, eigen)
     K, n = response.count, points[0].channels
     period = points[0].period_s
-    omega = frequency_grid(
-        response.significant_poles(min(REFINED_POLES, response.poles.shape[1])),
-        base=120,
-        widths=(-3.0, -1.0, -0.3, 0.0, 0.3, 1.0, 3.0),
-    )
-    values = response.diagonal(omega)
+
+    def grid() -> tuple[np.ndarray, np.ndarray]:
+        omega = frequency_grid(
+            response.significant_poles(min(REFINED_POLES, response.poles.shape[1])),
+            base=120,
+            widths=(-3.0, -1.0, -0.3, 0.0, 0.3, 1.0, 3.0),
+        )
+        return omega, resolvent_of(response.poles, omega)
+
+    # breaking points of one loop without structural modes have the loop's poles: they share the grid
+    omega, resolvent = grid() if eigen is None or points[0].marginal else eigen.shared("margin grid", grid)
+    values = response.diagonal(omega, resolvent)
     # phase crossovers: the grid's sign changes of Im S_ii, refined, and ω = 0 and π
     k, f, i = _crossings(values.imag)
-    w_phase, s_phase = _refine(response, k, i, omega[k, f], omega[k, f + 1], real=False)
+    w_phase, s_phase = _refine(response, k, i, omega[k, f], omega[k, f + 1], False, values.imag[k, f, i],
+                               values.imag[k, f + 1, i])  # fmt: skip
     ends = response.diagonal(np.tile([0.0, math.pi], (K, 1)))  # (K, 2, n)
     k_end, f_end, i_end = np.nonzero(np.ones_like(ends, dtype=bool))
     k_all = np.concatenate([k, k_end])
@@ -235,8 +270,10 @@ def loop_margins(
     lower_w = w_all[down][at_lower] if down.any() else np.zeros(K * n)
     lower_w = np.where(at_lower >= 0, lower_w, np.nan)
     # gain crossovers: Re S_ii = 1/2
-    k, f, i = _crossings(values.real - 0.5)
-    w_gain, s_gain = _refine(response, k, i, omega[k, f], omega[k, f + 1], real=True)
+    shifted = values.real - 0.5
+    k, f, i = _crossings(shifted)
+    w_gain, s_gain = _refine(response, k, i, omega[k, f], omega[k, f + 1], True, shifted[k, f, i],
+                             shifted[k, f + 1, i])  # fmt: skip
     with np.errstate(divide="ignore", invalid="ignore"):
         phase = np.degrees(np.abs(np.angle(s_gain / (s_gain - 1.0))))
     phase_margin, at_phase = _extreme(phase, k * n + i, K * n, smallest=True)

@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from ...emulator import DriveSettings
 from ...errors import InputError
@@ -147,6 +146,41 @@ class FrozenPlant:
         return close(self, gains, gain_scale)
 
 
+#: Coefficients of the degree-13 Padé approximant of the exponential, and the 1-norm up to which it is accurate to
+#: double precision without scaling (Higham, "The scaling and squaring method for the matrix exponential
+#: revisited", SIAM J. Matrix Anal. Appl. 26 (2005), Table 2.3 and Eq. (2.4)).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0, 129060195264000.0,
+           10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0,
+           1.0)  # fmt: skip
+_THETA13 = 5.371920351148152
+
+
+def stacked_expm(matrices: np.ndarray) -> np.ndarray:
+    """The matrix exponential of each matrix of a stack (K, N, N): scaling and squaring with the degree-13 Padé
+    approximant, the scaling chosen per matrix from its own 1-norm (a matrix's exponential does not depend on the
+    others in the stack); the products and solves run on the whole stack at once, where ``scipy.linalg.expm``
+    takes the matrices one at a time."""
+    A = np.asarray(matrices, dtype=float)
+    if A.shape[0] == 0:
+        return A.copy()
+    norms = np.abs(A).sum(axis=1).max(axis=1)
+    with np.errstate(divide="ignore"):
+        squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / _THETA13))).astype(int)
+    A = A / (2.0**squarings)[:, None, None]
+    b = _PADE13
+    eye = np.broadcast_to(np.eye(A.shape[1]), A.shape)
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * eye)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
+    result = np.linalg.solve(V - U, V + U)
+    for level in range(int(squarings.max())):
+        rows = np.nonzero(squarings > level)[0]
+        result[rows] = result[rows] @ result[rows]
+    return result  # type: ignore[no-any-return]
+
+
 def _plant_ticks(
     M: np.ndarray, G: np.ndarray, B: np.ndarray, dt: float, integration: Integration
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -161,7 +195,7 @@ def _plant_ticks(
         continuous[:, n : 2 * n, :n] = -M_inv @ G
         continuous[:, n : 2 * n, n : 2 * n] = -M_inv @ B
         continuous[:, n : 2 * n, 2 * n :] = M_inv
-        exponential = scipy.linalg.expm(continuous * dt)
+        exponential = stacked_expm(continuous * dt)
         return exponential[:, : 2 * n, : 2 * n], exponential[:, : 2 * n, 2 * n :]
     # semi-implicit Euler, as RigidBodyPlant.step: q̇⁺ = q̇ + dt M⁻¹(τ − G q − B q̇), q⁺ = q + dt q̇⁺
     velocity = np.concatenate([-dt * M_inv @ G, eye - dt * M_inv @ B], axis=2)

@@ -27,7 +27,8 @@ from ...gains import GainSet
 from ...robot import Robot
 from ...task import Task
 from .configurations import ConfigurationSet, configuration_set
-from .loop import FrozenLoop
+from .frequency import LoopEigen
+from .loop import FrozenLoop, close_many
 from .lyapunov import LyapunovHints, LyapunovResult, screen_lyapunov, solve_lyapunov
 from .margins import Margins, loop_margins, uniform_gain_margin
 from .options import VerifyOptions
@@ -102,8 +103,8 @@ def screen(
     """One arm's checks before the semidefinite program (module docstring)."""
     started = time.perf_counter()
     plants = cache.plants(robot, configurations.all, PlantKey.of(options, gains, task))
-    loops = tuple(p.close(gains) for p in plants)
-    eigen = np.linalg.eig(np.array([loop.A for loop in loops]))  # the loops' own, shared by their breaking points
+    loops = tuple(close_many(plants, gains))
+    eigen = LoopEigen.of(np.array([loop.A for loop in loops]))  # the loops' own, shared by their breaking points
     margins: dict[str, Margins] = {}
     for name, point in loops[0].breaking_points.items():
         if name == "drive torque":
@@ -111,7 +112,7 @@ def screen(
         else:
             shared = eigen if point.A is loops[0].A else None
             margins[name] = loop_margins([loop.breaking_points[name] for loop in loops], eigen=shared)
-    radii = np.max(np.abs(eigen[0]), axis=1)
+    radii = eigen.spectral_radius
     domain = len(configurations.domain)
     reasons: list[str] = []
     stable = bool(np.all(radii < 1.0))
