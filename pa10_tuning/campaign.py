@@ -29,7 +29,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -46,6 +45,7 @@ from .campaign_summary import (  # noqa: F401  (the campaign's summary, re-expor
     summarise_campaign,
     worst_runs,
 )
+from .cluster import LOCAL_WORKER_CONFIG, Cluster, local_cluster  # noqa: F401  (re-exported)
 from .errors import InputError, ToolkitError
 from .fileio import is_temporary, jsonable, remove_stale_temporaries, write_atomic, write_json_atomic
 from .gains import GainSet
@@ -422,38 +422,6 @@ class CampaignProgress:
     started: float = field(default_factory=time.perf_counter)
 
 
-#: Dask settings of the local cluster's workers. The workers' statistical profiler (a stack sample every 10 ms on
-#: each worker's event loop) took a quarter of the throughput when two workers filled the two cores (measured:
-#: 130 ms per compiled 20 s run against 102 ms without it, and 101 ms in one process without Dask); a campaign
-#: does not read the profiles.
-LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
-
-
-def local_cluster(workers: int | None = None) -> Any:
-    """A ``dask.distributed.LocalCluster`` of ``workers`` single-threaded processes (default one per core), with
-    :data:`LOCAL_WORKER_CONFIG`."""
-    import dask
-    from dask.distributed import LocalCluster
-
-    with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies hand the config to their workers when they start them
-        return LocalCluster(
-            n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=40,
-        )  # fmt: skip
-
-
-def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
-    from dask.distributed import Client
-
-    if scheduler:
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError("scheduler", scheduler, f"the address of a running Dask scheduler ({exc})") from exc
-    cluster = local_cluster(workers)
-    return Client(cluster), cluster
-
-
 def run_campaign(
     inputs: CampaignInputs,
     out_dir: str | Path,
@@ -462,6 +430,7 @@ def run_campaign(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = True,
+    cluster: Cluster | None = None,
 ) -> dict[str, Any]:
     """Run (or finish) the campaign into ``out_dir`` and return its summary (also written as summary.json).
 
@@ -472,6 +441,8 @@ def run_campaign(
         scheduler: Address of an existing Dask scheduler; default a local cluster.
         workers: Worker processes of the local cluster (default one per core).
         progress: Show a progress bar (on a terminal).
+        cluster: A cluster already running (``pa10-tune run`` shares one among its stages); ``scheduler`` and
+            ``workers`` are then not used, and the cluster stays open.
     """
     from dask.distributed import as_completed
     from tqdm import tqdm
@@ -488,10 +459,12 @@ def run_campaign(
     )
     if todo:
         _warm_compiled_engine(inputs)
-        client, cluster = _client(scheduler, workers)
+        own = cluster is None
+        cluster = Cluster(workers, scheduler) if cluster is None else cluster
+        client = cluster.client
         try:
             shipped = client.scatter(inputs, broadcast=True)
-            groups = task_groups(inputs, todo, sum(client.nthreads().values()))
+            groups = task_groups(inputs, todo, cluster.workers)
             payloads = [[(index, list(runs)) for index, runs in group] for group in groups]
             futures = [client.submit(run_chunks, shipped, payload, pure=False) for payload in payloads]
             for future in as_completed(futures):
@@ -502,8 +475,7 @@ def run_campaign(
                     bar.update(len(rows))
                 bar.set_postfix(failures=counts.failures)
         finally:
-            client.close()
-            if cluster is not None:
+            if own:
                 cluster.close()
     bar.close()
     return finish_campaign(folder, inputs)

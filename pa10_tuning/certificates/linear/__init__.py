@@ -10,7 +10,7 @@ The stages, one module each:
 
 * :mod:`.configurations`: the sampled configurations (D_q and the task's path), once per robot and task;
 * :mod:`.plant`: a :class:`FrozenPlant` per arm and configuration (what does not depend on the gains), built
-  once and kept in a :class:`PlantCache`;
+  once and kept in a :class:`PlantCache`, or in :mod:`.chunks` of configurations on the workers of a cluster;
 * :mod:`.loop`: ``FrozenPlant.close(gains)``, the closed loop per RMRC period and its breaking points;
 * :mod:`.frequency` and :mod:`.margins`: the exact loop-at-a-time and disk margins of every breaking point at
   every configuration (:mod:`.scan`, the eigenvalue scan, is their oracle);
@@ -25,6 +25,7 @@ drives' real gains. What it covers that Proposition 1 does not: sampling, the co
 dynamics, the coupling through M(q) and J(q), the gravity stiffness.
 """
 
+from .chunks import CHUNK_CONFIGURATIONS, ChunkedPlants, PlantChunk, build_chunk, chunk_bounds
 from .configurations import ConfigurationSet, configuration_set, domain_configurations, task_path_configurations
 from .frequency import LoopEigen, Sensitivity, sensitivity
 from .loop import BreakingPoint, FrozenLoop, close, close_many
@@ -36,9 +37,21 @@ from .prediction import SETTLING_S, peak_error_bounds, predict, start_state, sta
 from .scan import gain_interval, phase_margin_deg, scan_point, spectral_radius
 from .text import COVERS, DOES_NOT_COVER, format_linear_certificate
 from .verdict import ArmVerdicts, Check, Extreme, LinearCertificate
-from .verify import Screening, finish, fixed_margins, screen, slowest_mode, verify, verify_arms
+from .verify import (
+    Screening,
+    finish,
+    fixed_margins,
+    screen,
+    screen_chunks,
+    screen_plants,
+    slowest_mode,
+    verify,
+    verify_arms,
+    with_lyapunov,
+)
 
 __all__ = [
+    "CHUNK_CONFIGURATIONS",
     "COVERS",
     "DOES_NOT_COVER",
     "SETTLING_S",
@@ -46,6 +59,7 @@ __all__ = [
     "BreakingPoint",
     "Case",
     "Check",
+    "ChunkedPlants",
     "ConfigurationSet",
     "Extreme",
     "FrozenLoop",
@@ -57,11 +71,14 @@ __all__ = [
     "LyapunovResult",
     "Margins",
     "PlantCache",
+    "PlantChunk",
     "PlantKey",
     "Screening",
     "Sensitivity",
     "VerifyOptions",
+    "build_chunk",
     "build_plants",
+    "chunk_bounds",
     "close",
     "close_many",
     "common_lyapunov",
@@ -80,7 +97,9 @@ __all__ = [
     "predict",
     "scan_point",
     "screen",
+    "screen_chunks",
     "screen_lyapunov",
+    "screen_plants",
     "sensitivity",
     "slowest_mode",
     "solve_lyapunov",
@@ -91,4 +110,5 @@ __all__ = [
     "uniform_gain_margin",
     "verify",
     "verify_arms",
+    "with_lyapunov",
 ]

@@ -16,9 +16,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from ...errors import InputError
 from ...gains import GainSet
 from ...robot import Robot
 from ...task import Task
+from .chunks import ChunkedPlants, PlantChunk
 from .configurations import ConfigurationSet, configuration_set
 from .frequency import LoopEigen
 from .loop import FrozenLoop, close_many
@@ -47,8 +48,11 @@ class Screening:
     """One arm's checks before the semidefinite program (module docstring).
 
     Attributes:
-        arm: The arm's name; robot: the arm.
-        loops: The closed loops at every configuration (the domain's first).
+        arm: The arm's name; robot: the arm (None in what a worker sends back).
+        loops: The closed loops at every configuration (the domain's first); empty when the screen ran on a worker
+            (:func:`screen_chunks`: only what the certificate keeps comes back).
+        path: The closed loops' matrices at the path configurations, (P, N, N) (the Lyapunov function's).
+        period_s: The RMRC period [s].
         radii: Their spectral radii per RMRC period, (D + P,).
         breaking_points: Name → :class:`~.margins.Margins`.
         lyapunov: The cheap routes' outcome (not searched when off or unstable).
@@ -57,11 +61,13 @@ class Screening:
     """
 
     arm: str
-    robot: Robot
+    robot: Robot | None
     gains: GainSet
     options: VerifyOptions
     configurations: ConfigurationSet
     loops: tuple[FrozenLoop, ...]
+    path: np.ndarray
+    period_s: float
     radii: np.ndarray
     breaking_points: dict[str, Margins]
     lyapunov: LyapunovResult
@@ -82,10 +88,18 @@ class Screening:
 
     def path_matrices(self) -> np.ndarray:
         """The closed loops of the path configurations, (P, N, N)."""
-        return np.array([loop.A for loop in self.loops[len(self.configurations.domain) :]])
+        return self.path
 
 
-def fixed_margins(cache: PlantCache, plants: list[FrozenPlant], name: str) -> Margins:
+class FixedStore(Protocol):
+    """Where the results that depend on a plant alone are kept (:class:`PlantCache`, :class:`~.chunks.PlantChunk`)."""
+
+    def fixed(self, plant: FrozenPlant, what: str) -> Any: ...
+
+    def keep(self, plant: FrozenPlant, what: str, result: Any) -> None: ...
+
+
+def fixed_margins(cache: FixedStore, plants: Sequence[FrozenPlant], name: str) -> Margins:
     """The margins of a breaking point that depends on the plant alone (the drive torque), computed once per plant
     and kept in the cache."""
     missing = [i for i, p in enumerate(plants) if cache.fixed(p, name) is None]
@@ -103,12 +117,36 @@ def screen(
     """One arm's checks before the semidefinite program (module docstring)."""
     started = time.perf_counter()
     plants = cache.plants(robot, configurations.all, PlantKey.of(options, gains, task))
+    screening = screen_plants(robot, gains, task, configurations, options, [(plants, cache)], arm)
+    return with_lyapunov(screening, hints, time.perf_counter() - started)
+
+
+def screen_chunks(
+    robot: Robot, gains: GainSet, task: Task, configurations: ConfigurationSet, options: VerifyOptions,
+    chunks: Sequence[PlantChunk], arm: str = "nominal",
+) -> Screening:  # fmt: skip
+    """One arm's checks before any Lyapunov function (:func:`screen_plants`) from its plants in chunks (a piece
+    of work for an executor, where the chunks are kept); what comes back holds no loops."""
+    screening = screen_plants(robot, gains, task, configurations, options, [(c.plants, c) for c in chunks], arm)
+    return dataclasses.replace(screening, loops=(), robot=None)
+
+
+def screen_plants(
+    robot: Robot, gains: GainSet, task: Task, configurations: ConfigurationSet, options: VerifyOptions,
+    parts: Sequence[tuple[Sequence[FrozenPlant], FixedStore]], arm: str = "nominal",
+) -> Screening:  # fmt: skip
+    """One arm's checks but the Lyapunov function (module docstring; :func:`with_lyapunov` adds the cheap routes)
+    from its plants at ``configurations.all``, given in parts, each with the store of its plant-only results."""
+    started = time.perf_counter()
+    plants = [plant for part, _ in parts for plant in part]
+    if len(plants) != configurations.count:
+        raise InputError("plants", len(plants), f"one plant per configuration ({configurations.count})")
     loops = tuple(close_many(plants, gains))
     eigen = LoopEigen.of(np.array([loop.A for loop in loops]))  # the loops' own, shared by their breaking points
     margins: dict[str, Margins] = {}
     for name, point in loops[0].breaking_points.items():
         if name == "drive torque":
-            margins[name] = fixed_margins(cache, plants, name)
+            margins[name] = Margins.join([fixed_margins(store, part, name) for part, store in parts])
         else:
             shared = eigen if point.A is loops[0].A else None
             margins[name] = loop_margins([loop.breaking_points[name] for loop in loops], eigen=shared)
@@ -131,7 +169,7 @@ def screen(
     elif not path_loops:
         lyapunov = LyapunovResult(False, math.inf, "", None, 0, searched=False, note="no path configurations")
     else:
-        lyapunov = screen_lyapunov(np.array([loop.A for loop in path_loops]), hints.matrices)
+        lyapunov = LyapunovResult(False, math.inf, "", None, 0, searched=True, note=_NOT_YET)
     uniform = {}
     velocity = margins["velocity command"].smallest_gain
     ranked = [int(i) for i in np.argsort(velocity[:domain], kind="stable")[:UNIFORM_DOMAIN_CONFIGURATIONS]]
@@ -147,8 +185,23 @@ def screen(
     prediction: dict[str, Any] = {"position_m": None, "orientation_rad": None}
     if options.predict and stable and path_loops:
         prediction = predict(robot, gains, task, path_loops, configurations.path_velocity)
-    return Screening(arm, robot, gains, options, configurations, loops, radii, margins, lyapunov, uniform, slowest_mode,
-                     prediction, tuple(reasons), time.perf_counter() - started)  # fmt: skip
+    path = np.array([loop.A for loop in path_loops])
+    return Screening(arm, robot, gains, options, configurations, loops, path, period, radii, margins, lyapunov, uniform,
+                     slowest_mode, prediction, tuple(reasons), time.perf_counter() - started)  # fmt: skip
+
+
+#: The note of a Lyapunov search that :func:`with_lyapunov` has still to make.
+_NOT_YET = "not tried yet"
+
+
+def with_lyapunov(screening: Screening, hints: LyapunovHints, seconds: float | None = None) -> Screening:
+    """The screening with the cheap Lyapunov routes tried (the matrices in ``hints``, then the Lyapunov
+    equation's, each checked at every path configuration), where a search is due."""
+    lyapunov = screening.lyapunov
+    if lyapunov.searched and lyapunov.note == _NOT_YET:
+        lyapunov = screen_lyapunov(screening.path, hints.matrices)
+    return dataclasses.replace(screening, lyapunov=lyapunov,
+                               seconds=screening.seconds if seconds is None else seconds)  # fmt: skip
 
 
 def _margin_reasons(margins: Mapping[str, Margins], options: VerifyOptions) -> list[str]:
@@ -230,14 +283,14 @@ def finish(screening: Screening, lyapunov: LyapunovResult) -> LinearCertificate:
     return LinearCertificate(
         certified, options.case, s.arm, s.configurations, s.radii, s.breaking_points, requirement, options.disk_margin,
         options.rho_max, lyapunov, s.uniform, s.slowest_mode, s.prediction, tuple(checks), tuple(reasons), text, COVERS,
-        DOES_NOT_COVER, s.loops[0].period_s,
+        DOES_NOT_COVER, s.period_s,
     )  # fmt: skip
 
 
 def verify_arms(
     arms: Mapping[str, Robot], gains: GainSet, task: Task, domain: Any, options: VerifyOptions | None = None, *,
     configurations: ConfigurationSet | None = None, cache: PlantCache | None = None,
-    hints: LyapunovHints | None = None,
+    hints: LyapunovHints | None = None, executor: Any = None, plants: ChunkedPlants | None = None,
 ) -> ArmVerdicts:  # fmt: skip
     """The certificate on every arm (the first named ``nominal`` by convention), the same configurations on each:
     every arm screened first; the semidefinite program only when every screen passed, on the arms that still
@@ -246,8 +299,13 @@ def verify_arms(
     Args:
         domain: The configuration domain D_q (:class:`~pa10_tuning.bounds.ConfigurationDomain`).
         configurations: The configurations to check (default: sampled for the first arm with these gains).
-        cache: Frozen plants to reuse and keep (default: a new one).
+        cache: Frozen plants to reuse and keep, in this process (default: a new one).
         hints: Lyapunov matrices to try first; those found here are added.
+        executor: Screen the arms as pieces of work of this executor (:mod:`pa10_tuning.cluster`), from plants kept
+            there in chunks (``plants``, default new ones), and solve the arms' programs side by side when it has
+            several workers. The verdicts are the same as in this process: the cheap Lyapunov routes are tried
+            here, arm after arm, and a program's result is used only where the Lyapunov functions found on the
+            arms before it do not hold, as when the programs run one after the other.
     """
     options = options or VerifyOptions()
     if not arms:
@@ -260,21 +318,48 @@ def verify_arms(
     if configurations is None:
         configurations = configuration_set(first, gains, task, domain, options.configurations,
                                            options.task_configurations, options.seed, cache.arm(first))  # fmt: skip
+    arm_options = {name: options if position == 0 else dataclasses.replace(options, predict=False)
+                   for position, name in enumerate(arms)}  # fmt: skip
     timings: dict[str, float] = {}
     screenings: dict[str, Screening] = {}
-    for position, (name, robot) in enumerate(arms.items()):
-        arm_options = options if position == 0 else dataclasses.replace(options, predict=False)
-        screenings[name] = screen(robot, gains, task, configurations, arm_options, cache, hints, name)
-        hints.add(screenings[name].lyapunov.P)
-        timings[f"{name}: screen"] = screenings[name].seconds
+    if executor is None:
+        for name, robot in arms.items():
+            screenings[name] = screen(robot, gains, task, configurations, arm_options[name], cache, hints, name)
+            hints.add(screenings[name].lyapunov.P)
+    else:
+        key = PlantKey.of(options, gains, task)
+        plants = plants if plants is not None else ChunkedPlants(executor, key)
+        if plants.key != key:
+            raise InputError("plants", plants.key, f"frozen plants built for {key}")
+        handles = [executor.submit(screen_chunks, plants.robot(robot), gains, task, configurations, arm_options[name],
+                                   plants.chunks(robot, configurations.all), name)
+                   for name, robot in arms.items()]  # fmt: skip
+        for (name, robot), remote in zip(arms.items(), executor.gather(handles), strict=True):
+            started = time.perf_counter()
+            screenings[name] = with_lyapunov(dataclasses.replace(remote, robot=robot), hints)
+            screenings[name] = dataclasses.replace(
+                screenings[name], seconds=remote.seconds + time.perf_counter() - started
+            )
+            hints.add(screenings[name].lyapunov.P)
+    for name, s in screenings.items():
+        timings[f"{name}: screen"] = s.seconds
     failing = [name for name, s in screenings.items() if not s.passed]
     skipped = ""
     if failing:
         skipped = f"the set already fails on the {', '.join(failing)} arm" + ("s" if len(failing) > 1 else "")
+    due = [name for name, s in screenings.items()
+           if options.lyapunov and s.stable and not s.lyapunov.found and s.lyapunov.searched]  # fmt: skip
+    programs: dict[str, Any] = {}
+    if executor is not None and executor.workers > 1 and not failing and len(due) > 1:
+        # side by side: each arm's program does not depend on the others' (used or not, below, in arm order)
+        programs = {name: executor.submit(solve_lyapunov, screenings[name].path_matrices(),
+                                          options.lyapunov_configurations, options.lyapunov_rounds,
+                                          options.lyapunov_steps, screenings[name].lyapunov.tried)
+                    for name in due}  # fmt: skip
     certificates = {}
     for name, s in screenings.items():
         lyapunov = s.lyapunov
-        if options.lyapunov and s.stable and not lyapunov.found and lyapunov.searched:
+        if name in due:
             if failing:
                 lyapunov = LyapunovResult(False, math.inf, "", None, 0, (), lyapunov.tried, searched=False,
                                           note=f"the semidefinite program was not solved: {skipped}")  # fmt: skip
@@ -282,10 +367,13 @@ def verify_arms(
                 started = time.perf_counter()
                 matrices = s.path_matrices()
                 retry = screen_lyapunov(matrices, hints.matrices)  # a P found on an arm before this one
-                lyapunov = retry if retry.found else solve_lyapunov(
-                    matrices, options.lyapunov_configurations, options.lyapunov_rounds, options.lyapunov_steps,
-                    lyapunov.tried,
-                )  # fmt: skip
+                if retry.found:
+                    lyapunov = retry
+                elif name in programs:
+                    lyapunov = executor.gather([programs[name]])[0]
+                else:
+                    lyapunov = solve_lyapunov(matrices, options.lyapunov_configurations, options.lyapunov_rounds,
+                                              options.lyapunov_steps, lyapunov.tried)  # fmt: skip
                 hints.add(lyapunov.P)
                 timings[f"{name}: Lyapunov program"] = time.perf_counter() - started
         certificates[name] = finish(s, lyapunov)
@@ -295,7 +383,7 @@ def verify_arms(
 def verify(
     robot: Robot, gains: GainSet, task: Task, domain: Any, options: VerifyOptions | None = None, *,
     configurations: ConfigurationSet | None = None, cache: PlantCache | None = None,
-    hints: LyapunovHints | None = None, arm: str = "nominal",
+    hints: LyapunovHints | None = None, arm: str = "nominal", executor: Any = None,
 ) -> LinearCertificate:  # fmt: skip
     """The frozen-configuration sampled-data certificate of a gain set on one arm (:func:`verify_arms`).
 
@@ -303,8 +391,8 @@ def verify(
     configuration (the domain's and the task path's); the common quadratic Lyapunov function over the
     configurations the task visits (its path), checked at all of them (over the whole of D_q none usually exists
     for a redundant arm: the self-motion's slow modes point in different directions across the domain); the
-    uniform gain margin in K at every configuration.
+    uniform gain margin in K at every configuration. With ``executor``, the arm's screen runs there.
     """
     verdicts = verify_arms({arm: robot}, gains, task, domain, options, configurations=configurations, cache=cache,
-                           hints=hints)  # fmt: skip
+                           hints=hints, executor=executor)  # fmt: skip
     return verdicts.certificates[arm]
