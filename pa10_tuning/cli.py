@@ -88,6 +88,17 @@ def _add_simulation_engine_argument(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def _add_cluster_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--workers", type=int, default=None,
+        help=f"worker processes of the local Dask cluster for {what} (default: one per core; 1: in this process; the "
+        "numbers do not depend on it)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port) to use instead"
+    )
+
+
 #: What ``pa10-tune --help`` opens with: what the program does for its user.
 DESCRIPTION = (
     "Choose, certify and validate the gains of the two-loop operational-space controller of an industrial arm "
@@ -147,6 +158,12 @@ def _build_parser() -> argparse.ArgumentParser:
         help="also require the disk margin α (all joints of a breaking point at once) at every configuration",
     )  # fmt: skip
     verify.add_argument("--seed", type=int, default=0, help="seed of the domain sampling (default 0)")
+    verify.add_argument(
+        "--arms", choices=("nominal", "all"), default="nominal",
+        help="nominal (the model's arm, default) or all: also masses and inertias x0.8 and x1.2 and a 2 kg flange "
+        "payload, the arms the report's 'certified on every arm' covers",
+    )  # fmt: skip
+    _add_cluster_arguments(verify, "the arms (with --arms all)")
     verify.add_argument("--json", type=Path, default=None, help="write the certificate as JSON")
     verify.set_defaults(handler=_run_verify)
 
@@ -180,6 +197,7 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--out-dir", type=Path, default=None, help="output folder (default reports/<robot>/gains)")
     tune.add_argument("--write-certified", action="store_true", help="also write the certified, not implementable set")
     tune.add_argument("--json", type=Path, default=None, help="write the synthesis result as JSON")
+    _add_cluster_arguments(tune, "the tracking synthesis (its payloads' searches side by side)")
     tune.set_defaults(handler=_run_tune)
 
     simulate = commands.add_parser("simulate", help="closed-loop simulation against the emulated cabinet")
@@ -282,7 +300,14 @@ def _build_parser() -> argparse.ArgumentParser:
         "--runs", type=int, default=200, help="campaign runs, shared by the recommended sets (default 200; 0: none)"
     )
     run.add_argument("--uncertainty", default=None, help="campaign uncertainty file (default: <robot>_default)")
-    run.add_argument("--workers", type=int, default=None, help="processes for bounds and campaign (default: all)")
+    run.add_argument(
+        "--workers", type=int, default=None,
+        help="processes of the bounds sampling and workers of the run's Dask cluster: the tracking syntheses, the "
+        "verifications and the campaign (default: one per core; the numbers do not depend on it)",
+    )  # fmt: skip
+    run.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port) for those stages"
+    )
     _add_simulation_engine_argument(run)
     run.set_defaults(handler=_run_pipeline)
 
@@ -446,12 +471,35 @@ def _run_verify(args: argparse.Namespace) -> int:
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), rho_max=args.rho_max,
         disk_margin=args.require_disk_margin,
     )  # fmt: skip
-    certificate = verify(robot, gains, task, bounds.domain, options)
-    print(format_linear_certificate(certificate))
+    if args.arms == "nominal":
+        certificate = verify(robot, gains, task, bounds.domain, options)
+        print(format_linear_certificate(certificate))
+        if args.json is not None:
+            write_json_atomic(args.json, certificate.to_json())
+            print(f"wrote {args.json}")
+        return 0 if certificate.certified else 1
+    from .certificates.linear import verify_arms
+    from .cluster import describe_executor, executor_for
+    from .tracking import perturbed_arms
+
+    arms = {"nominal": robot} | perturbed_arms(robot)
+    with executor_for(args.workers, args.scheduler) as executor:
+        print(f"verifying on {len(arms)} arms on {describe_executor(executor)}", flush=True)
+        verdicts = verify_arms(arms, gains, task, bounds.domain, options, executor=executor)
+    for name, arm_certificate in verdicts.certificates.items():
+        print(f"--- {name} arm ---")
+        print(format_linear_certificate(arm_certificate))
+    every = (
+        "CERTIFIED on every arm"
+        if verdicts.certified
+        else "NOT certified on every arm: " + ", ".join(verdicts.failing())
+    )
+    print(f"{every} ({', '.join(verdicts.certificates)})")
     if args.json is not None:
-        write_json_atomic(args.json, certificate.to_json())
+        document = verdicts.to_json() | {"certificates": {n: c.to_json() for n, c in verdicts.certificates.items()}}
+        write_json_atomic(args.json, document)
         print(f"wrote {args.json}")
-    return 0 if certificate.certified else 1
+    return 0 if verdicts.certified else 1
 
 
 def _gain_folder(path: Path, json_path: Path | None) -> Path:
@@ -533,7 +581,11 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     from .taskfit import check_fits
 
     check_fits(robot, task, s_min=bounds.domain.s_min, c_min=bounds.domain.c_min)
-    result = synthesize_tracking(robot, bounds, task, options, progress=print)
+    from .cluster import describe_executor, executor_for
+
+    with executor_for(args.workers, args.scheduler) as executor:
+        print(f"tracking synthesis of case {args.case} on {describe_executor(executor)}", flush=True)
+        result = synthesize_tracking(robot, bounds, task, options, progress=print, executor=executor)
     print(format_tracking(result))
     written = []
     if result.recommended is not None:
@@ -859,6 +911,7 @@ def _run_pipeline(args: argparse.Namespace) -> int:
         campaign_runs=args.runs,
         uncertainty=args.uncertainty,
         workers=args.workers,
+        scheduler=args.scheduler,
         engine=args.engine,
     )
     out = run_pipeline(options)

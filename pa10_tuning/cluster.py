@@ -18,7 +18,8 @@ the worker that holds it, and the pieces that take it run there.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, Protocol
 
 from .errors import InputError
@@ -49,6 +50,14 @@ class Executor(Protocol):
 
     def scatter(self, value: Any) -> Any:
         """A handle to ``value``, placed once where the pieces that take it will run."""
+        ...
+
+    def wait_any(self, handles: Sequence[Any]) -> list[Any]:
+        """Wait until at least one of ``handles`` is done; those done, in the order given."""
+        ...
+
+    def cancel(self, handles: Sequence[Any]) -> None:
+        """Give up pieces whose results are no longer needed (those already done are dropped)."""
         ...
 
 
@@ -86,6 +95,12 @@ class InProcess:
 
     def scatter(self, value: Any) -> _Done:
         return _Done(value)
+
+    def wait_any(self, handles: Sequence[Any]) -> list[Any]:
+        return list(handles)  # each piece ran when it was submitted
+
+    def cancel(self, handles: Sequence[Any]) -> None:
+        return None
 
 
 def local_cluster(workers: int | None = None) -> Any:
@@ -139,6 +154,16 @@ class Cluster:
     def scatter(self, value: Any) -> Any:
         return self.client.scatter(value, hash=False, broadcast=True)
 
+    def wait_any(self, handles: Sequence[Any]) -> list[Any]:
+        from dask.distributed import wait
+
+        done = wait(list(handles), return_when="FIRST_COMPLETED").done
+        return [h for h in handles if h in done]
+
+    def cancel(self, handles: Sequence[Any]) -> None:
+        if handles:
+            self.client.cancel(list(handles))
+
     def describe(self) -> str:
         where = self.scheduler or "a local cluster"
         return f"{self.workers} Dask worker{'s' if self.workers != 1 else ''} on {where}"
@@ -153,3 +178,27 @@ class Cluster:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@contextmanager
+def executor_for(workers: int | None = None, scheduler: str | None = None) -> Iterator[InProcess | Cluster]:
+    """The executor of a command's ``--workers`` and ``--scheduler``: this process for one worker and no scheduler,
+    else a :class:`Cluster` (a local one of ``workers`` processes, default one per core, or the scheduler's), closed
+    when the block ends. The numbers are the same either way."""
+    check_workers(workers)
+    count = workers if workers is not None else (os.cpu_count() or 1)
+    if scheduler is None and count == 1:
+        yield InProcess()
+        return
+    cluster = Cluster(workers, scheduler)
+    try:
+        yield cluster
+    finally:
+        cluster.close()
+
+
+def describe_executor(executor: object) -> str:
+    """Where an executor runs its pieces, in words."""
+    if isinstance(executor, Cluster):
+        return executor.describe()
+    return "this process"

@@ -29,6 +29,7 @@ import numpy as np
 from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_model_bounds
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
+from .cluster import Cluster, describe_executor, executor_for
 from .errors import InputError
 from .fileio import check_output_folder, jsonable, output_under, package_versions, write_atomic, write_json_atomic
 from .gainfiles import LOAD_FILES, write_gain_files, write_loaded_gain_files
@@ -55,7 +56,11 @@ class PipelineOptions:
         task: Task file or shipped name; None: ``paper_line`` when it fits the robot, else a task written
             for the robot by :func:`pa10_tuning.taskfit.make_task` (saved as ``task.yaml`` in the output).
         out_dir: Output folder; default ``reports/<robot>/``.
-        samples, seed, workers: Bounds sampling.
+        samples, seed: Bounds sampling.
+        workers: Processes of the bounds sampling, and worker processes of the run's Dask cluster (None: one per
+            core; 1: the tracking syntheses and verifications run in this process).
+        scheduler: Address of a running Dask scheduler (``tcp://host:port``) for the tracking syntheses, the
+            verifications and the campaign (None: a local cluster of ``workers`` processes).
         duration_s: Simulated time; default the task's duration.
         progress: Print a line per stage (and the bounds progress bar on a terminal).
         campaign_runs: Runs of the robustness campaign, shared evenly by the recommended sets (0: no campaign).
@@ -77,6 +82,7 @@ class PipelineOptions:
     samples: int = 100_000
     seed: int = 0
     workers: int | None = None
+    scheduler: str | None = None
     duration_s: float | None = None
     progress: bool = True
     campaign_runs: int = 200
@@ -88,7 +94,10 @@ class PipelineOptions:
     tracking_refinement_rounds: int = 4
 
     def __post_init__(self) -> None:
+        from .cluster import check_workers
         from .simulation import check_engine
+
+        check_workers(self.workers)
 
         if isinstance(self.campaign_runs, bool) or not isinstance(self.campaign_runs, int) or self.campaign_runs < 0:
             raise InputError("runs", self.campaign_runs, "a whole number of campaign runs >= 0 (0: no campaign)")
@@ -265,11 +274,31 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         return summaries
 
     results["simulations"] = stages.run("simulate", run_simulations)
+    # one cluster for the stages that spread (none started when they have nothing to do: another arm, no campaign)
+    spread = (_is_pa10(robot) and options.tracking_evaluations) or (options.campaign_runs and uncertainty is not None)
+    with executor_for(options.workers if spread else 1, options.scheduler if spread else None) as executor:
+        _tracking_stages(results, stages, robot, bounds, bounds_path, task, chapter_sets, options, out, executor,
+                         uncertainty)  # fmt: skip
+    results["recommendation"] = recommend(results)
+    results["gain_files"] += _write_loaded(results["recommendation"], out)
+    results["wall_time_s"] = {"compute": time.perf_counter() - started}
+    write_json_atomic(out / "results.json", jsonable(results))
+    stages.run("report (HTML and PDF)", lambda: render_report(out))
+    return out
+
+
+def _tracking_stages(
+    results: dict[str, Any], stages: _Stages, robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any,
+    chapter_sets: dict[str, GainSet], options: PipelineOptions, out: Path, executor: Any, uncertainty: Any,
+) -> None:  # fmt: skip
+    """The stages that spread over the run's executor (:mod:`pa10_tuning.cluster`): the tracking syntheses of both
+    cases and their verification on every arm, the chapter's sets verified on every arm, the recommended sets'
+    Proposition 1 verdicts and runs, and the robustness campaign; their results go into ``results``."""
     recommended: dict[str, tuple[GainSet, str]] = {}
     if _is_pa10(robot) and options.tracking_evaluations:
         results["tracking"] = stages.run(
-            "tune for tracking (cases A and B) and verify",
-            lambda: _tracking(robot, bounds, bounds_path, task, options, out),
+            f"tune for tracking (cases A and B) and verify, on {describe_executor(executor)}",
+            lambda: _tracking(robot, bounds, bounds_path, task, options, out, executor),
         )
         for case in ("A", "B"):
             document = results["tracking"][case]
@@ -279,7 +308,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         chapter_verdicts = stages.run(
             "verify the chapter's sets on every arm",
             lambda: _verify_chapter(
-                robot, bounds, task, chapter_sets, options.verify_configurations, options.verify_lyapunov
+                robot, bounds, task, chapter_sets, options.verify_configurations, options.verify_lyapunov, executor
             ),
         )
         results["verify"] = {name: v["nominal"] for name, v in chapter_verdicts.items()}
@@ -313,27 +342,24 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         envelopes = {label: verified_envelope(results, label) for label in campaign_sets}
         results["campaigns"] = stages.run(
             f"robustness campaign ({options.campaign_runs} runs shared by the recommended sets)",
-            lambda: _campaigns(robot, task, campaign_sets, options, out, uncertainty, envelopes),
+            lambda: _campaigns(robot, task, campaign_sets, options, out, uncertainty, envelopes, executor),
         )
-    results["recommendation"] = recommend(results)
-    results["gain_files"] += _write_loaded(results["recommendation"], out)
-    results["wall_time_s"] = {"compute": time.perf_counter() - started}
-    write_json_atomic(out / "results.json", jsonable(results))
-    stages.run("report (HTML and PDF)", lambda: render_report(out))
-    return out
 
 
 def _tracking(
-    robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any, options: PipelineOptions, out: Path
-) -> dict[str, Any]:
-    """The tracking synthesis of both architectures, their gain files, and their Proposition 1 verdicts."""
+    robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any, options: PipelineOptions, out: Path,
+    executor: Any = None,
+) -> dict[str, Any]:  # fmt: skip
+    """The tracking synthesis of both architectures (side by side on ``executor``), their gain files, and their
+    Proposition 1 verdicts."""
     from .gainfiles import write_tracking_gain_files
-    from .tracking import synthesize_tracking
+    from .tracking.synthesis import synthesize_cases
 
     documents = {}
-    for case in ("A", "B"):
-        report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
-        result = synthesize_tracking(robot, bounds, task, _tracking_options(options, case), progress=report)
+    report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
+    cases = ("A", "B")
+    results = synthesize_cases(robot, bounds, task, [_tracking_options(options, c) for c in cases], executor, report)
+    for case, result in zip(cases, results, strict=True):
         document = result.to_json()
         if result.recommended is not None:
             proposition1 = {}
@@ -397,7 +423,7 @@ def _path_count(options: PipelineOptions) -> int:
 
 def _verify_chapter(
     robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet], configurations: int,
-    lyapunov: bool = True,
+    lyapunov: bool = True, executor: Any = None,
 ) -> dict[str, Any]:  # fmt: skip
     """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)
     on every arm the recommended sets are verified on: ``{name: {"nominal": certificate JSON, "arms": verdicts}}``."""
@@ -413,7 +439,7 @@ def _verify_chapter(
             case=case,  # type: ignore[arg-type]
             configurations=configurations, task_configurations=max(4, configurations // 5), lyapunov=lyapunov,
         )  # fmt: skip
-        verdicts = verify_arms(arms, gains, task, bounds.domain, options, cache=cache)
+        verdicts = verify_arms(arms, gains, task, bounds.domain, options, cache=cache, executor=executor)
         nominal = verdicts.nominal
         table[name] = {"nominal": None if nominal is None else nominal.to_json(), "arms": verdicts.to_json()}
     return table
@@ -565,7 +591,7 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
 
 def _campaigns(
     robot: Robot, task: Any, sets: dict[str, tuple[GainSet, str]], options: PipelineOptions, out: Path,
-    uncertainty: Any, envelopes: dict[str, dict[str, Any]],
+    uncertainty: Any, envelopes: dict[str, dict[str, Any]], executor: Any = None,
 ) -> dict[str, Any]:  # fmt: skip
     """The robustness campaign of each recommended set, with how many of its runs drew an arm beyond what the set
     was verified on (``envelopes``, :func:`~pa10_tuning.recommendation.verified_envelope`); a note instead where
@@ -589,7 +615,9 @@ def _campaigns(
             shutil.rmtree(folder)  # a run rewrites its folder: an older campaign there is replaced
         if options.progress:
             print(f"    campaign of {label} (case {case}, {gains.name}): {per_set} runs", flush=True)
-        summary = run_campaign(inputs, folder, workers=options.workers, progress=options.progress)
+        cluster = executor if isinstance(executor, Cluster) else None
+        summary = run_campaign(inputs, folder, workers=options.workers, scheduler=options.scheduler,
+                               progress=options.progress, cluster=cluster)  # fmt: skip
         results[label] = {
             "folder": f"campaign/{label}", "gains": gains.name, "summary": summary,
             "beyond_certified": beyond_envelope(read_table(folder), envelopes.get(label)),

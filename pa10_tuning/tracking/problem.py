@@ -1,0 +1,348 @@
+"""The tracking synthesis of one case and payload as an inspectable problem: its candidates, the perturbed arms,
+the check configurations and frozen plants built once, the constraints and the simulated objective."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..bounds import ModelBounds
+from ..certificates import linear
+from ..gains import GainSet, load_gains
+from ..model import ArmModel
+from ..robot import Robot
+from ..simulation import SimulationOptions, simulate
+from ..task import Task
+from ..uncertainty import Perturbation
+from .options import TrackingOptions
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """One evaluated gain set."""
+
+    parameters: dict[str, float]
+    gains: GainSet
+    feasible: bool
+    violation: float
+    objective: float
+    rms_position_mm: float | None = None
+    rms_orientation_rad: float | None = None
+    spectral_radius: float | None = None
+    reason: str = ""
+    summary: dict[str, Any] = field(default_factory=dict)
+    uniform_K_gain_margin: float | None = None
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "parameters": self.parameters,
+            "feasible": self.feasible,
+            "violation": self.violation,
+            "objective": self.objective,
+            "rms_position_mm": self.rms_position_mm,
+            "rms_orientation_rad": self.rms_orientation_rad,
+            "spectral_radius": self.spectral_radius,
+            "uniform_K_gain_margin": self.uniform_K_gain_margin,
+            "reason": self.reason,
+            "K_per_s": np.diag(self.gains.K).tolist(),
+            "Kp": None if self.gains.Kp is None else np.asarray(self.gains.Kp).tolist(),
+            "Ki": None if self.gains.Ki is None else np.asarray(self.gains.Ki).tolist(),
+        }
+
+
+def perturbed_arms(robot: Robot, payload_kg: float = 2.0) -> dict[str, Robot]:
+    """The arms the set must also be certified on: masses and inertias ×0.8 and ×1.2, a flange payload."""
+    n = robot.n_joints
+    zero, one = np.zeros(n), np.ones(n)
+
+    def perturbation(scale: float, payload: float) -> Perturbation:
+        return Perturbation(
+            mass_scale=scale * one, com_offset_m=np.zeros((n, 3)), inertia_scale=scale * one,
+            payload_mass_kg=payload, payload_com_m=np.array([0.0, 0.0, 0.05]),
+            viscous_Nm_s_per_rad=robot.viscous_friction_Nm_s_per_rad, coulomb_Nm=robot.coulomb_friction_Nm,
+            angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
+            start_offset_rad=zero,
+        )  # fmt: skip
+
+    arms = {
+        "masses and inertias x0.8": perturbation(0.8, 0.0).apply(robot),
+        "masses and inertias x1.2": perturbation(1.2, 0.0).apply(robot),
+    }
+    if payload_kg > 0:
+        arms[f"{payload_kg:g} kg payload at the flange"] = perturbation(1.0, payload_kg).apply(robot)
+    return arms
+
+
+class SimulationMemo:
+    """The simulated runs' summaries of the gain sets already simulated, by gains: the same gains on the same arm,
+    task, case and engine give the same run, so a candidate evaluated again (by the simplex, in a later round or in
+    the problem of a lighter payload) is not simulated again. Shared by the problems of one synthesis run here.
+
+    Attributes:
+        runs: Simulations run; hits: summaries given again without a simulation.
+    """
+
+    def __init__(self) -> None:
+        self._summaries: dict[bytes, dict[str, Any]] = {}
+        self.runs = 0
+        self.hits = 0
+
+    @staticmethod
+    def key(robot: Robot, gains: GainSet, task: Task, options: TrackingOptions) -> bytes:
+        """The digest of what a run depends on: the arm (its model hash), the task, the case, the engine and the
+        gains."""
+        parts = [robot.model_hash, repr(task.describe()), options.case, options.engine, repr(gains.to_dict())]
+        return hashlib.sha1("\x1f".join(parts).encode()).digest()
+
+    def summary(self, robot: Robot, gains: GainSet, task: Task, options: TrackingOptions) -> dict[str, Any]:
+        """The run's summary (a copy), simulated only the first time these gains are asked for."""
+        key = self.key(robot, gains, task, options)
+        if key in self._summaries:
+            self.hits += 1
+        else:
+            run_options = SimulationOptions(case=options.case, engine=options.engine)
+            self._summaries[key] = dict(simulate(robot, gains, task, run_options).summary)
+            self.runs += 1
+        return dict(self._summaries[key])
+
+
+class Problem:
+    """The tracking synthesis of one case, built once (check configurations, perturbed arms, templates) and
+    evaluated per candidate: inspectable before it is solved."""
+
+    def __init__(
+        self, robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions,
+        memo: SimulationMemo | None = None,
+    ) -> None:  # fmt: skip
+        self.robot, self.bounds, self.task, self.options = robot, bounds, task, options
+        self.memo = memo if memo is not None else SimulationMemo()
+        self.arm = ArmModel(robot)
+        n = robot.n_joints
+        low, high = bounds.joint_inertia_range()
+        self.inertia_reference = np.sqrt(np.asarray(low) * np.asarray(high))
+        self.position_rows = [i for i, c in enumerate(robot.task_coordinates) if c in ("x", "y", "z")]
+        self.angle_rows = [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")]
+        template_name = "paper_case_a" if options.case == "A" else "paper_case_b"
+        template = load_gains(template_name)
+        inner = options.inner_period_s or options.controller_period_s
+        self.template = dataclasses.replace(
+            template, name=f"tracking_case_{options.case.lower()}", robot=robot.name, source="",
+            description=f"Synthesized by pa10-tune (tracking objective, case {options.case}).",
+            controller_period_s=options.controller_period_s, inner_period_s=inner,
+            null_space_gain=options.null_space_gain if task.secondary is not None else 0.0, notes=(),
+        )  # fmt: skip
+        self.wrist = np.arange(n) >= min(4, n)
+        self.check_options = linear.VerifyOptions(case=options.case, margins=options.margins, predict=False,
+                                                  lyapunov=False)  # fmt: skip
+        self.key = linear.PlantKey.of(self.check_options, self.template, task)
+        path, _ = linear.task_path_configurations(robot, self.template, task, options.path_configurations, self.arm)
+        domain = linear.domain_configurations(robot, bounds.domain, options.domain_configurations, options.seed,
+                                              self.arm)  # fmt: skip
+        self.configurations = np.vstack([path, domain])
+        self.verify_set = linear.configuration_set(
+            robot, self.template, task, bounds.domain, options.verify_configurations, options.verify_path_count,
+            options.seed, self.arm,
+        )  # fmt: skip
+        self.arms = {"nominal": robot} | (perturbed_arms(robot, options.payload_kg) if options.robust else {})
+        self.cache = linear.PlantCache()  # frozen plants of every arm, shared by candidates, rounds and checks
+        self.hints = linear.LyapunovHints()  # Lyapunov matrices found, tried before any program
+        self.added: dict[str, list[np.ndarray]] = {name: [] for name in self.arms}
+        self._added_keys: dict[str, set[bytes]] = {name: set() for name in self.arms}
+        self.history: list[Candidate] = []
+
+    # --- parameters -> gains ---------------------------------------------------------------------------------
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        if self.options.case == "A":
+            return ("omega_arm_rad_s", "omega_wrist_rad_s", "alpha_per_s", "K_position_per_s", "K_orientation_per_s")
+        return ("K_position_per_s", "K_orientation_per_s")
+
+    def point(self, candidate: Candidate) -> np.ndarray:
+        """A candidate's parameters as the simplex's coordinates (logarithms)."""
+        return np.log([candidate.parameters[name] for name in self.names])
+
+    def start(self) -> np.ndarray:
+        """The simplex's first vertex (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
+        if self.options.case == "A":
+            return np.log([20.0, 32.0, 12.0, 2.84, 2.84])
+        return np.log([15.0, 20.0])
+
+    def gains(self, x: np.ndarray) -> GainSet:
+        values = dict(zip(self.names, np.exp(x).tolist(), strict=True))
+        m = self.robot.task_dim
+        K = np.zeros((m, m))
+        for i in range(m):
+            K[i, i] = values["K_position_per_s"] if i in self.position_rows else values["K_orientation_per_s"]
+        if self.options.case == "B":
+            return dataclasses.replace(self.template, K=K)
+        omega = np.where(self.wrist, values["omega_wrist_rad_s"], values["omega_arm_rad_s"])
+        Kp = omega * self.inertia_reference
+        return dataclasses.replace(self.template, K=K, Kp=Kp, Ki=values["alpha_per_s"] * Kp)
+
+    # --- constraints and objective ------------------------------------------------------------------------------
+
+    def constraints(
+        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None
+    ) -> tuple[float, float, str]:
+        """``(violation, worst spectral radius, reason)``: 0 violation when every check passes. The spectral
+        radius is checked at every check configuration of every arm; the margins at every check configuration
+        of the nominal arm, and on each arm at the configurations the full verification added for it
+        (:meth:`add_configurations`). ``only``: check just these configurations per arm, margins included."""
+        worst, violation = 0.0, 0.0
+        reasons: list[str] = []
+        for name, arm in self.arms.items():
+            if only is not None:
+                qs = [np.asarray(q, dtype=float) for q in only.get(name, ())]
+                with_margins = np.ones(len(qs), dtype=bool)
+            else:
+                qs = list(self.configurations) + self.added[name]
+                with_margins = np.array([name == "nominal"] * len(self.configurations) + [True] * len(self.added[name]))
+            if not qs:
+                continue
+            plants = self.cache.plants(arm, np.array(qs), self.key)
+            loops = linear.close_many(plants, gains)
+            eigen = linear.LoopEigen.of(np.array([loop.A for loop in loops]))
+            radii = eigen.spectral_radius
+            worst = max(worst, float(radii.max()))
+            unstable = radii >= 1.0
+            if unstable.any():  # instability weighs more than any shortfall of margins
+                violation += float(np.sum(10.0 + 100.0 * (radii[unstable] - 1.0)))
+                reasons.append(f"unstable on the {name} arm (ρ = {radii.max():.4g})")
+            rows = np.nonzero(with_margins & ~unstable)[0]
+            if rows.size:
+                shared = linear.LoopEigen(eigen.values[rows], eigen.vectors[rows])
+                margin = self.margin_violation([loops[i] for i in rows], [plants[i] for i in rows], shared)
+                if margin > 0:
+                    reasons.append(f"margins below the requirement on the {name} arm")
+                violation += margin
+        return violation, worst, "; ".join(reasons)
+
+    def add_configurations(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
+        """Constraint generation: configurations where the full verification found a candidate short of its
+        margins (or unstable) join that arm's checks, margins included. Returns how many were new."""
+        count = 0
+        for name, configurations in found.items():
+            for q in configurations:
+                q = np.asarray(q, dtype=float)
+                key = np.round(q, 9).tobytes()  # the same configuration to 1e-9 rad, found again
+                if key not in self._added_keys[name]:
+                    self._added_keys[name].add(key)
+                    self.added[name].append(q)
+                    count += 1
+        return count
+
+    def recheck(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
+        """Re-judge the feasible candidates of the history at newly added configurations (their simulations
+        stand); returns how many stay feasible."""
+        kept = 0
+        for index, c in enumerate(self.history):
+            if not c.feasible:
+                continue
+            violation, radius, reason = self.constraints(c.gains, only=found)
+            if violation > 0:
+                self.history[index] = dataclasses.replace(
+                    c, feasible=False, violation=violation, objective=1.0 + 100.0 * violation, reason=reason,
+                    spectral_radius=max(radius, c.spectral_radius or 0.0),
+                )  # fmt: skip
+            else:
+                kept += 1
+        return kept
+
+    def least_violating(self, count: int = 8) -> Candidate:
+        """The candidate closest to meeting the current constraints: the ``count`` with the smallest recorded
+        violation are re-judged at every check configuration (a violation recorded before configurations were
+        added understates it), their records updated."""
+        order = sorted(range(len(self.history)), key=lambda i: self.history[i].violation)[:count]
+        for index in order:
+            c = self.history[index]
+            if c.feasible:
+                continue
+            violation, radius, reason = self.constraints(c.gains)
+            if c.summary:  # it was simulated, and the run failed: it stays that far from passing
+                violation += 1e-3
+            self.history[index] = dataclasses.replace(
+                c, violation=violation, objective=1.0 + 100.0 * violation if not c.summary else c.objective,
+                reason=reason or c.reason, spectral_radius=radius,
+            )  # fmt: skip
+        return min((self.history[i] for i in order), key=lambda c: c.violation)
+
+    def margin_violation(
+        self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
+        eigen: linear.LoopEigen | None = None,
+    ) -> float:  # fmt: skip
+        """How far the loops' smallest gain and phase margins (every breaking point, exact, loop at a time) fall
+        short of the requirement: the sum over configurations and breaking points of the relative shortfalls
+        (``eigen``: the loops' eigenvalues and eigenvectors, when already computed)."""
+        requirement = self.options.margins
+        total = 0.0
+        for name in loops[0].breaking_points:
+            if name == "drive torque":  # depends on the drives and the arm only: computed once per plant
+                margins = linear.fixed_margins(self.cache, list(plants), name)
+            else:
+                shared = eigen if loops[0].breaking_points[name].A is loops[0].A else None
+                margins = linear.loop_margins([loop.breaking_points[name] for loop in loops], disk=False,
+                                              confirm=False, eigen=shared)  # fmt: skip
+            gain = np.maximum(0.0, requirement.gain_margin / np.maximum(margins.smallest_gain, 1e-9) - 1.0)
+            phase = np.maximum(0.0, 1.0 - margins.smallest_phase / requirement.phase_margin_deg)
+            short = (gain > 0) | (phase > 0)
+            total += float(np.sum(gain + phase) + 1e-6 * np.sum(short))
+        return total
+
+    def evaluate(self, x: np.ndarray) -> Candidate:
+        """Score a point of the search (:meth:`score`) and keep it in the history."""
+        candidate = self.score(x)
+        self.history.append(candidate)
+        return candidate
+
+    def score(self, x: np.ndarray) -> Candidate:
+        """The constraints, then (when they hold) the simulated tracking, of the gains at ``x`` (logarithms)."""
+        gains = self.gains(x)
+        parameters = dict(zip(self.names, np.exp(x).tolist(), strict=True))
+        violation, radius, reason = self.constraints(gains)
+        if violation > 0:
+            candidate = Candidate(parameters, gains, False, violation, 1.0 + 100.0 * violation, spectral_radius=radius,
+                                  reason=reason)  # fmt: skip
+        else:
+            summary = self.memo.summary(self.robot, gains, self.task, self.options)
+            rms_p = summary["rms_position_error_m"]
+            rms_phi = summary["rms_orientation_error_rad"] if self.angle_rows else 0.0
+            score = rms_p + self.options.orientation_weight_m * (rms_phi if math.isfinite(rms_phi) else 0.0)
+            ok = bool(summary["success"])
+            reason = "" if ok else ("; ".join(summary["flags"]) or summary["ended"])
+            candidate = Candidate(
+                parameters, gains, ok, 0.0 if ok else 1e-3, score if ok else 0.5 + score, 1e3 * rms_p, rms_phi,
+                radius, reason, {k: v for k, v in summary.items() if k not in ("chapter_table_3", "inputs")},
+            )  # fmt: skip
+        return candidate
+
+    def uniform_margin(self, gains: GainSet) -> float:
+        """The uniform gain margin in K along the task (two of its path check configurations, nominal arm)."""
+        path = self.configurations[: self.options.path_configurations]
+        plants = self.cache.plants(self.robot, path[:: max(1, len(path) // 2)], self.key)
+        return linear.uniform_gain_margin([p.close(gains) for p in plants])[0]
+
+
+def pareto_front(candidates: Sequence[Candidate]) -> list[Candidate]:
+    """The feasible candidates that no other beats in both RMS(p̃) (lower) and uniform gain margin (higher)."""
+    points = [c for c in candidates if c.feasible and c.uniform_K_gain_margin is not None and c.rms_position_mm]
+    front: list[Candidate] = []
+    for c in points:
+        if any(o.rms_position_mm == c.rms_position_mm and o.uniform_K_gain_margin == c.uniform_K_gain_margin
+               for o in front):  # fmt: skip
+            continue  # the simplex evaluated the same point twice
+        dominated = any(
+            o.rms_position_mm <= c.rms_position_mm  # type: ignore[operator]
+            and o.uniform_K_gain_margin >= c.uniform_K_gain_margin  # type: ignore[operator]
+            and (o.rms_position_mm < c.rms_position_mm or o.uniform_K_gain_margin > c.uniform_K_gain_margin)  # type: ignore[operator]
+            for o in points
+        )
+        if not dominated:
+            front.append(c)
+    return sorted(front, key=lambda c: c.rms_position_mm or 0.0)

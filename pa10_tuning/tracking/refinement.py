@@ -1,0 +1,173 @@
+"""Constraint generation on the complete certificate: the best candidate verified in full on every arm, the
+configurations where it falls short joined to the checks, and the simplex searching again."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..certificates import linear
+from ..gains import GainSet
+from .options import TrackingOptions
+from .problem import Candidate, Problem
+
+
+def _verify_options(options: TrackingOptions, lyapunov: bool, predict: bool) -> linear.VerifyOptions:
+    """The full verification of the synthesis: the same configurations on every arm; the Lyapunov program
+    only when every arm passes every other check there."""
+    return linear.VerifyOptions(
+        case=options.case, margins=options.margins, configurations=options.verify_configurations,
+        task_configurations=options.verify_path_count, seed=options.seed, predict=predict, lyapunov=lyapunov,
+    )  # fmt: skip
+
+
+def _short_of(certificate: linear.LinearCertificate) -> list[np.ndarray]:
+    """Every configuration where a certificate found the loop unstable or short of its margins [rad]."""
+    indices = sorted(set(certificate.unstable().tolist()) | set(certificate.short().tolist()))
+    return [np.array(certificate.configurations.all[i]) for i in indices]
+
+
+@dataclass(frozen=True, eq=False)
+class _Outcome:
+    """What the constraint generation of one payload leaves: the candidate it recommends (if any, with its index
+    in the history) and its full verification on every arm, and the rounds."""
+
+    problem: Problem
+    recommended: Candidate | None
+    index: int | None
+    verdicts: linear.ArmVerdicts | None
+    refinement: list[dict[str, Any]]
+
+    @property
+    def certified(self) -> bool:
+        return self.recommended is not None and self.verdicts is not None and self.verdicts.certified
+
+    @property
+    def screens_passed(self) -> bool:
+        return any(entry.get("screens_passed") for entry in self.refinement)
+
+
+def _verify_all(problem: Problem, gains: GainSet, options: linear.VerifyOptions) -> linear.ArmVerdicts:
+    """The full verification on every arm, the problem's configurations, plants and Lyapunov matrices shared."""
+    return linear.verify_arms(problem.arms, gains, problem.task, problem.bounds.domain, options,
+                              configurations=problem.verify_set, cache=problem.cache, hints=problem.hints)  # fmt: skip
+
+
+def _refine_and_verify(
+    problem: Problem,
+    options: TrackingOptions,
+    minimize: Callable[..., Any],
+    progress: Callable[[str], None] | None,
+    started: float,
+) -> _Outcome:
+    """Verify the best candidate in full on every arm; where that finds it unstable or short of its margins,
+    add every such configuration to the constraints (constraint generation), re-judge the other candidates there,
+    and let the simplex search again from the best that still passes. A candidate whose screens pass on every arm
+    gets the Lyapunov function there; the first certified on all is recommended (else the best screened one,
+    said to be not certified). Candidates are tracked by their index in the history."""
+    verify_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=True)
+    refinement: list[dict[str, Any]] = []
+    fallback: tuple[int, linear.ArmVerdicts] | None = None
+    lyapunov_tries = 0
+    screened: set[int] = set()
+    blind_violation = math.inf  # the least violation when the last search started where nothing passed
+
+    def ranked() -> list[int]:
+        return sorted(
+            (i for i, c in enumerate(problem.history) if c.feasible), key=lambda i: problem.history[i].objective
+        )
+
+    for round_index in range(options.refinement_rounds + 1):
+        feasible = [i for i in ranked() if i not in screened]
+        if not feasible:
+            least = problem.least_violating() if problem.history else None
+            if round_index == options.refinement_rounds or least is None or least.violation >= blind_violation:
+                break  # the searches from infeasible starts stopped getting closer: the rounds stop
+            # nothing passes the grown constraints: search again from the least violating, towards gentler gains
+            blind_violation = least.violation
+            _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
+            refinement.append({"round": round_index, "rms_position_mm": None, "parameters": least.parameters,
+                               "short_on": {}, "searched_from_least_violating": least.reason,
+                               "least_violation": least.violation})  # fmt: skip
+            if progress:
+                elapsed = time.perf_counter() - started
+                progress(f"case {options.case}, round {round_index + 1}: nothing passes; searched again from the "
+                         f"least violating candidate (violation {least.violation:.3g}; {elapsed:.0f} s)")  # fmt: skip
+            continue
+        blind_violation = math.inf
+        index = feasible[0]
+        best = problem.history[index]
+        screened.add(index)
+        verdicts = _verify_all(problem, best.gains, verify_options)
+        found = {name: _short_of(c) for name, c in verdicts.certificates.items()}
+        found = {name: qs for name, qs in found.items() if qs}
+        entry: dict[str, Any] = {
+            "round": round_index, "rms_position_mm": best.rms_position_mm, "parameters": best.parameters,
+            "short_on": {name: [r for r in verdicts.certificates[name].reasons if "Lyapunov" not in r]
+                         for name in found},
+            "configurations_checked": problem.verify_set.count,
+        }  # fmt: skip
+        if found:
+            added = problem.add_configurations(found)
+            kept = problem.recheck(found)
+            entry |= {"configurations_added": added, "candidates_still_feasible": kept,
+                      "short_configurations": {name: len(qs) for name, qs in found.items()}}  # fmt: skip
+            refinement.append(entry)
+            if progress:
+                progress(f"case {options.case}, round {round_index + 1}: the best candidate "
+                         f"({best.rms_position_mm:.3g} mm) falls short at "
+                         + ", ".join(f"{len(qs)} configurations on the {name} arm" for name, qs in found.items())
+                         + f"; {added} configurations added, {kept} candidates still pass "
+                         f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
+            if round_index < options.refinement_rounds:
+                still = ranked()
+                if still:
+                    _search(
+                        problem, minimize, problem.point(problem.history[still[0]]), 0.15, options.refinement_budget
+                    )
+                else:  # from the least violating, towards gentler gains, with a longer budget
+                    least = problem.least_violating()
+                    blind_violation = least.violation
+                    _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
+            continue
+        # every arm's screen passes: the Lyapunov function, searched on every arm, decides
+        lyapunov_tries += 1
+        failed = verdicts.failing()
+        entry |= {"screens_passed": True, "certified": not failed, "lyapunov_failed_on": failed,
+                  "lyapunov_routes": {n: c.lyapunov.route for n, c in verdicts.certificates.items()}}  # fmt: skip
+        refinement.append(entry)
+        if progress:
+            progress(f"case {options.case}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
+                     f" passes every screen on every arm; {'not certified' if failed else 'CERTIFIED on every arm'} "
+                     f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
+        if not failed:
+            return _Outcome(problem, best, index, verdicts, refinement)
+        if fallback is None:
+            fallback = (index, verdicts)
+        if lyapunov_tries >= options.final_candidates:
+            break
+    if fallback is not None:
+        return _Outcome(problem, problem.history[fallback[0]], fallback[0], fallback[1], refinement)
+    remaining = ranked()
+    if not remaining:
+        return _Outcome(problem, None, None, None, refinement)
+    index = remaining[0]  # the refinement ran out of rounds: the best left, with its full verdict
+    best = problem.history[index]
+    return _Outcome(problem, best, index, _verify_all(problem, best.gains, verify_options), refinement)
+
+
+def _search(
+    problem: Problem, minimize: Callable[..., Any], x0: np.ndarray, step: float, evaluations: int,
+    xatol: float = 0.01,
+) -> None:  # fmt: skip
+    """A Nelder–Mead search from ``x0`` (logarithms), its first simplex ``step`` along each parameter."""
+    simplex = np.vstack([x0] + [x0 + step * e for e in np.eye(x0.size)])
+    minimize(
+        lambda x: problem.evaluate(x).objective, x0, method="Nelder-Mead",
+        options={"maxfev": evaluations, "initial_simplex": simplex, "xatol": xatol, "fatol": 2e-6},
+    )  # fmt: skip

@@ -1,0 +1,260 @@
+"""The tracking synthesis of one or several cases: each payload's problem searched and refined as one piece of
+work (:func:`search_payload`), the pieces spread over an executor (:mod:`pa10_tuning.cluster`), and each case's
+payload fallback decided in the payloads' order (:func:`decide`).
+
+**Same answer for any number of workers.** A piece depends only on the arm, the bounds, the task and its own
+options (its payload); the decision reads the pieces in payload order and stops at the first that settles the
+case (certified, or its margins hold on every arm). On several workers the lighter payloads' pieces start before
+the heavier ones have settled (a speculation: wall time bought with otherwise idle cores), and are cancelled, their
+results never read, once an earlier payload settles the case. On one worker they run one after the other and stop
+at the same place, sharing one :class:`~.problem.SimulationMemo`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..bounds import ModelBounds
+from ..certificates import linear
+from ..cluster import InProcess
+from ..errors import InputError
+from ..robot import Robot
+from ..task import Task
+from .options import TrackingOptions
+from .problem import Candidate, Problem, SimulationMemo, pareto_front
+from .refinement import _refine_and_verify, _search
+from .result import TrackingResult, _chapter_point, _limit_analysis, _statement, why_not_better
+
+
+@dataclass(frozen=True, eq=False)
+class PayloadSearch:
+    """What the search of one payload's problem leaves, with everything the result needs of the problem (computed
+    where the piece ran: the problem and its frozen plants stay there).
+
+    Attributes:
+        payload_kg: The flange payload of the perturbed arm [kg].
+        options: The problem's options (``payload_kg`` set).
+        candidates: Every evaluated candidate, in evaluation order; the feasible ones with their uniform gain margin
+            in K along the task.
+        recommended: The candidate the constraint generation recommends (None: none passed).
+        verdicts: Its full verification on every arm.
+        refinement: The constraint-generation rounds.
+        certified: Recommended and certified on every arm.
+        screens_passed: Some candidate passed every arm's screen (a lighter payload would not change the margins).
+        feasible: Some candidate met the simplex's constraints.
+        limit: Why the payload is out of reach, in words ("" when it is not).
+        chapter: The chapter's set of the case on the trade-off (None when nothing is recommended).
+        evidence: :func:`~.result.why_not_better` of the recommended set.
+        added: The configurations the rounds added to each arm's checks [rad].
+        log: The progress lines of the piece.
+        seconds: Its wall time [s].
+        simulations: Runs simulated (the others came from the memo).
+    """
+
+    payload_kg: float
+    options: TrackingOptions
+    candidates: tuple[Candidate, ...]
+    recommended: Candidate | None
+    verdicts: linear.ArmVerdicts | None
+    refinement: tuple[dict[str, Any], ...]
+    certified: bool
+    screens_passed: bool
+    feasible: bool
+    limit: str
+    chapter: Candidate | None
+    evidence: dict[str, Any] = field(default_factory=dict)
+    added: dict[str, list[list[float]]] = field(default_factory=dict)
+    log: tuple[str, ...] = ()
+    seconds: float = 0.0
+    simulations: int = 0
+
+    @property
+    def settles(self) -> bool:
+        """The case's fallback stops here: certified, or the margins hold on every arm."""
+        return self.certified or self.screens_passed
+
+
+def payloads_of(options: TrackingOptions) -> list[float]:
+    """The payloads a case is searched with, heaviest first [kg]: the required one, half of it, none."""
+    if options.robust and options.payload_kg > 0:
+        return [options.payload_kg, options.payload_kg / 2, 0.0]
+    return [0.0]
+
+
+def search_payload(
+    robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions,
+    progress: Callable[[str], None] | None = None, memo: SimulationMemo | None = None,
+) -> PayloadSearch:  # fmt: skip
+    """The simplex search and the constraint generation of one payload (``options.payload_kg``), and what the result
+    needs of its problem: the candidates' uniform margins, the chapter's point, the evidence (one piece of work)."""
+    from scipy.optimize import minimize
+
+    started = time.perf_counter()
+    log: list[str] = []
+
+    def say(line: str) -> None:
+        log.append(line)
+        if progress:
+            progress(line)
+
+    memo = memo if memo is not None else SimulationMemo()
+    runs_before = memo.runs
+    problem = Problem(robot, bounds, task, options, memo)
+    payload = options.payload_kg
+    _search(problem, minimize, problem.start(), 0.5, options.evaluations, xatol=0.02)
+    say(f"case {options.case}, payload {payload:g} kg: {len(problem.history)} candidates evaluated in "
+        f"{time.perf_counter() - started:.0f} s")  # fmt: skip
+    feasible = any(c.feasible for c in problem.history)
+    recommended, index, verdicts, refinement, limit = None, None, None, [], ""
+    certified = screens_passed = False
+    if not feasible:
+        best = min(problem.history, key=lambda c: c.violation)
+        limit = _limit_analysis(problem, best, payload)
+    else:
+        outcome = _refine_and_verify(problem, options, minimize, say, started)
+        recommended, index, verdicts, refinement = (
+            outcome.recommended,
+            outcome.index,
+            outcome.verdicts,
+            outcome.refinement,
+        )
+        certified, screens_passed = outcome.certified, outcome.screens_passed
+        if not (certified or screens_passed):
+            last = next((e for e in reversed(refinement) if e.get("short_on")), None)
+            detail = "" if last is None else (
+                f" (the last one verified, {last['rms_position_mm']:.3g} mm, fell short on the "
+                + "; ".join(f"{arm} arm: {', '.join(reasons)}" for arm, reasons in last["short_on"].items()) + ")"
+            )  # fmt: skip
+            limit = (
+                f"Out of reach with a {payload:g} kg payload in case {options.case}: in {len(refinement)} rounds of "
+                f"full verification on every arm no candidate kept its margins on all of them{detail}."
+            )
+    margins = {i: problem.uniform_margin(c.gains) for i, c in enumerate(problem.history) if c.feasible}
+    candidates = tuple(dataclasses.replace(c, uniform_K_gain_margin=margins.get(i))
+                       for i, c in enumerate(problem.history))  # fmt: skip
+    if recommended is not None:
+        margin = margins[index] if index in margins else problem.uniform_margin(recommended.gains)
+        recommended = dataclasses.replace(recommended, uniform_K_gain_margin=margin)
+    chapter = _chapter_point(problem)
+    evidence = why_not_better(problem, recommended, verdicts) if recommended is not None and verdicts else {}
+    return PayloadSearch(
+        payload, options, candidates, recommended, verdicts, tuple(refinement), certified, screens_passed, feasible,
+        limit, chapter, evidence, {name: [q.tolist() for q in qs] for name, qs in problem.added.items() if qs},
+        tuple(log), time.perf_counter() - started, memo.runs - runs_before,
+    )  # fmt: skip
+
+
+def settled(searches: Sequence[PayloadSearch | None], payload_count: int) -> bool:
+    """Whether the pieces known so far (in payload order, None where not known yet) decide the case."""
+    for search in searches:
+        if search is None:
+            return False
+        if search.settles:
+            return True
+    return len(searches) == payload_count
+
+
+def decide(options: TrackingOptions, searches: Sequence[PayloadSearch], seconds: float) -> TrackingResult:
+    """The case's result from its payloads' pieces, read in payload order: the first that settles it stands; when
+    none does, the first that recommends a set (not certified), else the last; the payloads passed over are the
+    result's limits."""
+    limits: list[str] = []
+    kept: PayloadSearch | None = None
+    for search in searches:
+        if not search.feasible:
+            limits.append(search.limit)
+            continue
+        if search.settles:
+            kept = search
+            break
+        limits.append(search.limit)
+        if kept is None or (search.recommended is not None and kept.recommended is None):
+            kept = search
+    if kept is None:  # no payload gave any feasible candidate: the last problem's candidates stand
+        kept = searches[-1]
+    recommended = kept.recommended
+    verdicts = kept.verdicts if recommended is not None else None
+    statement = _statement(kept.options, recommended, verdicts, kept.chapter)
+    if limits:
+        statement = " ".join(limits) + " " + statement
+    return TrackingResult(
+        options.case, recommended, verdicts, kept.candidates, tuple(pareto_front(kept.candidates)), kept.chapter,
+        kept.options, statement, seconds, len(kept.candidates), tuple(limits), kept.refinement, kept.evidence,
+        kept.added, sum(s.simulations for s in searches),
+    )  # fmt: skip
+
+
+def synthesize_cases(
+    robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[TrackingResult]:  # fmt: skip
+    """The tracking synthesis of every case in ``cases``, their payloads' pieces on ``executor`` (default: here, one
+    after the other). Pieces are started in the order (case 1, heaviest payload), (case 2, heaviest), (case 1, next
+    payload), ..., as many at once as the executor has workers; a case's remaining pieces are cancelled once it is
+    settled. The results are the same for any number of workers (module docstring)."""
+    for options in cases:
+        if robot.n_joints != 7:
+            raise InputError("robot", robot.name, "a 7-axis arm: tracking is scored on the emulated PA10 cabinet")
+        if not isinstance(options, TrackingOptions):
+            raise InputError("options", options, "TrackingOptions")
+    executor = executor if executor is not None else InProcess()
+    here = isinstance(executor, InProcess)
+    started = time.perf_counter()
+    payloads = [payloads_of(options) for options in cases]
+    found: list[list[PayloadSearch | None]] = [[None] * len(p) for p in payloads]
+    memos = [SimulationMemo() for _ in cases]  # shared by a case's pieces when they run here
+    order = [(c, p) for p in range(max(len(p) for p in payloads)) for c in range(len(cases)) if p < len(payloads[c])]
+    running: dict[Any, tuple[int, int]] = {}
+    finished: list[float] = [0.0] * len(cases)
+
+    def pending() -> list[tuple[int, int]]:
+        return [(c, p) for c, p in order if found[c][p] is None and (c, p) not in running.values()
+                and not settled(found[c], len(payloads[c]))]  # fmt: skip
+
+    while True:
+        for c, p in pending()[: max(0, executor.workers - len(running))]:
+            options = dataclasses.replace(cases[c], payload_kg=payloads[c][p])
+            if here:
+                handle = executor.submit(search_payload, robot, bounds, task, options, progress, memos[c])
+            else:
+                handle = executor.submit(search_payload, robot, bounds, task, options)
+            running[handle] = (c, p)
+        if not running:
+            break
+        for handle in executor.wait_any(list(running)):
+            c, p = running.pop(handle)
+            search = executor.gather([handle])[0]
+            found[c][p] = search
+            if progress and not here:
+                for line in search.log:
+                    progress(line)
+            if settled(found[c], len(payloads[c])):
+                finished[c] = time.perf_counter() - started
+                late = [h for h, (case, _) in running.items() if case == c]
+                executor.cancel(late)
+                for h in late:
+                    running.pop(h)
+    results = []
+    for c, options in enumerate(cases):
+        searches = []
+        for search in found[c]:
+            if search is None:
+                break
+            searches.append(search)
+            if search.settles:
+                break
+        results.append(decide(options, searches, finished[c]))
+    return results
+
+
+def synthesize_tracking(
+    robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions | None = None,
+    progress: Callable[[str], None] | None = None, executor: Any = None,
+) -> TrackingResult:  # fmt: skip
+    """Choose the gains that track the task best under the frozen-configuration certificate (the package's
+    docstring), the payloads' pieces on ``executor`` (default: here)."""
+    return synthesize_cases(robot, bounds, task, [options or TrackingOptions()], executor, progress)[0]

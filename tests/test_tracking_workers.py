@@ -1,0 +1,108 @@
+"""The tracking synthesis on a Dask cluster: the same answer on one worker as on two, its payloads' pieces run
+side by side and the lighter ones given up once a heavier one settles a case; simulations memoised."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pa10_tuning.bounds import SamplingOptions, compute_model_bounds
+from pa10_tuning.cluster import Cluster, InProcess
+from pa10_tuning.task import load_task
+from pa10_tuning.tracking import Problem, TrackingOptions
+from pa10_tuning.tracking.problem import SimulationMemo
+from pa10_tuning.tracking.synthesis import PayloadSearch, decide, settled, synthesize_cases
+
+
+@pytest.fixture(scope="module")
+def bounds(pa10):
+    return compute_model_bounds(pa10, options=SamplingOptions(samples=800, seed=0, workers=1, refine_starts=1))
+
+
+def _small(case: str) -> TrackingOptions:
+    return TrackingOptions(case=case, evaluations=8, path_configurations=3, domain_configurations=3,  # type: ignore[arg-type]
+                           verify_configurations=8, verify_lyapunov=False, refinement_rounds=1,
+                           refinement_evaluations=5)  # fmt: skip
+
+
+def _fingerprint(result):
+    recommended = result.recommended
+    return (
+        result.case, result.options.payload_kg, result.evaluations, result.statement, result.limits,
+        None if recommended is None else (recommended.parameters, recommended.rms_position_mm),
+        [(c.parameters, c.feasible, c.objective) for c in result.candidates],
+    )  # fmt: skip
+
+
+@pytest.mark.slow
+def test_one_worker_and_two_give_the_same_sets(pa10, bounds):
+    task = load_task("paper_line")
+    cases = [_small("A"), _small("B")]
+    alone = synthesize_cases(pa10, bounds, task, cases, InProcess())
+    assert any(r.limits for r in alone)  # a payload fallback: the lighter payloads' pieces ran side by side
+    with Cluster(workers=2) as cluster:
+        side_by_side = synthesize_cases(pa10, bounds, task, cases, cluster)
+    assert [_fingerprint(r) for r in alone] == [_fingerprint(r) for r in side_by_side]
+    for a, b in zip(alone, side_by_side, strict=True):
+        if a.recommended is not None:
+            np.testing.assert_array_equal(a.recommended.gains.K, b.recommended.gains.K)
+
+
+def _piece(payload: float, settles: bool, feasible: bool = True) -> PayloadSearch:
+    options = dataclasses.replace(_small("B"), payload_kg=payload)
+    return PayloadSearch(payload, options, (), None, None, (), settles, False, feasible,
+                         "" if settles else f"out of reach with {payload:g} kg", None)  # fmt: skip
+
+
+def test_a_case_is_settled_by_the_first_payload_that_settles_it_in_order():
+    heavy, half, none = _piece(2.0, False), _piece(1.0, True), _piece(0.0, True)
+    assert not settled([None, half, None], 3)  # the heavier payload may still settle it
+    assert settled([heavy, half, None], 3)
+    assert not settled([heavy, None, none], 3)
+    assert settled([heavy, _piece(1.0, False), _piece(0.0, False)], 3)  # every payload tried
+    result = decide(_small("B"), [heavy, half], 1.0)
+    assert result.options.payload_kg == 1.0 and result.limits == ("out of reach with 2 kg",)
+
+
+def test_a_candidate_simulated_once_is_not_simulated_again(pa10, bounds):
+    task = load_task("paper_line")
+    memo = SimulationMemo()
+    options = dataclasses.replace(_small("B"), robust=False)
+    first, again = Problem(pa10, bounds, task, options, memo), Problem(pa10, bounds, task, options, memo)
+    x = first.start()
+    a = first.score(x)
+    b = again.score(x)  # another problem (as after a payload fallback) sharing the memo
+    assert memo.runs == 1 and memo.hits == 1
+    assert a.summary == b.summary and a.rms_position_mm == b.rms_position_mm
+    first.score(x + 0.1)
+    assert memo.runs == 2
+
+
+@pytest.mark.slow
+def test_verify_on_every_arm_gives_the_same_verdicts_on_one_worker_and_two(tmp_path, capsys):
+    import json
+
+    from pa10_tuning.cli import main
+
+    bounds = tmp_path / "bounds.json"
+    assert main(["bounds", "--samples", "600", "--workers", "1", "--out", str(bounds)]) == 0
+    documents = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"verify_{workers}.json"
+        code = main(["verify", "--gains", "paper_case_b", "--task", "paper_line", "--bounds", str(bounds),
+                     "--configurations", "6", "--task-configurations", "4", "--arms", "all", "--workers", workers,
+                     "--json", str(out)])  # fmt: skip
+        documents.append((code, json.loads(out.read_text())))
+    text = capsys.readouterr().out
+    assert "verifying on 4 arms on this process" in text and "on 2 Dask workers on a local cluster" in text
+    (code_1, one), (code_2, two) = documents
+    assert code_1 == code_2 == (0 if one["certified_on_every_arm"] else 1)
+    assert set(one["certificates"]) == {"nominal", "masses and inertias x0.8", "masses and inertias x1.2",
+                                        "2 kg payload at the flange"}  # fmt: skip
+    for name, certificate in one["certificates"].items():
+        other = two["certificates"][name]
+        for key in ("certified", "spectral_radius", "margins"):
+            assert certificate[key] == other[key], (name, key)
+    assert "on every arm" in text
