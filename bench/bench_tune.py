@@ -1,6 +1,7 @@
 """Benchmark of the tune stage on the PA10 default against a bare random search.
 
-    python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60] [--skip-tracking] [--skip-proposition1]
+    python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60] [--workers W] [--skip-tracking]
+        [--skip-proposition1]
 
 Tracking synthesis (``--objective tracking``, the default), for each case: the wall time of
 ``synthesize_tracking`` (Nelder–Mead on the simulated tracking under the frozen-configuration constraints, the
@@ -48,14 +49,18 @@ def quality(certificate: Certificate) -> float:
     return 0.0 if eq39 is None else min(1.0, eq39.rhs / eq39.lhs) * 1e-30
 
 
-def tracking(robot, bounds, task, seed: int) -> None:
-    """The tracking synthesis of each case against a random search with as many candidates."""
+def tracking(robot, bounds, task, seed: int, workers: int | None) -> None:
+    """The tracking synthesis of each case (its payloads' pieces on ``workers`` Dask workers) against a random
+    search with as many candidates, in this process."""
+    from pa10_tuning.cluster import describe_executor, executor_for
     from pa10_tuning.tracking import Problem, TrackingOptions, synthesize_tracking
 
     for case in ("A", "B"):
-        started = time.perf_counter()
-        result = synthesize_tracking(robot, bounds, task, TrackingOptions(case=case))
-        toolkit_s = time.perf_counter() - started
+        with executor_for(workers) as executor:
+            where = describe_executor(executor)
+            started = time.perf_counter()
+            result = synthesize_tracking(robot, bounds, task, TrackingOptions(case=case), executor=executor)
+            toolkit_s = time.perf_counter() - started
         best = result.recommended.objective if result.recommended is not None else math.inf
         problem = Problem(robot, bounds, task, TrackingOptions(case=case, payload_kg=result.options.payload_kg))
         problem.add_configurations(result.added_configurations)  # type: ignore[arg-type]  # lists of angles
@@ -71,8 +76,8 @@ def tracking(robot, bounds, task, seed: int) -> None:
         score = lambda v: f"{1e3 * v:.4g} mm" if v < 0.5 else "no feasible candidate"  # noqa: E731
         verdict = "certified on every arm" if result.certified else "not certified"
         print(
-            f"tracking synthesis, case {case} ({result.evaluations} candidates): {toolkit_s:8.1f} s, recommended "
-            f"{score(best)} ({verdict})"
+            f"tracking synthesis, case {case} ({result.evaluations} candidates, payload "
+            f"{result.options.payload_kg:g} kg, on {where}): {toolkit_s:8.1f} s, recommended {score(best)} ({verdict})"
         )
         print(f"bare random search, same box and checks, as many: {baseline_s:8.1f} s, best {score(random_best)}")
         print(
@@ -87,6 +92,7 @@ def main() -> None:
     parser.add_argument("--baseline-budget-s", type=float, default=60.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-tracking", action="store_true")
+    parser.add_argument("--workers", type=int, default=None, help="Dask workers of the tracking synthesis")
     parser.add_argument("--skip-proposition1", action="store_true")
     args = parser.parse_args()
 
@@ -94,7 +100,7 @@ def main() -> None:
     bounds = compute_model_bounds(robot, options=SamplingOptions(args.samples, seed=args.seed, progress=False))
     task = load_task("paper_line")
     if not args.skip_tracking:
-        tracking(robot, bounds, task, args.seed)
+        tracking(robot, bounds, task, args.seed, args.workers)
     if args.skip_proposition1:
         return
     options = SynthesisOptions()
