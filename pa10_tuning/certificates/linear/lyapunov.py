@@ -32,6 +32,12 @@ GIVEN, EQUATION, PROGRAM = (
     "the semidefinite program",
 )
 
+#: Clarabel's linear solver of the interior-point steps: faer's supernodal LDLᵀ. The program's KKT matrix couples
+#: every entry of P with every LMI (dense blocks of 630 × 630 for a 35-state loop), which the default QDLDL
+#: factorises as a sparse matrix; faer's supernodes take it as the dense blocks it has. Measured on the PA10's
+#: Case B programs (bench/bench_verify.py): 3.0–3.3 s per arm instead of 4.3–4.5 s, the same verdicts.
+KKT_SOLVER = "faer"
+
 
 @dataclass(frozen=True, eq=False)
 class LyapunovResult:
@@ -156,7 +162,7 @@ def solve_lyapunov(
         constraints = [P >> np.eye(size)] + [rho**2 * P - scaled[i].T @ P @ scaled[i] >> 0 for i in picks]
         problem = cp.Problem(cp.Minimize(0), constraints)  # feasibility: an interior P (module docstring)
         try:
-            problem.solve(solver=cp.CLARABEL)
+            problem.solve(solver=cp.CLARABEL, direct_solve_method=KKT_SOLVER)
         except cp.error.SolverError:
             return None
         if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or P.value is None:
