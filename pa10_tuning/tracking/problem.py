@@ -155,6 +155,7 @@ class Problem:
         self.added: dict[str, list[np.ndarray]] = {name: [] for name in self.arms}
         self._added_keys: dict[str, set[bytes]] = {name: set() for name in self.arms}
         self.history: list[Candidate] = []
+        self._judged: dict[int, int] = {}  # candidate index -> configurations added when it was judged at all of them
 
     # --- parameters -> gains ---------------------------------------------------------------------------------
 
@@ -238,6 +239,10 @@ class Problem:
                     count += 1
         return count
 
+    @property
+    def _added_count(self) -> int:
+        return sum(len(qs) for qs in self.added.values())
+
     def recheck(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
         """Re-judge the feasible candidates of the history at newly added configurations (their simulations
         stand); returns how many stay feasible."""
@@ -251,8 +256,11 @@ class Problem:
                     c, feasible=False, violation=violation, objective=1.0 + 100.0 * violation, reason=reason,
                     spectral_radius=max(radius, c.spectral_radius or 0.0),
                 )  # fmt: skip
+                self._judged.pop(index, None)  # its violation sums the new configurations only
             else:
                 kept += 1
+                if self._judged.get(index) is not None:  # it passed everywhere before and passes there too
+                    self._judged[index] = self._added_count
         return kept
 
     def least_violating(self, count: int = 8) -> Candidate:
@@ -262,8 +270,9 @@ class Problem:
         order = sorted(range(len(self.history)), key=lambda i: self.history[i].violation)[:count]
         for index in order:
             c = self.history[index]
-            if c.feasible:
-                continue
+            if c.feasible or self._judged.get(index) == self._added_count:
+                continue  # feasible, or judged at every check configuration since the last were added
+            self._judged[index] = self._added_count
             violation, radius, reason = self.constraints(c.gains)
             if c.summary:  # it was simulated, and the run failed: it stays that far from passing
                 violation += 1e-3
@@ -298,6 +307,7 @@ class Problem:
     def evaluate(self, x: np.ndarray) -> Candidate:
         """Score a point of the search (:meth:`score`) and keep it in the history."""
         candidate = self.score(x)
+        self._judged[len(self.history)] = self._added_count  # judged at every check configuration there is
         self.history.append(candidate)
         return candidate
 
