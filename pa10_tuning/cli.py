@@ -585,7 +585,7 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
 
     with executor_for(args.workers, args.scheduler) as executor:
         print(f"tracking synthesis of case {args.case} on {describe_executor(executor)}", flush=True)
-        result = synthesize_tracking(robot, bounds, task, options, progress=print, executor=executor)
+        result = synthesize_tracking(robot, bounds, task, options, progress=print, executor=executor, bar=True)
     print(format_tracking(result))
     written = []
     if result.recommended is not None:

@@ -358,7 +358,8 @@ def _tracking(
     documents = {}
     report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
     cases = ("A", "B")
-    results = synthesize_cases(robot, bounds, task, [_tracking_options(options, c) for c in cases], executor, report)
+    results = synthesize_cases(robot, bounds, task, [_tracking_options(options, c) for c in cases], executor, report,
+                               bar=options.progress)  # fmt: skip
     for case, result in zip(cases, results, strict=True):
         document = result.to_json()
         if result.recommended is not None:

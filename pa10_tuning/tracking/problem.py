@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -156,6 +156,7 @@ class Problem:
         self._added_keys: dict[str, set[bytes]] = {name: set() for name in self.arms}
         self.history: list[Candidate] = []
         self._judged: dict[int, int] = {}  # candidate index -> configurations added when it was judged at all of them
+        self.on_candidate: Callable[[int], None] | None = None  # told the number of candidates after each one
 
     # --- parameters -> gains ---------------------------------------------------------------------------------
 
@@ -309,6 +310,8 @@ class Problem:
         candidate = self.score(x)
         self._judged[len(self.history)] = self._added_count  # judged at every check configuration there is
         self.history.append(candidate)
+        if self.on_candidate is not None:
+            self.on_candidate(len(self.history))
         return candidate
 
     def score(self, x: np.ndarray) -> Candidate:

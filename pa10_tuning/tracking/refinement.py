@@ -13,6 +13,7 @@ import numpy as np
 
 from ..certificates import linear
 from ..gains import GainSet
+from ..wording import plural
 from .options import TrackingOptions
 from .problem import Candidate, Problem
 
@@ -97,7 +98,8 @@ def _refine_and_verify(
             if progress:
                 elapsed = time.perf_counter() - started
                 progress(f"case {options.case}, round {round_index + 1}: nothing passes; searched again from the "
-                         f"least violating candidate (violation {least.violation:.3g}; {elapsed:.0f} s)")  # fmt: skip
+                         f"least violating candidate (violation {least.violation:.3g}; {elapsed:.0f} s since the "
+                         "search began)")  # fmt: skip
             continue
         blind_violation = math.inf
         index = feasible[0]
@@ -121,9 +123,11 @@ def _refine_and_verify(
             if progress:
                 progress(f"case {options.case}, round {round_index + 1}: the best candidate "
                          f"({best.rms_position_mm:.3g} mm) falls short at "
-                         + ", ".join(f"{len(qs)} configurations on the {name} arm" for name, qs in found.items())
-                         + f"; {added} configurations added, {kept} candidates still pass "
-                         f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
+                         + ", ".join(f"{plural(len(qs), 'configuration')} on the {name} arm"
+                                     for name, qs in found.items())
+                         + f"; {plural(added, 'configuration')} added, {plural(kept, 'candidate')} still "
+                         f"{'passes' if kept == 1 else 'pass'} ({time.perf_counter() - started:.0f} s since the "
+                         "search began)")  # fmt: skip
             if round_index < options.refinement_rounds:
                 still = ranked()
                 if still:
@@ -144,7 +148,7 @@ def _refine_and_verify(
         if progress:
             progress(f"case {options.case}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
                      f" passes every screen on every arm; {'not certified' if failed else 'CERTIFIED on every arm'} "
-                     f"({time.perf_counter() - started:.0f} s)")  # fmt: skip
+                     f"({time.perf_counter() - started:.0f} s since the search began)")  # fmt: skip
         if not failed:
             return _Outcome(problem, best, index, verdicts, refinement)
         if fallback is None:

@@ -24,6 +24,7 @@ from ..cluster import InProcess
 from ..errors import InputError
 from ..robot import Robot
 from ..task import Task
+from ..wording import plural
 from .options import TrackingOptions
 from .problem import Candidate, Problem, SimulationMemo, pareto_front
 from .refinement import _refine_and_verify, _search
@@ -85,16 +86,49 @@ def payloads_of(options: TrackingOptions) -> list[float]:
     return [0.0]
 
 
+class GivenUp(Exception):
+    """A piece stops at its next candidate: the client cancelled it (an earlier payload settled its case); a
+    running Dask task is not stopped by a cancel alone."""
+
+
+#: The Dask event topic of the pieces' progress (:func:`search_payload` on a worker, :func:`synthesize_cases` here).
+TOPIC = "pa10-tuning-tracking"
+
+
+def budget_of(options: TrackingOptions) -> int:
+    """The most candidates one piece can evaluate: the first search and every round's search (twice the round's
+    budget when it starts where nothing passes)."""
+    return options.evaluations + options.refinement_rounds * 2 * options.refinement_budget
+
+
 def search_payload(
     robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions,
     progress: Callable[[str], None] | None = None, memo: SimulationMemo | None = None,
+    on_candidate: Callable[[int], None] | None = None, events: bool = False,
 ) -> PayloadSearch:  # fmt: skip
     """The simplex search and the constraint generation of one payload (``options.payload_kg``), and what the result
-    needs of its problem: the candidates' uniform margins, the chapter's point, the evidence (one piece of work)."""
+    needs of its problem: the candidates' uniform margins, the chapter's point, the evidence (one piece of work).
+    ``progress`` gets its lines and ``on_candidate`` its candidate count as they come; with ``events`` (on a Dask
+    worker) both go to the worker's event log under :data:`TOPIC` instead, for the client to show."""
     from scipy.optimize import minimize
 
     started = time.perf_counter()
     log: list[str] = []
+    piece = (options.case, options.payload_kg)
+    if events:
+        from distributed import get_worker
+
+        worker = get_worker()
+        key = worker.get_current_task()
+
+        def on_worker(count: int) -> None:
+            task = worker.state.tasks.get(key)
+            if task is None or task.state in ("cancelled", "released", "forgotten"):
+                raise GivenUp(f"case {piece[0]}, payload {piece[1]:g} kg: given up by the client")
+            worker.log_event(TOPIC, {"piece": piece, "candidates": count})
+
+        progress = lambda line: worker.log_event(TOPIC, {"piece": piece, "line": line})  # noqa: E731
+        on_candidate = on_worker
 
     def say(line: str) -> None:
         log.append(line)
@@ -104,9 +138,10 @@ def search_payload(
     memo = memo if memo is not None else SimulationMemo()
     runs_before = memo.runs
     problem = Problem(robot, bounds, task, options, memo)
+    problem.on_candidate = on_candidate
     payload = options.payload_kg
     _search(problem, minimize, problem.start(), 0.5, options.evaluations, xatol=0.02)
-    say(f"case {options.case}, payload {payload:g} kg: {len(problem.history)} candidates evaluated in "
+    say(f"case {options.case}, payload {payload:g} kg: {plural(len(problem.history), 'candidate')} evaluated in "
         f"{time.perf_counter() - started:.0f} s")  # fmt: skip
     feasible = any(c.feasible for c in problem.history)
     recommended, index, verdicts, refinement, limit = None, None, None, [], ""
@@ -188,14 +223,87 @@ def decide(options: TrackingOptions, searches: Sequence[PayloadSearch], seconds:
     )  # fmt: skip
 
 
+class _Progress:
+    """The pieces' progress lines, as they come, and a bar over their candidates (on a terminal only: tqdm hides it
+    elsewhere), its total the most candidates the pieces started can still evaluate, so that its estimate of the
+    time left is an upper one."""
+
+    def __init__(self, progress: Callable[[str], None] | None, bar: bool) -> None:
+        from threading import Lock
+
+        self.progress, self.lock = progress, Lock()
+        self.counts: dict[tuple[str, float], int] = {}
+        self.budgets: dict[tuple[str, float], int] = {}
+        self.dropped: set[tuple[str, float]] = set()  # pieces given up: their late lines are not shown
+        self.bar: Any = None
+        if bar:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=0, unit="candidate", desc="tracking (at most)", disable=None, leave=False)
+
+    def line(self, text: str) -> None:
+        if self.progress is None:
+            return
+        with self.lock:
+            if self.bar is not None and not self.bar.disable:
+                self.bar.clear()
+            self.progress(text)
+            if self.bar is not None and not self.bar.disable:
+                self.bar.refresh()
+
+    def started(self, piece: tuple[str, float], budget: int) -> None:
+        with self.lock:
+            self.budgets[piece], self.counts[piece] = budget, 0
+            self._draw()
+
+    def candidates(self, piece: tuple[str, float], count: int) -> None:
+        with self.lock:
+            self.counts[piece] = max(count, self.counts.get(piece, 0))
+            self._draw()
+
+    def finished(self, piece: tuple[str, float], count: int | None) -> None:
+        """A piece done (``count``: its candidates) or cancelled (None: its budget is dropped)."""
+        with self.lock:
+            if count is None:
+                self.dropped.add(piece)
+                self.budgets.pop(piece, None)
+                self.counts.pop(piece, None)
+            else:
+                self.budgets[piece] = self.counts[piece] = count
+            self._draw()
+
+    def event(self, event: tuple[float, dict[str, Any]]) -> None:
+        """A worker's event (:data:`TOPIC`): a line or a candidate count."""
+        message = event[1]
+        piece = tuple(message["piece"])
+        if piece in self.dropped:
+            return
+        if "line" in message:
+            self.line(message["line"])
+        elif "candidates" in message:
+            self.candidates(piece, int(message["candidates"]))  # type: ignore[arg-type]
+
+    def _draw(self) -> None:
+        if self.bar is None:
+            return
+        self.bar.total = sum(self.budgets.values())
+        self.bar.n = sum(self.counts.values())
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def synthesize_cases(
     robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[str], None] | None = None, bar: bool = False,
 ) -> list[TrackingResult]:  # fmt: skip
     """The tracking synthesis of every case in ``cases``, their payloads' pieces on ``executor`` (default: here, one
     after the other). Pieces are started in the order (case 1, heaviest payload), (case 2, heaviest), (case 1, next
     payload), ..., as many at once as the executor has workers; a case's remaining pieces are cancelled once it is
-    settled. The results are the same for any number of workers (module docstring)."""
+    settled. The results are the same for any number of workers (module docstring). ``progress`` gets the pieces'
+    lines as they come, and ``bar`` draws a bar over their candidates on a terminal."""
     for options in cases:
         if robot.n_joints != 7:
             raise InputError("robot", robot.name, "a 7-axis arm: tracking is scored on the emulated PA10 cabinet")
@@ -210,34 +318,17 @@ def synthesize_cases(
     order = [(c, p) for p in range(max(len(p) for p in payloads)) for c in range(len(cases)) if p < len(payloads[c])]
     running: dict[Any, tuple[int, int]] = {}
     finished: list[float] = [0.0] * len(cases)
-
-    def pending() -> list[tuple[int, int]]:
-        return [(c, p) for c, p in order if found[c][p] is None and (c, p) not in running.values()
-                and not settled(found[c], len(payloads[c]))]  # fmt: skip
-
-    while True:
-        for c, p in pending()[: max(0, executor.workers - len(running))]:
-            options = dataclasses.replace(cases[c], payload_kg=payloads[c][p])
-            if here:
-                handle = executor.submit(search_payload, robot, bounds, task, options, progress, memos[c])
-            else:
-                handle = executor.submit(search_payload, robot, bounds, task, options)
-            running[handle] = (c, p)
-        if not running:
-            break
-        for handle in executor.wait_any(list(running)):
-            c, p = running.pop(handle)
-            search = executor.gather([handle])[0]
-            found[c][p] = search
-            if progress and not here:
-                for line in search.log:
-                    progress(line)
-            if settled(found[c], len(payloads[c])):
-                finished[c] = time.perf_counter() - started
-                late = [h for h, (case, _) in running.items() if case == c]
-                executor.cancel(late)
-                for h in late:
-                    running.pop(h)
+    shown = _Progress(progress, bar)
+    client = getattr(executor, "client", None)
+    if client is not None:
+        client.subscribe_topic(TOPIC, shown.event)
+    try:
+        _run_pieces(robot, bounds, task, cases, executor, here, payloads, found, memos, order, running, finished,
+                    started, shown)  # fmt: skip
+    finally:
+        if client is not None:
+            client.unsubscribe_topic(TOPIC)
+        shown.close()
     results = []
     for c, options in enumerate(cases):
         searches = []
@@ -251,10 +342,53 @@ def synthesize_cases(
     return results
 
 
+def _run_pieces(
+    robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any, here: bool,
+    payloads: list[list[float]], found: list[list[PayloadSearch | None]], memos: list[SimulationMemo],
+    order: list[tuple[int, int]], running: dict[Any, tuple[int, int]], finished: list[float], started: float,
+    shown: _Progress,
+) -> None:  # fmt: skip
+    """Start, gather and cancel the pieces (:func:`synthesize_cases`), filling ``found`` and ``finished``."""
+
+    def pending() -> list[tuple[int, int]]:
+        return [(c, p) for c, p in order if found[c][p] is None and (c, p) not in running.values()
+                and not settled(found[c], len(payloads[c]))]  # fmt: skip
+
+    while True:
+        for c, p in pending()[: max(0, executor.workers - len(running))]:
+            options = dataclasses.replace(cases[c], payload_kg=payloads[c][p])
+            piece = (options.case, options.payload_kg)
+            shown.started(piece, budget_of(options))
+            if here:
+                handle = executor.submit(search_payload, robot, bounds, task, options, shown.line, memos[c],
+                                         lambda count, piece=piece: shown.candidates(piece, count))  # fmt: skip
+            else:
+                handle = executor.submit(search_payload, robot, bounds, task, options, None, None, None, True)
+            running[handle] = (c, p)
+        if not running:
+            break
+        for handle in executor.wait_any(list(running)):
+            c, p = running.pop(handle)
+            search = executor.gather([handle])[0]
+            found[c][p] = search
+            shown.finished((search.options.case, search.payload_kg), len(search.candidates))
+            if settled(found[c], len(payloads[c])):
+                finished[c] = time.perf_counter() - started
+                late = [h for h, (case, _) in running.items() if case == c]
+                executor.cancel(late)
+                for h in late:
+                    _, q = running.pop(h)
+                    shown.finished((cases[c].case, payloads[c][q]), None)
+                    by = next(i for i, f in enumerate(found[c]) if f is not None and f.settles)
+                    shown.line(f"case {cases[c].case}: settled with the {payloads[c][by]:g} kg payload; the "
+                               f"{payloads[c][q]:g} kg search started beside it is given up")  # fmt: skip
+
+
 def synthesize_tracking(
     robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions | None = None,
-    progress: Callable[[str], None] | None = None, executor: Any = None,
+    progress: Callable[[str], None] | None = None, executor: Any = None, bar: bool = False,
 ) -> TrackingResult:  # fmt: skip
     """Choose the gains that track the task best under the frozen-configuration certificate (the package's
-    docstring), the payloads' pieces on ``executor`` (default: here)."""
-    return synthesize_cases(robot, bounds, task, [options or TrackingOptions()], executor, progress)[0]
+    docstring), the payloads' pieces on ``executor`` (default: here); ``bar``: a bar over the candidates on a
+    terminal."""
+    return synthesize_cases(robot, bounds, task, [options or TrackingOptions()], executor, progress, bar)[0]
