@@ -455,8 +455,8 @@ def run_campaign(
     if done:
         counts.failures = int(np.sum(~read_table(folder)["success"].astype(bool)))
     bar = tqdm(
-        total=inputs.spec.runs, initial=counts.runs, unit="run", desc=f"campaign {inputs.gains.name} (case {inputs.spec.case})",
-        disable=None if progress else True,
+        total=inputs.spec.runs, initial=counts.runs, unit="run",
+        desc=f"campaign {inputs.gains.name} (case {inputs.spec.case})", disable=None if progress else True,
     )  # fmt: skip
     if todo:
         _warm_compiled_engine(inputs)
