@@ -37,13 +37,20 @@ def _fingerprint(result):
 
 
 @pytest.mark.slow
-def test_one_worker_and_two_give_the_same_sets(pa10, bounds):
+def test_one_worker_and_two_on_a_scheduler_address_give_the_same_sets(pa10, bounds):
+    from pa10_tuning.cluster import local_cluster
+
     task = load_task("paper_line")
     cases = [_small("A"), _small("B")]
     alone = synthesize_cases(pa10, bounds, task, cases, InProcess())
     assert any(r.limits for r in alone)  # a payload fallback: the lighter payloads' pieces ran side by side
-    with Cluster(workers=2) as cluster:
-        side_by_side = synthesize_cases(pa10, bounds, task, cases, cluster)
+    existing = local_cluster(2)  # a cluster started elsewhere, reached by its scheduler's address
+    try:
+        with Cluster(scheduler=existing.scheduler_address) as cluster:
+            assert cluster.workers == 2
+            side_by_side = synthesize_cases(pa10, bounds, task, cases, cluster)
+    finally:
+        existing.close()
     assert [_fingerprint(r) for r in alone] == [_fingerprint(r) for r in side_by_side]
     for a, b in zip(alone, side_by_side, strict=True):
         if a.recommended is not None:
