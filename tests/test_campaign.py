@@ -1,5 +1,8 @@
 """Monte Carlo campaigns: determinism across worker counts, a scheduler address, resume after kill -9,
-bad input refused before any work, the summary's statistics, and re-running one row."""
+bad input refused before any work, the summary's statistics, and re-running one row.
+
+The multi-worker campaigns (one and two Dask workers, an existing scheduler) and the kill -9 resume are marked
+``e2e``: deselected by default, run by ``.ci/run`` after the README's command."""
 
 from __future__ import annotations
 
@@ -70,6 +73,7 @@ def test_table_has_one_row_per_run_with_parameters_and_results(serial_table):
     assert len(set(serial_table["payload_mass_kg"])) == RUNS  # every run drew its own perturbation
 
 
+@pytest.mark.e2e
 def test_same_table_with_one_or_two_dask_workers(inputs, serial_table, tmp_path):
     for workers in (1, 2):
         folder = tmp_path / f"w{workers}"
@@ -78,6 +82,7 @@ def test_same_table_with_one_or_two_dask_workers(inputs, serial_table, tmp_path)
         assert_same_table(read_table(folder), serial_table)
 
 
+@pytest.mark.e2e
 def test_an_existing_scheduler_runs_the_same_code(inputs, serial_table, tmp_path):
     from dask.distributed import LocalCluster
 
@@ -94,6 +99,7 @@ def _campaign_command(out: Path, *extra: str) -> list[str]:
     ]  # fmt: skip
 
 
+@pytest.mark.e2e
 def test_resume_after_kill_9_finishes_without_redoing_chunks(serial_table, tmp_path):
     out = tmp_path / "killed"
     process = subprocess.Popen(

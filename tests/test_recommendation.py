@@ -1,7 +1,7 @@
 """Which gains to load (issue 19), on small hand-made results: the rule, not a run's numbers.
 
 Each case builds the sections of ``results.json`` that :func:`~pa10_tuning.recommendation.recommend` reads, with
-the shapes ``pa10-tune run`` writes (the end-to-end check on a real run is in ``test_report.py``).
+the shapes ``pa10-tune run`` writes (the end-to-end check on a real run is in ``test_report_e2e.py``).
 """
 
 from __future__ import annotations
