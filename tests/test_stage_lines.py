@@ -15,7 +15,7 @@ from conftest import panda_urdf
 REPOSITORY = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.slow
+@pytest.mark.e2e
 def test_stage_lines_reach_a_pipe_while_the_run_goes_on(tmp_path):
     command = [sys.executable, "-m", "pa10_tuning.cli", "run", "--robot", str(panda_urdf()), "--tip-frame",
                "panda_hand_tcp", "--samples", "2000", "--runs", "0", "--workers", "1", "--out", str(tmp_path / "run")]  # fmt: skip

@@ -36,7 +36,7 @@ def _fingerprint(result):
     )  # fmt: skip
 
 
-@pytest.mark.slow
+@pytest.mark.e2e
 def test_one_worker_and_two_on_a_scheduler_address_give_the_same_sets(pa10, bounds):
     from pa10_tuning.cluster import local_cluster
 
@@ -87,7 +87,7 @@ def test_a_candidate_simulated_once_is_not_simulated_again(pa10, bounds):
     assert memo.runs == 2
 
 
-@pytest.mark.slow
+@pytest.mark.e2e
 def test_verify_on_every_arm_gives_the_same_verdicts_on_one_worker_and_two(tmp_path, capsys):
     import json
 
