@@ -71,6 +71,8 @@ def test_a_case_is_settled_by_the_first_payload_that_settles_it_in_order():
     assert settled([heavy, _piece(1.0, False), _piece(0.0, False)], 3)  # every payload tried
     result = decide(_small("B"), [heavy, half], 1.0)
     assert result.options.payload_kg == 1.0 and result.limits == ("out of reach with 2 kg",)
+    document = result.to_json()
+    assert document["payload_kg"] == 1.0 and document["out_of_reach"] == ["out of reach with 2 kg"]
 
 
 def test_a_candidate_simulated_once_is_not_simulated_again(pa10, bounds):

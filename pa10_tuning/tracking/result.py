@@ -60,7 +60,7 @@ class TrackingResult:
         return {name: c.verdict() for name, c in self.verdicts.certificates.items() if name != "nominal"}
 
     def to_json(self) -> dict[str, Any]:
-        from .fileio import jsonable
+        from ..fileio import jsonable
 
         certificate = self.certificate
         return jsonable(  # type: ignore[no-any-return]
