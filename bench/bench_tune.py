@@ -73,11 +73,14 @@ def tracking(robot, bounds, task, seed: int, workers: int | None) -> None:
                 random_best, problem.evaluate(start + rng.uniform(-math.log(4), math.log(4), start.size)).objective
             )
         baseline_s = time.perf_counter() - started
-        score = lambda v: f"{1e3 * v:.4g} mm" if v < 0.5 else "no feasible candidate"  # noqa: E731
+        # the objective RMS(p̃) + w RMS(φ̃) [m]; an infeasible candidate scores 0.5 or more
+        score = lambda v: f"objective {1e3 * v:.4g} mm" if v < 0.5 else "no feasible candidate"  # noqa: E731
         verdict = "certified on every arm" if result.certified else "not certified"
         print(
             f"tracking synthesis, case {case} ({result.evaluations} candidates, payload "
-            f"{result.options.payload_kg:g} kg, on {where}): {toolkit_s:8.1f} s, recommended {score(best)} ({verdict})"
+            f"{result.options.payload_kg:g} kg, on {where}): {toolkit_s:8.1f} s, recommended "
+            f"{score(best)}, RMS(p̃) {result.recommended.rms_position_mm if result.recommended else math.nan:.4g} mm "
+            f"({verdict})"
         )
         print(f"bare random search, same box and checks, as many: {baseline_s:8.1f} s, best {score(random_best)}")
         print(
