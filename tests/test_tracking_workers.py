@@ -115,3 +115,25 @@ def test_verify_on_every_arm_gives_the_same_verdicts_on_one_worker_and_two(tmp_p
         for key in ("certified", "spectral_radius", "margins"):
             assert certificate[key] == other[key], (name, key)
     assert "on every arm" in text
+
+
+@pytest.mark.e2e
+def test_cli_tune_tracking_on_two_workers_writes_the_set_and_refuses_zero_workers(tmp_path, capsys):
+    from pa10_tuning.cli import main
+
+    bounds = tmp_path / "bounds.json"
+    assert main(["bounds", "--samples", "600", "--workers", "1", "--out", str(bounds)]) == 0
+    base = ["tune", "--bounds", str(bounds), "--task", "paper_line", "--objective", "tracking", "--case", "B",
+            "--evaluations", "5", "--refinement-rounds", "0", "--out-dir", str(tmp_path / "gains")]  # fmt: skip
+    assert main([*base, "--workers", "0"]) == 2
+    assert "workers" in capsys.readouterr().err
+    assert not (tmp_path / "gains").exists()
+    code = main([*base, "--workers", "2", "--json", str(tmp_path / "tune.json")])
+    out = capsys.readouterr().out
+    assert "tracking synthesis of case B on 2 Dask workers on a local cluster" in out
+    assert "case B, payload 2 kg: 5 candidates evaluated" in out
+    if code == 0:
+        assert (tmp_path / "gains" / "gains.yaml").is_file()
+    else:  # nothing recommended: it says so and writes no gain file
+        assert code == 1 and not (tmp_path / "gains" / "gains.yaml").exists()
+    assert (tmp_path / "tune.json").is_file()
