@@ -42,7 +42,7 @@ from pa10_tuning.certificates import linear  # noqa: E402
 from pa10_tuning.gains import load_gains  # noqa: E402
 from pa10_tuning.robot import load_robot  # noqa: E402
 from pa10_tuning.task import load_task  # noqa: E402
-from pa10_tuning.tracking import perturbed_arms  # noqa: E402
+from pa10_tuning.tracking import every_arm  # noqa: E402
 
 
 class Clock:
@@ -73,7 +73,7 @@ def main() -> int:
     gains = dataclasses.replace(
         load_gains("paper_case_b"), K=np.diag([args.k_position] * 3 + [args.k_orientation] * 3), null_space_gain=2.5
     )
-    arms = {"nominal": robot} | perturbed_arms(robot, 2.0)
+    arms = every_arm(robot, 2.0)
     options = linear.VerifyOptions(case="B", configurations=args.configurations,
                                    task_configurations=args.task_configurations)  # fmt: skip
     counts = f"{args.configurations} + {args.task_configurations} configurations"

@@ -480,9 +480,9 @@ def _run_verify(args: argparse.Namespace) -> int:
         return 0 if certificate.certified else 1
     from .certificates.linear import verify_arms
     from .cluster import describe_executor, executor_for
-    from .tracking import perturbed_arms
+    from .tracking import every_arm
 
-    arms = {"nominal": robot} | perturbed_arms(robot)
+    arms = every_arm(robot)
     with executor_for(args.workers, args.scheduler) as executor:
         print(f"verifying on {len(arms)} arms on {describe_executor(executor)}", flush=True)
         verdicts = verify_arms(arms, gains, task, bounds.domain, options, executor=executor)

@@ -429,9 +429,9 @@ def _verify_chapter(
     """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)
     on every arm the recommended sets are verified on: ``{name: {"nominal": certificate JSON, "arms": verdicts}}``."""
     from .certificates.linear import PlantCache, VerifyOptions, verify_arms
-    from .tracking import perturbed_arms
+    from .tracking import every_arm
 
-    arms = {"nominal": robot} | perturbed_arms(robot)
+    arms = every_arm(robot)
     cache = PlantCache()
     table = {}
     for name, gains in chapter_sets.items():

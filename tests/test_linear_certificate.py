@@ -129,15 +129,7 @@ def test_eigenvalues_match_a_finite_difference_linearisation_of_the_simulator(pa
         step = _frame_map(pa10, gains, case, q_star)
         rest = _equilibrium(pa10, gains, case, q_star)
         np.testing.assert_allclose(step(rest), rest, atol=1e-9)  # it is an equilibrium of the simulator
-        size = rest.size
-        scales = np.maximum(np.abs(rest), 1.0)
-        jacobian = np.empty((size, size))
-        for j in range(size):
-            h = 1e-5 * scales[j]
-            plus, minus = rest.copy(), rest.copy()
-            plus[j] += h
-            minus[j] -= h
-            jacobian[:, j] = (step(plus) - step(minus)) / (2 * h)
+        jacobian = _central_differences(step, rest)
         model = linear.frozen_loop(pa10, gains, line_task, q_star, options).A
         assert np.max(np.abs(jacobian - model)) <= 1e-9 * np.max(np.abs(model))
         expected = np.linalg.eigvals(jacobian)

@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import panda_urdf
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -18,7 +17,8 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 @pytest.mark.e2e
 def test_stage_lines_reach_a_pipe_while_the_run_goes_on(tmp_path):
     command = [sys.executable, "-m", "pa10_tuning.cli", "run", "--robot", str(panda_urdf()), "--tip-frame",
-               "panda_hand_tcp", "--samples", "2000", "--runs", "0", "--workers", "1", "--out", str(tmp_path / "run")]  # fmt: skip
+               "panda_hand_tcp", "--samples", "2000", "--runs", "0", "--workers", "1",
+               "--out", str(tmp_path / "run")]  # fmt: skip
     started = time.perf_counter()
     process = subprocess.Popen(command, cwd=REPOSITORY, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert process.stdout is not None

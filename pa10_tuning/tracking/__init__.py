@@ -49,7 +49,7 @@ chapter's set of the same case on it.
 """
 
 from .options import Case, TrackingOptions
-from .problem import Candidate, Problem, pareto_front, perturbed_arms
+from .problem import Candidate, Problem, every_arm, pareto_front, perturbed_arms
 from .refinement import _short_of
 from .result import TrackingResult, binding_margins, format_tracking, refinement_text, why_not_better
 from .synthesis import synthesize_tracking
@@ -62,6 +62,7 @@ __all__ = [
     "TrackingResult",
     "_short_of",
     "binding_margins",
+    "every_arm",
     "format_tracking",
     "pareto_front",
     "perturbed_arms",

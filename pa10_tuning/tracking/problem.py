@@ -79,6 +79,12 @@ def perturbed_arms(robot: Robot, payload_kg: float = 2.0) -> dict[str, Robot]:
     return arms
 
 
+def every_arm(robot: Robot, payload_kg: float = 2.0) -> dict[str, Robot]:
+    """The arms "certified on every arm" covers: the model's, named ``nominal`` and first, then
+    :func:`perturbed_arms`."""
+    return {"nominal": robot} | perturbed_arms(robot, payload_kg)
+
+
 class SimulationMemo:
     """The simulated runs' summaries of the gain sets already simulated, by gains: the same gains on the same arm,
     task, case and engine give the same run, so a candidate evaluated again (by the simplex, in a later round or in
@@ -149,7 +155,7 @@ class Problem:
             robot, self.template, task, bounds.domain, options.verify_configurations, options.verify_path_count,
             options.seed, self.arm,
         )  # fmt: skip
-        self.arms = {"nominal": robot} | (perturbed_arms(robot, options.payload_kg) if options.robust else {})
+        self.arms = every_arm(robot, options.payload_kg) if options.robust else {"nominal": robot}
         self.cache = linear.PlantCache()  # frozen plants of every arm, shared by candidates, rounds and checks
         self.hints = linear.LyapunovHints()  # Lyapunov matrices found, tried before any program
         self.added: dict[str, list[np.ndarray]] = {name: [] for name in self.arms}

@@ -310,21 +310,12 @@ def synthesize_cases(
         if not isinstance(options, TrackingOptions):
             raise InputError("options", options, "TrackingOptions")
     executor = executor if executor is not None else InProcess()
-    here = isinstance(executor, InProcess)
-    started = time.perf_counter()
-    payloads = [payloads_of(options) for options in cases]
-    found: list[list[PayloadSearch | None]] = [[None] * len(p) for p in payloads]
-    memos = [SimulationMemo() for _ in cases]  # shared by a case's pieces when they run here
-    order = [(c, p) for p in range(max(len(p) for p in payloads)) for c in range(len(cases)) if p < len(payloads[c])]
-    running: dict[Any, tuple[int, int]] = {}
-    finished: list[float] = [0.0] * len(cases)
     shown = _Progress(progress, bar)
     client = getattr(executor, "client", None)
     if client is not None:
         client.subscribe_topic(TOPIC, shown.event)
     try:
-        _run_pieces(robot, bounds, task, cases, executor, here, payloads, found, memos, order, running, finished,
-                    started, shown)  # fmt: skip
+        found, finished = _run_pieces(robot, bounds, task, cases, executor, shown)
     finally:
         if client is not None:
             client.unsubscribe_topic(TOPIC)
@@ -343,12 +334,18 @@ def synthesize_cases(
 
 
 def _run_pieces(
-    robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any, here: bool,
-    payloads: list[list[float]], found: list[list[PayloadSearch | None]], memos: list[SimulationMemo],
-    order: list[tuple[int, int]], running: dict[Any, tuple[int, int]], finished: list[float], started: float,
-    shown: _Progress,
-) -> None:  # fmt: skip
-    """Start, gather and cancel the pieces (:func:`synthesize_cases`), filling ``found`` and ``finished``."""
+    robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any, shown: _Progress
+) -> tuple[list[list[PayloadSearch | None]], list[float]]:
+    """Start, gather and cancel the pieces (:func:`synthesize_cases`): per case, its payloads' pieces in payload
+    order (None: not run) and when the case was settled [s]."""
+    here = isinstance(executor, InProcess)
+    started = time.perf_counter()
+    payloads = [payloads_of(options) for options in cases]
+    found: list[list[PayloadSearch | None]] = [[None] * len(p) for p in payloads]
+    memos = [SimulationMemo() for _ in cases]  # shared by a case's pieces when they run here
+    order = [(c, p) for p in range(max(len(p) for p in payloads)) for c in range(len(cases)) if p < len(payloads[c])]
+    running: dict[Any, tuple[int, int]] = {}
+    finished: list[float] = [0.0] * len(cases)
 
     def pending() -> list[tuple[int, int]]:
         return [(c, p) for c, p in order if found[c][p] is None and (c, p) not in running.values()
@@ -382,6 +379,7 @@ def _run_pieces(
                     by = next(i for i, f in enumerate(found[c]) if f is not None and f.settles)
                     shown.line(f"case {cases[c].case}: settled with the {payloads[c][by]:g} kg payload; the "
                                f"{payloads[c][q]:g} kg search started beside it is given up")  # fmt: skip
+    return found, finished
 
 
 def synthesize_tracking(

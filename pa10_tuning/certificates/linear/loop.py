@@ -34,13 +34,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...gains import GainSet
-from .plant import FrozenPlant
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.ascontiguousarray(array)
-    array.setflags(write=False)
-    return array
+from .plant import FrozenPlant, readonly
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,10 +175,10 @@ def _velocity_modes(
     A[:, : 4 * n, : 4 * n] = stack.transition
     A[:, : 4 * n, 4 * n :] = stack.frame_input
     A[:, 4 * n :, :n] = L
-    A = _readonly(A)
+    A = readonly(A)
     command = np.zeros((size, n))
     command[4 * n :] = np.eye(n)
-    command = _readonly(command)
+    command = readonly(command)
     blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "integrator": slice(2 * n, 3 * n),
               "torque": slice(3 * n, 4 * n), "command": slice(4 * n, 5 * n)}  # fmt: skip
     ramp = stack.ramp_input if stack.ramp_input is not None else np.zeros_like(stack.frame_input)
@@ -195,8 +189,8 @@ def _velocity_modes(
     torque[:, : 4 * n] = stack.disturbance_input
     task_error = np.zeros((count, m, size))
     task_error[:, :, :n] = -stack.jacobian
-    acceleration, torque, task_error = _readonly(acceleration), _readonly(torque), _readonly(task_error)
-    null_part, gain_part = _readonly(null_part), _readonly(gain_part)
+    acceleration, torque, task_error = readonly(acceleration), readonly(torque), readonly(task_error)
+    null_part, gain_part = readonly(null_part), readonly(gain_part)
     loops = []
     for k, plant in enumerate(plants):
         A_k = A[k]  # one view: the loop and its breaking point share it (and so their eigen-decomposition)
@@ -255,25 +249,25 @@ def _torque_modes(
     else:
         hold = lead = np.broadcast_to(np.eye(size), (count, size, size))
         A = update
-    A = _readonly(A)
+    A = readonly(A)
     # the velocity command: v enters the frame that updates it (r through K_p, ξ through T, and the held copy)
     enters = np.zeros((size, n))
     enters[r] = Kp
     enters[xi] = T * eye
     if frames > 1:
         enters[held] = eye
-    velocity_in = _readonly(lead @ enters) if frames > 1 else _readonly(np.broadcast_to(enters, (count, size, n)))
-    rmrc = _readonly(rmrc)
+    velocity_in = readonly(lead @ enters) if frames > 1 else readonly(np.broadcast_to(enters, (count, size, n)))
+    rmrc = readonly(rmrc)
     if frames == 1:
         torque_in = np.zeros((size, n))
         torque_in[r] = eye
-        torque_in = _readonly(torque_in)
+        torque_in = readonly(torque_in)
         inner = None
     else:  # the PI loop at its frame with the RMRC's output held (zero as a deviation): the outer loop open
-        inner = _readonly(frame(np.zeros((count, n, 5 * n)), 5 * n))
+        inner = readonly(frame(np.zeros((count, n, 5 * n)), 5 * n))
         torque_in = np.zeros((5 * n, n))
         torque_in[r] = eye
-        torque_in = _readonly(torque_in)
+        torque_in = readonly(torque_in)
     blocks = {"q": slice(0, n), "qdot": slice(n, 2 * n), "torque": slice(2 * n, 3 * n), "command": r, "xi": xi}
     if frames > 1:
         blocks["velocity"] = held
@@ -285,12 +279,12 @@ def _torque_modes(
         for _ in range(frames - 1):
             power = hold @ power
             per_period = per_period + power
-    acceleration = _readonly(per_period @ (stack.mass_matrix @ stack.pseudo_inverse))
-    per_period = _readonly(per_period)
+    acceleration = readonly(per_period @ (stack.mass_matrix @ stack.pseudo_inverse))
+    per_period = readonly(per_period)
     task_error = np.zeros((count, m, size))
     task_error[:, :, :n] = -stack.jacobian
-    task_error = _readonly(task_error)
-    null_part, gain_part = _readonly(null_part), _readonly(gain_part)
+    task_error = readonly(task_error)
+    null_part, gain_part = readonly(null_part), readonly(gain_part)
     loops = []
     for k, plant in enumerate(plants):
         A_k = A[k]  # one view: the loop and its breaking points share it (and so their eigen-decomposition)

@@ -46,6 +46,7 @@ from .frequency import (
     sensitivity,
 )
 from .loop import BreakingPoint, FrozenLoop
+from .plant import readonly
 from .scan import scan_point
 
 #: Poles per configuration around which the frequency grid of the loop-at-a-time margins is refined.
@@ -54,12 +55,6 @@ REFINED_POLES = 10
 DISK_BASE, DISK_POLES = 60, 8
 #: A confirmed margin's eigenvalue lies within this of e^{jω}, and no eigenvalue beyond 1 + this.
 CONFIRMATION_TOLERANCE = 1e-6
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.ascontiguousarray(array)
-    array.setflags(write=False)
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,7 +92,7 @@ class Margins:
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
 
     @property
     def count(self) -> int:

@@ -68,7 +68,8 @@ class PlantKey:
         )  # fmt: skip
 
 
-def _readonly(array: np.ndarray) -> np.ndarray:
+def readonly(array: np.ndarray) -> np.ndarray:
+    """``array`` made contiguous (copied only if it is not) and read-only, for the frozen objects of the package."""
     array = np.ascontiguousarray(array)
     array.setflags(write=False)
     return array
@@ -276,8 +277,8 @@ def build_plants(
         # against the moving reference it lags by −J† a (T + j dt) at tick j, which adds like u.
         ramp = frame_input * period + _ramp_lift(A_t, B_u, ticks, dt)
         torque_in = np.concatenate([Gamma_t, np.zeros((count, 2 * n, n))], axis=1)
-        A_t_ro, torque_in_ro = _readonly(A_t), _readonly(torque_in)
-        row = _readonly(np.broadcast_to(torque_row, (count, n, 4 * n)))
+        A_t_ro, torque_in_ro = readonly(A_t), readonly(torque_in)
+        row = readonly(np.broadcast_to(torque_row, (count, n, 4 * n)))
         drive_loops = [BreakingPoint("drive torque", A_t_ro[k], torque_in_ro[k], row[k], dt, marginal=True)
                        for k in range(count)]  # fmt: skip
         frame_period, frames = period, 1
@@ -295,9 +296,9 @@ def build_plants(
         B_d = np.concatenate([-Gamma_t, np.zeros((count, n, n))], axis=1)
         transition, frame_input = _lift(A_t, B_r, ticks)
         _, disturbance = _lift(A_t, B_d, ticks)
-    arrays = [_readonly(a) for a in (configurations, M, G, J, J_pinv, null_direction, transition, frame_input,
+    arrays = [readonly(a) for a in (configurations, M, G, J, J_pinv, null_direction, transition, frame_input,
                                      disturbance)]  # fmt: skip
-    ramps = _readonly(ramp) if ramp is not None else None
+    ramps = readonly(ramp) if ramp is not None else None
     plants = []
     for k in range(count):
         plants.append(FrozenPlant(
