@@ -178,9 +178,14 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--case", choices=("A", "B"), default="A", help="tracking: A torque mode, B velocity mode")
     tune.add_argument("--evaluations", type=int, default=60, help="tracking: candidates the simplex may try (60)")
     tune.add_argument(
-        "--refinement-rounds", type=int, default=4,
-        help="tracking: rounds of full verification on every arm, each adding the configurations where the best "
-        "candidate falls short and searching again with a third of --evaluations (4)",
+        "--refinement-rounds", type=int, default=12,
+        help="tracking: constraint-generation rounds, each screening the best candidate at every verification "
+        "configuration of every arm, adding the worst where it falls short and searching again with a third of "
+        "--evaluations (12)",
+    )  # fmt: skip
+    tune.add_argument(
+        "--refinement-configurations", type=int, default=16,
+        help="tracking: the most configurations a round adds to each arm's constraints (16)",
     )  # fmt: skip
     tune.add_argument(
         "--orientation-weight-m", type=float, default=0.1, help="tracking: w of RMS(p̃) + w RMS(φ̃) [m/rad]"
@@ -568,6 +573,7 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
         case=args.case, orientation_weight_m=args.orientation_weight_m,
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
         refinement_rounds=args.refinement_rounds,
+        refinement_configurations=args.refinement_configurations,
         null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
         controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
     )  # fmt: skip

@@ -71,8 +71,9 @@ class PipelineOptions:
         verify_configurations: Domain configurations of the frozen-configuration certificates (a fifth as many,
             at least 4, along the task's path; the default is ``pa10-tune verify``'s 500 + 100), on every arm.
         verify_lyapunov: Search their common Lyapunov functions (without, none certifies).
-        tracking_refinement_rounds: Constraint-generation rounds of each tracking synthesis (each verifies the best
-            candidate on four arms and searches again with a third of ``tracking_evaluations``).
+        tracking_refinement_rounds: Constraint-generation rounds of each tracking synthesis (each screens the best
+            candidate at every verification configuration of the four arms, adds the worst where it falls short, and
+            searches again with a third of ``tracking_evaluations``).
     """
 
     robot: str = "pa10_7ce"
@@ -91,7 +92,7 @@ class PipelineOptions:
     tracking_evaluations: int = 60
     verify_configurations: int = 500
     verify_lyapunov: bool = True
-    tracking_refinement_rounds: int = 4
+    tracking_refinement_rounds: int = 12
 
     def __post_init__(self) -> None:
         from .cluster import check_workers

@@ -24,6 +24,8 @@ from pa10_tuning.tracking import (
     synthesize_tracking,
     why_not_better,
 )
+from pa10_tuning.tracking.problem import Shortfall
+from pa10_tuning.tracking.refinement import _refine_and_verify
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +98,65 @@ def test_configurations_where_the_full_verification_finds_a_set_short_join_the_c
     assert violation_after > violation_before and "margins below the requirement on the nominal arm" in reason
     assert problem.recheck({"nominal": found}) == 0
     assert not problem.history[-1].feasible and problem.history[-1].rms_position_mm == 0.5  # its simulation stands
+
+
+def test_the_screen_at_every_configuration_finds_where_the_full_verification_finds_a_set_short(pa10, bounds):
+    """A round's screen (ρ and the exact margins at every configuration of the full verification) falls short at
+    exactly the configurations where the full verification does, and the search's violation is the sum of the
+    screen's per configuration."""
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", path_configurations=1, domain_configurations=1, robust=False,
+                              verify_configurations=40, verify_path_configurations=10)  # fmt: skip
+    problem = Problem(pa10, bounds, task, options)
+    gains = dataclasses.replace(problem.template, K=1.3 * load_gains("paper_case_b").K)
+    screen = problem.shortfalls(gains, everywhere=True)["nominal"]
+    check = linear.VerifyOptions(case="B", configurations=40, task_configurations=10, lyapunov=False, predict=False)
+    full = linear.verify_arms({"nominal": pa10}, gains, task, bounds.domain, check,
+                              configurations=problem.verify_set).certificates["nominal"]  # fmt: skip
+    expected = {np.round(q, 9).tobytes() for q in _short_of(full)}
+    assert expected and len(expected) < problem.verify_set.count  # short somewhere, not everywhere
+    assert {np.round(screen.configurations[i], 9).tobytes() for i in screen.short} == expected
+    assert all(screen.binding[i] for i in screen.short if not screen.unstable[i])  # each names what binds
+    only = {"nominal": list(problem.verify_set.all)}
+    assert problem.constraints(gains, only=only)[0] == pytest.approx(float(screen.violation.sum()), rel=1e-12)
+
+
+def test_a_round_adds_the_worst_configuration_of_each_binding_constraint_first():
+    q = np.arange(12.0).reshape(6, 2)
+    shortfall = Shortfall(
+        q, np.array([0.9, 1.02, 0.9, 0.9, 0.9, 0.8]), np.array([0.5, 0.0, 0.2, 0.7, 0.0, 0.1]),
+        ("vc, joint 1, gain", "", "vc, joint 2, phase", "vc, joint 1, gain", "", "vc, joint 2, phase"),
+        np.ones(6, dtype=bool),
+    )  # fmt: skip
+    assert shortfall.short.tolist() == [0, 1, 2, 3, 5]  # unstable (row 1) or short of the margins
+    # the unstable one (violation 12), then the worst of joint 1's gain (row 3) and of joint 2's phase (row 2)
+    picked = [int(x[0]) // 2 for x in shortfall.worst(3)]
+    assert picked == [1, 3, 2]
+    assert [int(x[0]) // 2 for x in shortfall.worst(4)] == [1, 3, 2, 0]  # then the next worst overall
+    assert len(shortfall.worst(10)) == 5  # never a configuration that passes
+    assert "unstable at 1 configuration" in shortfall.reasons(TrackingOptions().margins)[0]
+
+
+def test_a_round_joins_at_most_its_count_of_the_worst_configurations_to_the_checks(pa10, bounds):
+    """Constraint generation: the screen at every configuration finds the set short at many, the round joins the
+    worst few (``refinement_configurations``), records how many it found, and the candidate is then infeasible."""
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", path_configurations=1, domain_configurations=1, robust=False,
+                              verify_configurations=40, verify_path_configurations=10, refinement_rounds=0,
+                              refinement_configurations=3, verify_lyapunov=False)  # fmt: skip
+    problem = Problem(pa10, bounds, task, options)
+    gains = dataclasses.replace(problem.template, K=1.3 * load_gains("paper_case_b").K)
+    problem.history.append(Candidate({"K_position_per_s": 1.0, "K_orientation_per_s": 1.0}, gains, True, 0.0, 1e-3,
+                                     0.5, 1e-3))  # fmt: skip
+    screen = problem.shortfalls(gains, everywhere=True)["nominal"]
+    assert screen.short.size > 3
+    outcome = _refine_and_verify(problem, options, None, None, 0.0)  # type: ignore[arg-type]
+    entry = outcome.refinement[0]
+    assert entry["short_configurations"] == {"nominal": int(screen.short.size)}
+    assert entry["configurations_added"] == len(problem.added["nominal"]) == 3
+    worst = {np.round(q, 9).tobytes() for q in screen.worst(3)}
+    assert {np.round(q, 9).tobytes() for q in problem.added["nominal"]} == worst
+    assert not problem.history[0].feasible and outcome.recommended is None
 
 
 def test_the_evidence_names_the_tightest_loop_and_what_a_faster_set_breaks(pa10, bounds):

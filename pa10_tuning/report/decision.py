@@ -334,12 +334,30 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
     head: list[str | Num] = [f"Tracking synthesis, case {case}: ", num(results, f"{at}.evaluations"),
                              " candidates evaluated" if document["evaluations"] != 1 else " candidate evaluated"]  # fmt: skip
     if rounds:
-        head.append(f", {plural(len(rounds), 'round')} of full verification on every arm (constraint generation)")
+        head.append(f", {plural(len(rounds), 'round')} of constraint generation (the best candidate screened at every "
+                    "verification configuration of every arm)")
+        blind: list[int] = []  # consecutive rounds where nothing passed (their indices), said once
+
+        def say_blind() -> None:
+            if not blind:
+                return
+            first, last = rounds[blind[0]]["round"] + 1, rounds[blind[-1]]["round"] + 1
+            if first == last:
+                head.append(f"; round {first}: nothing passed the grown constraints; searched again from the least "
+                            "violating candidate")  # fmt: skip
+            else:
+                head.append(f"; rounds {first}–{last}: nothing passed the grown constraints; each searched again from "
+                            "the least violating candidate (its violation ")  # fmt: skip
+                head += [num(results, f"{at}.refinement.{blind[0]}.least_violation"), " in the first, ",
+                         num(results, f"{at}.refinement.{blind[-1]}.least_violation"), " in the last)"]  # fmt: skip
+            blind.clear()
+
         for i, entry in enumerate(rounds):
-            head.append(f"; round {entry['round'] + 1}: ")
             if entry.get("rms_position_mm") is None:
-                head.append("nothing passed the grown constraints; searched again from the least violating candidate")
+                blind.append(i)
                 continue
+            say_blind()
+            head.append(f"; round {entry['round'] + 1}: ")
             head += ["best ", num(results, f"{at}.refinement.{i}.rms_position_mm", "mm"), ", "]
             if entry.get("screens_passed"):
                 failed = ", ".join(entry.get("lyapunov_failed_on", []))
@@ -347,6 +365,7 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
                                                        else f"not certified on {failed}"))  # fmt: skip
             else:
                 head.append("short on the " + ", ".join(entry.get("short_on", {})) + " arms")
+        say_blind()
         head.append("." if rounds[-1].get("screens_passed") else " (the rounds stopped there).")
     else:
         head.append(".")

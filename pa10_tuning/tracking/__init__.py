@@ -19,7 +19,7 @@ an orientation error weighs as the position error it makes 10 cm from the flange
   path and across the domain, on the nominal arm and on the perturbed ones (all link masses and inertias
   ×0.8 and ×1.2, and a 2 kg payload at the flange);
 * the required loop-at-a-time gain and phase margins at every breaking point, at every check configuration of
-  the nominal arm and at the configurations the full verifications added for each arm (the exact margins of
+  the nominal arm and at the configurations constraint generation added for each arm (the exact margins of
   :mod:`~pa10_tuning.certificates.linear.margins`, from the arms' cached frozen plants);
 * the simulated run a success: no torque at a drive's limit in more than 1 % of frames, no speed beyond its
   limit, no limit cycle.
@@ -32,14 +32,17 @@ derivatives; a derivative-free simplex needs neither and, with two to five param
 dozen evaluations (``bench/bench_tune.py`` measures it against a random search scored by the same checks).
 
 **Constraint generation on the complete certificate.** The simplex's check configurations are few (they are
-evaluated for every candidate); the certificate samples hundreds. So the best candidate is then verified in
-full (:func:`~pa10_tuning.certificates.linear.verify_arms`: the same configurations on the nominal arm and
-the three perturbed ones, ρ, the margins of every breaking point and the disk margins at every one of them):
-every configuration where it is unstable or short of its margins joins that arm's checks, margins included,
-the other candidates are re-judged there (their simulations stand), and the simplex searches again from the
-best that still passes, for up to ``refinement_rounds`` rounds. A candidate that passes every arm's screen
-gets the Lyapunov function (the ones found before first, the semidefinite program only if they fail); the
-first certified on all four is recommended. The README gives the measured outcome on the PA10's default task.
+evaluated for every candidate); the certificate samples hundreds. So the best candidate is then screened at
+every configuration of the full verification (the same 600 on the nominal arm and the three perturbed ones: ρ
+and the exact margins of every breaking point at every one of them): where it is unstable or short of its
+margins, the worst of those configurations (the worst of each binding constraint first, up to
+``refinement_configurations`` per arm) join that arm's checks, margins included, the other candidates are
+re-judged there (their simulations stand), and the simplex searches again from the best that still passes, for
+up to ``refinement_rounds`` rounds (:mod:`.refinement` says why the worst and not all). A candidate that passes
+the screen everywhere is verified in full (:func:`~pa10_tuning.certificates.linear.verify_arms`: the disk
+margins and the margins confirmed by the eigenvalues too) and gets the Lyapunov function (the ones found before
+first, the semidefinite program only if they fail); the first certified on all four is recommended. The README
+gives the measured outcome on the PA10's default task.
 
 **Evidence.** The recommended set's tightest loops (arm, breaking point, joint, gain and phase margins) and
 the same set with every loop 25 % faster, simulated and checked (:func:`why_not_better`): what it would gain

@@ -39,8 +39,11 @@ class TrackingOptions:
         verify_path_configurations: Path configurations of the full verification (default: a fifth as many as
             ``verify_configurations``, at least 4).
         verify_lyapunov: Search the Lyapunov function in it (without, nothing is certified).
-        refinement_rounds: Constraint-generation rounds: the configurations where the full verification finds
-            the best candidate short of its margins join the constraints, and the simplex searches again.
+        refinement_rounds: Constraint-generation rounds: the best candidate is screened at every configuration
+            of the full verification on every arm; where it is unstable or short of its margins, the worst of those
+            configurations join the constraints, and the simplex searches again.
+        refinement_configurations: The most configurations a round adds to each arm's constraints: the worst
+            of each binding constraint first (:meth:`~.problem.Shortfall.worst`).
         refinement_evaluations: Candidates of each of those searches (default: a third of ``evaluations``, at
             least 5); see :attr:`refinement_budget`.
     """
@@ -62,7 +65,8 @@ class TrackingOptions:
     verify_configurations: int = 500
     verify_path_configurations: int | None = None
     verify_lyapunov: bool = True
-    refinement_rounds: int = 4
+    refinement_rounds: int = 12
+    refinement_configurations: int = 16
     refinement_evaluations: int | None = None
 
     @property
@@ -87,11 +91,11 @@ class TrackingOptions:
         if isinstance(self.evaluations, bool) or not isinstance(self.evaluations, int) or self.evaluations < 5:
             raise InputError("evaluations", self.evaluations, "a whole number >= 5")
         for name in ("refinement_rounds", "refinement_evaluations", "final_candidates", "verify_configurations",
-                     "verify_path_configurations"):  # fmt: skip
+                     "verify_path_configurations", "refinement_configurations"):  # fmt: skip
             value = getattr(self, name)
             if value is None and name in ("refinement_evaluations", "verify_path_configurations"):
                 continue
-            least = 1 if name == "final_candidates" else 0
+            least = 1 if name in ("final_candidates", "refinement_configurations") else 0
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise InputError(name, value, f"a whole number >= {least}")
         if not (math.isfinite(self.null_space_gain) and self.null_space_gain >= 0):

@@ -20,6 +20,7 @@ from ..robot import Robot
 from ..simulation import SimulationOptions, simulate
 from ..task import Task
 from ..uncertainty import Perturbation
+from ..wording import plural
 from .options import TrackingOptions
 
 
@@ -54,6 +55,73 @@ class Candidate:
             "Kp": None if self.gains.Kp is None else np.asarray(self.gains.Kp).tolist(),
             "Ki": None if self.gains.Ki is None else np.asarray(self.gains.Ki).tolist(),
         }
+
+
+@dataclass(frozen=True, eq=False)
+class Shortfall:
+    """How far one gain set is from the constraints at each of one arm's configurations.
+
+    Attributes:
+        configurations: The configurations [rad], (K, n).
+        radius: The closed loop's spectral radius per RMRC period at each, (K,).
+        margin: The margins' relative shortfall at each (:meth:`Problem.margin_shortfalls`; 0 where they are
+            met, or not checked, or the loop is unstable), (K,).
+        binding: What binds at each (breaking point, joint, gain or phase; "" where nothing is short).
+        margins_checked: Where the margins were computed, (K,).
+    """
+
+    configurations: np.ndarray
+    radius: np.ndarray
+    margin: np.ndarray
+    binding: tuple[str, ...]
+    margins_checked: np.ndarray
+
+    @property
+    def unstable(self) -> np.ndarray:
+        return self.radius >= 1.0  # type: ignore[no-any-return]
+
+    @property
+    def violation(self) -> np.ndarray:
+        """Per configuration: 10 + 100 (ρ − 1) where unstable (instability weighs more than any shortfall of the
+        margins), else the margins' shortfall, (K,)."""
+        return np.where(self.unstable, 10.0 + 100.0 * (self.radius - 1.0), self.margin)  # type: ignore[no-any-return]
+
+    @property
+    def short(self) -> np.ndarray:
+        """The configurations (indices) where some check fails."""
+        return np.nonzero(self.violation > 0)[0]
+
+    def worst(self, count: int) -> list[np.ndarray]:
+        """Up to ``count`` of the configurations where some check fails [rad]: first the worst one of each
+        binding constraint (instability counts as one), the worst of those first, then the next worst overall."""
+        bad = self.short
+        order = bad[np.argsort(-self.violation[bad], kind="stable")]
+        chosen: list[int] = []
+        seen: set[str] = set()
+        for i in order.tolist():
+            label = "unstable" if self.unstable[i] else self.binding[i]
+            if label not in seen:
+                seen.add(label)
+                chosen.append(i)
+        chosen = chosen[:count]
+        for i in order.tolist():
+            if len(chosen) >= count:
+                break
+            if i not in chosen:
+                chosen.append(i)
+        return [np.array(self.configurations[i]) for i in chosen]
+
+    def reasons(self, requirement: Any) -> list[str]:
+        """What fails, in words: the unstable configurations and the configurations short of the margins."""
+        out = []
+        if self.unstable.any():
+            out.append(f"unstable at {plural(int(self.unstable.sum()), 'configuration')} (ρ up to "
+                       f"{self.radius.max():.4g})")  # fmt: skip
+        short = self.margin > 0
+        if short.any():
+            out.append(f"below the required gain margin {requirement.gain_margin:g} or phase margin "
+                       f"{requirement.phase_margin_deg:g}° at {plural(int(short.sum()), 'configuration')}")  # fmt: skip
+        return out
 
 
 def perturbed_arms(robot: Robot, payload_kg: float = 2.0) -> dict[str, Robot]:
@@ -196,17 +264,22 @@ class Problem:
 
     # --- constraints and objective ------------------------------------------------------------------------------
 
-    def constraints(
-        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None
-    ) -> tuple[float, float, str]:
-        """``(violation, worst spectral radius, reason)``: 0 violation when every check passes. The spectral
-        radius is checked at every check configuration of every arm; the margins at every check configuration
-        of the nominal arm, and on each arm at the configurations the full verification added for it
-        (:meth:`add_configurations`). ``only``: check just these configurations per arm, margins included."""
-        worst, violation = 0.0, 0.0
-        reasons: list[str] = []
+    def shortfalls(
+        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None,
+        everywhere: bool = False,
+    ) -> dict[str, Shortfall]:  # fmt: skip
+        """How far ``gains`` are from the constraints at each configuration of each arm (:class:`Shortfall`). By
+        default the search's checks: the spectral radius at every check configuration of every arm; the margins
+        at every check configuration of the nominal arm, and on each arm at the configurations constraint
+        generation added for it (:meth:`add_configurations`). ``only``: just these configurations per arm,
+        margins included. ``everywhere``: every configuration of the full verification (:attr:`verify_set`, the
+        same on every arm), margins included: the screen of a round's best candidate."""
+        found: dict[str, Shortfall] = {}
         for name, arm in self.arms.items():
-            if only is not None:
+            if everywhere:
+                qs = [np.asarray(q, dtype=float) for q in self.verify_set.all]
+                with_margins = np.ones(len(qs), dtype=bool)
+            elif only is not None:
                 qs = [np.asarray(q, dtype=float) for q in only.get(name, ())]
                 with_margins = np.ones(len(qs), dtype=bool)
             else:
@@ -218,18 +291,33 @@ class Problem:
             loops = linear.close_many(plants, gains)
             eigen = linear.LoopEigen.of(np.array([loop.A for loop in loops]))
             radii = eigen.spectral_radius
-            worst = max(worst, float(radii.max()))
             unstable = radii >= 1.0
-            if unstable.any():  # instability weighs more than any shortfall of margins
-                violation += float(np.sum(10.0 + 100.0 * (radii[unstable] - 1.0)))
-                reasons.append(f"unstable on the {name} arm (ρ = {radii.max():.4g})")
+            margin = np.zeros(len(qs))
+            binding = [""] * len(qs)
             rows = np.nonzero(with_margins & ~unstable)[0]
             if rows.size:
                 shared = linear.LoopEigen(eigen.values[rows], eigen.vectors[rows])
-                margin = self.margin_violation([loops[i] for i in rows], [plants[i] for i in rows], shared)
-                if margin > 0:
-                    reasons.append(f"margins below the requirement on the {name} arm")
-                violation += margin
+                short, where = self.margin_shortfalls([loops[i] for i in rows], [plants[i] for i in rows], shared)
+                margin[rows] = short
+                for r, label in zip(rows.tolist(), where, strict=True):
+                    binding[r] = label
+            found[name] = Shortfall(np.array(qs), radii, margin, tuple(binding), with_margins)
+        return found
+
+    def constraints(
+        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None
+    ) -> tuple[float, float, str]:
+        """``(violation, worst spectral radius, reason)`` of the search's checks (:meth:`shortfalls`): 0 violation
+        when every check passes. ``only``: check just these configurations per arm, margins included."""
+        worst, violation = 0.0, 0.0
+        reasons: list[str] = []
+        for name, found in self.shortfalls(gains, only).items():
+            worst = max(worst, float(found.radius.max()))
+            violation += float(found.violation.sum())
+            if found.unstable.any():
+                reasons.append(f"unstable on the {name} arm (ρ = {found.radius.max():.4g})")
+            if (found.margin > 0).any():
+                reasons.append(f"margins below the requirement on the {name} arm")
         return violation, worst, "; ".join(reasons)
 
     def add_configurations(self, found: Mapping[str, Sequence[np.ndarray]]) -> int:
@@ -289,15 +377,19 @@ class Problem:
             )  # fmt: skip
         return min((self.history[i] for i in order), key=lambda c: c.violation)
 
-    def margin_violation(
+    def margin_shortfalls(
         self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
         eigen: linear.LoopEigen | None = None,
-    ) -> float:  # fmt: skip
+    ) -> tuple[np.ndarray, list[str]]:  # fmt: skip
         """How far the loops' smallest gain and phase margins (every breaking point, exact, loop at a time) fall
-        short of the requirement: the sum over configurations and breaking points of the relative shortfalls
-        (``eigen``: the loops' eigenvalues and eigenvectors, when already computed)."""
+        short of the requirement, per configuration: the sum over breaking points of the relative shortfalls
+        (plus 1e-6 per breaking point short, so that a shortfall at round-off still counts), and what binds there
+        (``"<breaking point>, joint <j>, gain"`` or ``... phase``; "" where nothing is short). ``eigen``: the
+        loops' eigenvalues and eigenvectors, when already computed."""
         requirement = self.options.margins
-        total = 0.0
+        total = np.zeros(len(loops))
+        worst = np.zeros(len(loops))
+        binding = [""] * len(loops)
         for name in loops[0].breaking_points:
             if name == "drive torque":  # depends on the drives and the arm only: computed once per plant
                 margins = linear.fixed_margins(self.cache, list(plants), name)
@@ -305,11 +397,25 @@ class Problem:
                 shared = eigen if loops[0].breaking_points[name].A is loops[0].A else None
                 margins = linear.loop_margins([loop.breaking_points[name] for loop in loops], disk=False,
                                               confirm=False, eigen=shared)  # fmt: skip
-            gain = np.maximum(0.0, requirement.gain_margin / np.maximum(margins.smallest_gain, 1e-9) - 1.0)
-            phase = np.maximum(0.0, 1.0 - margins.smallest_phase / requirement.phase_margin_deg)
-            short = (gain > 0) | (phase > 0)
-            total += float(np.sum(gain + phase) + 1e-6 * np.sum(short))
-        return total
+            with np.errstate(divide="ignore", invalid="ignore"):
+                gain = np.maximum(0.0, requirement.gain_margin / np.maximum(margins.gain_margin, 1e-9) - 1.0)
+            phase = np.maximum(0.0, 1.0 - margins.phase_deg / requirement.phase_margin_deg)
+            short = (gain.max(axis=1) > 0) | (phase.max(axis=1) > 0)
+            total += gain.max(axis=1) + phase.max(axis=1) + 1e-6 * short
+            for kind, values in (("gain", gain), ("phase", phase)):
+                channel = np.argmax(values, axis=1)
+                largest = values[np.arange(len(loops)), channel]
+                for r in np.nonzero(largest > worst)[0].tolist():
+                    worst[r] = largest[r]
+                    binding[r] = f"{name}, joint {channel[r] + 1}, {kind}"
+        return total, binding
+
+    def margin_violation(
+        self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
+        eigen: linear.LoopEigen | None = None,
+    ) -> float:  # fmt: skip
+        """The sum over configurations of :meth:`margin_shortfalls`."""
+        return float(np.sum(self.margin_shortfalls(loops, plants, eigen)[0]))
 
     def evaluate(self, x: np.ndarray) -> Candidate:
         """Score a point of the search (:meth:`score`) and keep it in the history."""

@@ -1,5 +1,15 @@
-"""Constraint generation on the complete certificate: the best candidate verified in full on every arm, the
-configurations where it falls short joined to the checks, and the simplex searching again."""
+"""Constraint generation on the complete certificate: the best candidate screened at every configuration of the
+full verification on every arm, the worst configurations where it falls short joined to the checks, and the
+simplex searching again; a candidate that passes the screen everywhere is verified in full (disk margins,
+confirmed margins, the Lyapunov function).
+
+**Why the worst, not all.** A round's best candidate typically falls short at hundreds of the 2400 configurations
+(600 on each of four arms), most of them on the same constraint: the same joint's margin near the same inertia
+extreme. Joining them all made every later candidate pay for ~800 configurations (≈ 1 s each); the worst one
+of each binding constraint, then the next worst, up to ``refinement_configurations`` per arm, constrain the
+simplex in the same directions for a tenth of that, and the next round's screen, at every configuration again,
+finds what they missed. What is verified is unchanged: a candidate is recommended only after the full
+verification at every configuration of every arm."""
 
 from __future__ import annotations
 
@@ -66,10 +76,12 @@ def _refine_and_verify(
     progress: Callable[[str], None] | None,
     started: float,
 ) -> _Outcome:
-    """Verify the best candidate in full on every arm; where that finds it unstable or short of its margins,
-    add every such configuration to the constraints (constraint generation), re-judge the other candidates there,
-    and let the simplex search again from the best that still passes. A candidate whose screens pass on every arm
-    gets the Lyapunov function there; the first certified on all is recommended (else the best screened one,
+    """Screen the best candidate at every configuration of the full verification on every arm; where it is
+    unstable or short of its margins, add the worst such configurations to the constraints (constraint generation,
+    module docstring), re-judge the other candidates there, and let the simplex search again from the best that
+    still passes. A candidate that passes the screen everywhere is verified in full; where that finds it short
+    (a margin the confirmation rescanned), those configurations are added. One whose full screens pass on every
+    arm gets the Lyapunov function there; the first certified on all is recommended (else the best screened one,
     said to be not certified). Candidates are tracked by their index in the history."""
     verify_options = _verify_options(options, lyapunov=options.verify_lyapunov, predict=True)
     refinement: list[dict[str, Any]] = []
@@ -105,27 +117,37 @@ def _refine_and_verify(
         index = feasible[0]
         best = problem.history[index]
         screened.add(index)
-        verdicts = _verify_all(problem, best.gains, verify_options)
-        found = {name: _short_of(c) for name, c in verdicts.certificates.items()}
-        found = {name: qs for name, qs in found.items() if qs}
+        # the screen at every configuration of every arm (ρ and the exact loop-at-a-time margins): the cheap part
+        # of the full verification, which only a candidate that passes it gets
+        screen = {name: found for name, found in problem.shortfalls(best.gains, everywhere=True).items()
+                  if found.short.size}  # fmt: skip
+        verdicts = None
+        if screen:
+            found = {name: shortfall.worst(options.refinement_configurations) for name, shortfall in screen.items()}
+            short_on = {name: shortfall.reasons(options.margins) for name, shortfall in screen.items()}
+            counts = {name: int(shortfall.short.size) for name, shortfall in screen.items()}
+        else:
+            verdicts = _verify_all(problem, best.gains, verify_options)
+            found = {name: _short_of(c) for name, c in verdicts.certificates.items()}
+            found = {name: qs for name, qs in found.items() if qs}
+            short_on = {name: [r for r in verdicts.certificates[name].reasons if "Lyapunov" not in r] for name in found}
+            counts = {name: len(qs) for name, qs in found.items()}
         entry: dict[str, Any] = {
             "round": round_index, "rms_position_mm": best.rms_position_mm, "parameters": best.parameters,
-            "short_on": {name: [r for r in verdicts.certificates[name].reasons if "Lyapunov" not in r]
-                         for name in found},
-            "configurations_checked": problem.verify_set.count,
+            "short_on": short_on, "configurations_checked": problem.verify_set.count,
         }  # fmt: skip
         if found:
             added = problem.add_configurations(found)
             kept = problem.recheck(found)
             entry |= {"configurations_added": added, "candidates_still_feasible": kept,
-                      "short_configurations": {name: len(qs) for name, qs in found.items()}}  # fmt: skip
+                      "short_configurations": counts}  # fmt: skip
             refinement.append(entry)
             if progress:
                 progress(f"case {options.case}, round {round_index + 1}: the best candidate "
                          f"({best.rms_position_mm:.3g} mm) falls short at "
-                         + ", ".join(f"{plural(len(qs), 'configuration')} on the {name} arm"
-                                     for name, qs in found.items())
-                         + f"; {plural(added, 'configuration')} added, {plural(kept, 'candidate')} still "
+                         + ", ".join(f"{plural(count, 'configuration')} on the {name} arm"
+                                     for name, count in counts.items())
+                         + f"; the worst {plural(added, 'configuration')} added, {plural(kept, 'candidate')} still "
                          f"{'passes' if kept == 1 else 'pass'} ({time.perf_counter() - started:.0f} s since the "
                          "search began)")  # fmt: skip
             if round_index < options.refinement_rounds:
@@ -139,6 +161,7 @@ def _refine_and_verify(
                     blind_violation = least.violation
                     _search(problem, minimize, problem.point(least), -0.3, 2 * options.refinement_budget)
             continue
+        assert verdicts is not None  # the screen passed everywhere, and so did the full verification
         # every arm's screen passes: the Lyapunov function, searched on every arm, decides
         lyapunov_tries += 1
         failed = verdicts.failing()

@@ -161,12 +161,13 @@ def search_payload(
         if not (certified or screens_passed):
             last = next((e for e in reversed(refinement) if e.get("short_on")), None)
             detail = "" if last is None else (
-                f" (the last one verified, {last['rms_position_mm']:.3g} mm, fell short on the "
+                f" (the last one screened, {last['rms_position_mm']:.3g} mm, fell short on the "
                 + "; ".join(f"{arm} arm: {', '.join(reasons)}" for arm, reasons in last["short_on"].items()) + ")"
             )  # fmt: skip
             limit = (
                 f"Out of reach with a {payload:g} kg payload in case {options.case}: in {len(refinement)} rounds of "
-                f"full verification on every arm no candidate kept its margins on all of them{detail}."
+                f"constraint generation, each screening the best candidate at every verification configuration of "
+                f"every arm, no candidate kept its margins on all of them{detail}."
             )
     margins = {i: problem.uniform_margin(c.gains) for i, c in enumerate(problem.history) if c.feasible}
     candidates = tuple(dataclasses.replace(c, uniform_K_gain_margin=margins.get(i))
