@@ -165,9 +165,9 @@ def search_payload(
                 + "; ".join(f"{arm} arm: {', '.join(reasons)}" for arm, reasons in last["short_on"].items()) + ")"
             )  # fmt: skip
             limit = (
-                f"Out of reach with a {payload:g} kg payload in case {options.case}: in {len(refinement)} rounds of "
-                f"constraint generation, each screening the best candidate at every verification configuration of "
-                f"every arm, no candidate kept its margins on all of them{detail}."
+                f"Out of reach with a {payload:g} kg payload in case {options.case}: in "
+                f"{plural(len(refinement), 'round')} of constraint generation, each screening the best candidate at "
+                f"every verification configuration of every arm, no candidate kept its margins on all of them{detail}."
             )
     margins = {i: problem.uniform_margin(c.gains) for i, c in enumerate(problem.history) if c.feasible}
     candidates = tuple(dataclasses.replace(c, uniform_K_gain_margin=margins.get(i))
