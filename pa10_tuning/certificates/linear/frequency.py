@@ -46,7 +46,7 @@ class Sensitivity:
     Attributes:
         poles: Eigenvalues λ_k of A, (K, N) (structural modes set to 0 with zero residue).
         left: C V, (K, n, N); right: V⁻¹ B, (K, N, n) (V the eigenvectors).
-        condition: The condition number of V per configuration (in the ∞-norm), (K,).
+        condition: The condition number of V per configuration in the 1-norm (:attr:`LoopEigen.condition`), (K,).
         structural_residue: The largest residue of the dropped structural modes per configuration, (K,).
         schur: Configurations (indices) evaluated through the complex Schur form instead, with their forms.
         eigenvalues: All eigenvalues of A (the structural ones included), (K, N).
@@ -73,13 +73,15 @@ class Sensitivity:
     def diagonal(self, omega: np.ndarray, resolvent: np.ndarray | None = None) -> np.ndarray:
         """``S_ii(e^{jω})`` for ω [rad per sample] of shape (K, F): (K, F, n). ``resolvent``: ``1/(e^{jω} − λ_k)``,
         (K, F, N), when already computed for these poles and frequencies."""
-        z = np.exp(1j * omega)
         residues = self.left.transpose(0, 2, 1) * self.right  # (K, N, n): R_k,ii
         if resolvent is None:
             resolvent = resolvent_of(self.poles, omega)
-        values = 1.0 + resolvent @ residues
-        for k, form in self.schur.items():
-            values[k] = np.diagonal(_schur_response(form, z[k]), axis1=1, axis2=2)
+        values = resolvent @ residues
+        values += 1.0
+        if self.schur:
+            z = np.exp(1j * omega)
+            for k, form in self.schur.items():
+                values[k] = np.diagonal(_schur_response(form, z[k]), axis1=1, axis2=2)
         return values
 
     def full(self, omega: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -121,20 +123,27 @@ class Sensitivity:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`channel`, and the sum of the magnitudes of the terms that make up S_ii, ``1 + Σ|R_k/(z − λ_k)|``
         (the scale of S_ii's round-off: a value below about 1e-16 of it is zero to machine precision)."""
-        z = np.exp(1j * omega)
         residue = self.channel_residues(rows, channels) if residues is None else residues
-        inverse = 1.0 / (z[:, None] - self.poles[rows])
-        weighted = residue * inverse
-        value = 1.0 + np.sum(weighted, axis=1)
-        derivative = -1j * z * np.sum(weighted * inverse, axis=1)
-        magnitude = 1.0 + np.sum(np.abs(weighted), axis=1)
+        value, derivative, magnitude = modal_terms(self.poles[rows], residue, omega)
+        self.schur_terms(rows, channels, omega, value, derivative, magnitude)
+        return value, derivative, magnitude
+
+    def schur_terms(
+        self, rows: np.ndarray, channels: np.ndarray, omega: np.ndarray, value: np.ndarray,
+        derivative: np.ndarray | None = None, magnitude: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """Overwrite, in place, the terms of :meth:`channel_terms` (value, derivative, magnitude; the last two may
+        be omitted) at the rows whose configuration is evaluated through its Schur form (their modal residues are
+        zero)."""
         for k, form in self.schur.items():
             for r in np.nonzero(rows == k)[0]:
-                first, second = _schur_response(form, z[r : r + 1], derivative=True)
+                z = np.exp(1j * omega[r : r + 1])
+                first, second = _schur_response(form, z, derivative=True)
                 value[r] = first[0, channels[r], channels[r]]
-                derivative[r] = 1j * z[r] * second[0, channels[r], channels[r]]
-                magnitude[r] = 1.0 + abs(value[r])
-        return value, derivative, magnitude
+                if derivative is not None:
+                    derivative[r] = 1j * z[0] * second[0, channels[r], channels[r]]
+                if magnitude is not None:
+                    magnitude[r] = 1.0 + abs(value[r])
 
     def significant_poles(self, count: int) -> np.ndarray:
         """The ``count`` poles nearest the unit circle per configuration (those the grid refines around), (K, count)."""
@@ -184,7 +193,8 @@ class LoopEigen:
 
     @property
     def condition(self) -> np.ndarray:
-        """The condition number of V in the ∞-norm, (K,) (inf where V is singular)."""
+        """The condition number of V in the 1-norm (the largest column sum of magnitudes), ``‖V‖₁ ‖V⁻¹‖₁``, (K,)
+        (inf where V is singular)."""
         return self._inverse[1]
 
     @property
@@ -231,7 +241,41 @@ def sensitivity(
 
 def resolvent_of(poles: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """``1/(e^{jω} − λ_k)`` for poles (K, N) and frequencies (K, F) [rad per sample]: (K, F, N)."""
-    return 1.0 / (np.exp(1j * omega)[:, :, None] - poles[:, None, :])  # type: ignore[no-any-return]
+    resolvent = np.subtract(np.exp(1j * omega)[:, :, None], poles[:, None, :])
+    return np.reciprocal(resolvent, out=resolvent)
+
+
+def modal_terms(
+    poles: np.ndarray, residues: np.ndarray, omega: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One channel's ``S_ii(e^{jω}) = 1 + Σ_k r_k/(e^{jω} − λ_k)`` per row, from the row's poles λ_k and residues
+    r_k, (R, N) each, at ω [rad per sample], (R,), with ``dS_ii/dω = −j e^{jω} Σ_k r_k/(e^{jω} − λ_k)²`` and the
+    magnitude ``1 + Σ_k |r_k/(e^{jω} − λ_k)|`` (:meth:`Sensitivity.channel_terms`). The sums over k are products
+    with a vector of ones: one pass of the BLAS over the terms, without the reductions' temporaries."""
+    inverse, weighted = _modal_weights(poles, residues, omega)
+    ones = np.ones(poles.shape[1], dtype=complex)
+    value = weighted @ ones
+    value += 1.0
+    magnitude = np.abs(weighted) @ np.ones(poles.shape[1])
+    magnitude += 1.0
+    weighted *= inverse
+    derivative = weighted @ ones
+    derivative *= -1j * np.exp(1j * omega)
+    return value, derivative, magnitude
+
+
+def modal_value(poles: np.ndarray, residues: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """:func:`modal_terms`' ``S_ii(e^{jω})`` alone, (R,)."""
+    value = _modal_weights(poles, residues, omega)[1] @ np.ones(poles.shape[1], dtype=complex)
+    value += 1.0
+    return value  # type: ignore[no-any-return]
+
+
+def _modal_weights(poles: np.ndarray, residues: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``1/(e^{jω} − λ_k)`` and ``r_k/(e^{jω} − λ_k)`` per row, (R, N) each."""
+    inverse = np.subtract(np.exp(1j * omega)[:, None], poles)
+    np.reciprocal(inverse, out=inverse)
+    return inverse, np.multiply(residues, inverse)
 
 
 def _stack(arrays: Sequence[np.ndarray]) -> np.ndarray:

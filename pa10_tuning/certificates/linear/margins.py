@@ -42,6 +42,8 @@ from .frequency import (
     LoopEigen,
     Sensitivity,
     frequency_grid,
+    modal_terms,
+    modal_value,
     resolvent_of,
     sensitivity,
 )
@@ -167,41 +169,60 @@ def _refine(
     function is ``f_low`` and ``f_high`` (of opposite signs): from the secant's root, Newton steps on the exact
     derivative while they stay inside the bracket, else the Illinois variant of regula falsi. A root is done when
     the step or the bracket is at the precision of ω, or the function value at the round-off of the terms it sums.
-    Returns (ω, S_ii(ω))."""
+    Returns (ω, S_ii(ω)).
+
+    The rows' poles and residues are gathered once into contiguous arrays (:func:`~.frequency.modal_terms`), and
+    the state of the rows still iterating is compacted whenever some finish: each step evaluates those rows alone.
+    S_ii at the roots is the last step's value where the root did not move after it."""
 
     def part(value: np.ndarray) -> np.ndarray:
         return value.real - 0.5 if real else value.imag
 
+    poles = response.poles[rows]
     residues = response.channel_residues(rows, channels)
-    a, b = low.copy(), high.copy()
-    fa, fb = f_low.copy(), f_high.copy()
+    a, b = low, high
+    fa, fb = f_low, f_high
     with np.errstate(divide="ignore", invalid="ignore"):
         x = a - fa * (b - a) / (fb - fa)
     x = np.where(np.isfinite(x) & (x > a) & (x < b), x, 0.5 * (a + b))
-    active = np.arange(rows.size)
+    evaluated = np.full(rows.size, np.nan)  # ω of each row's last evaluation, and S_ii there
+    value_there = np.zeros(rows.size, dtype=complex)
+    # the rows still iterating: positions, state, poles and residues, compacted as they finish
+    at, xa, active_poles, active_residues = np.arange(rows.size), x.copy(), poles, residues
+    active_rows, active_channels = rows, channels
     for _ in range(60):
-        if not active.size:
+        if not at.size:
             break
-        value, derivative, magnitude = response.channel_terms(rows[active], channels[active], x[active],
-                                                              residues[active])  # fmt: skip
+        value, derivative, magnitude = modal_terms(active_poles, active_residues, xa)
+        response.schur_terms(active_rows, active_channels, xa, value, derivative, magnitude)
+        evaluated[at], value_there[at] = xa, value
         fx, dfx = part(value), (derivative.real if real else derivative.imag)
-        xa, aa, ba, faa, fba = x[active], a[active], b[active], fa[active], fb[active]
-        same = np.signbit(fx) == np.signbit(faa)  # the root lies in [x, b]: x becomes a; else in [a, x]
+        same = np.signbit(fx) == np.signbit(fa)  # the root lies in [x, b]: x becomes a; else in [a, x]
         # Illinois: the end kept has its value halved, so that the next secant moves towards it
-        aa, faa, ba, fba = (np.where(same, xa, aa), np.where(same, fx, 0.5 * faa), np.where(same, ba, xa),
-                            np.where(same, 0.5 * fba, fx))  # fmt: skip
+        a, fa, b, fb = (np.where(same, xa, a), np.where(same, fx, 0.5 * fa), np.where(same, b, xa),
+                        np.where(same, 0.5 * fb, fx))  # fmt: skip
         with np.errstate(divide="ignore", invalid="ignore"):
             step = xa - fx / dfx
-            secant = aa - faa * (ba - aa) / (fba - faa)
-        inside = np.isfinite(step) & (step >= aa) & (step <= ba)  # a root at an end (ω = π, by symmetry) is one
-        fallback = np.where(np.isfinite(secant) & (secant > aa) & (secant < ba), secant, 0.5 * (aa + ba))
+            secant = a - fa * (b - a) / (fb - fa)
+        inside = np.isfinite(step) & (step >= a) & (step <= b)  # a root at an end (ω = π, by symmetry) is one
+        fallback = np.where(np.isfinite(secant) & (secant > a) & (secant < b), secant, 0.5 * (a + b))
         new = np.where(inside, step, fallback)
-        done = ((np.abs(new - xa) <= 1e-13 * np.maximum(1.0, xa)) | (ba - aa <= 1e-14 * np.maximum(1.0, ba))
-                | (np.abs(fx) <= ROUND_OFF * magnitude))  # fmt: skip
-        new = np.where(np.abs(fx) <= ROUND_OFF * magnitude, xa, new)
-        x[active], a[active], b[active], fa[active], fb[active] = new, aa, ba, faa, fba
-        active = active[~done]
-    return x, response.channel(rows, channels, x, residues)[0]
+        small = np.abs(fx) <= ROUND_OFF * magnitude
+        done = (np.abs(new - xa) <= 1e-13 * np.maximum(1.0, xa)) | (b - a <= 1e-14 * np.maximum(1.0, b)) | small
+        new = np.where(small, xa, new)
+        x[at] = new
+        if done.any():
+            keep = ~done
+            at, new, a, b, fa, fb = at[keep], new[keep], a[keep], b[keep], fa[keep], fb[keep]
+            active_poles, active_residues = active_poles[keep], active_residues[keep]
+            active_rows, active_channels = active_rows[keep], active_channels[keep]
+        xa = new
+    moved = np.nonzero(x != evaluated)[0]
+    if moved.size:
+        value = modal_value(poles[moved], residues[moved], x[moved])
+        response.schur_terms(rows[moved], channels[moved], x[moved], value)
+        value_there[moved] = value
+    return x, value_there
 
 
 def _extreme(values: np.ndarray, groups: np.ndarray, size: int, smallest: bool) -> tuple[np.ndarray, np.ndarray]:
