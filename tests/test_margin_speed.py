@@ -258,7 +258,7 @@ def test_the_channel_terms_equal_direct_solves_and_a_finite_difference(loops):
 
 
 def test_the_modal_sums_equal_elementwise_sums_on_random_poles():
-    # modal_terms and modal_value (products with a vector of ones) against np.sum of the same terms.
+    # modal_terms and ChannelSums (products with a vector of ones) against np.sum of the same terms.
     rng = np.random.default_rng(0)
     poles = rng.uniform(0.2, 0.999, (50, 35)) * np.exp(1j * rng.uniform(-math.pi, math.pi, (50, 35)))
     residues = rng.normal(size=(50, 35)) + 1j * rng.normal(size=(50, 35))
@@ -268,7 +268,13 @@ def test_the_modal_sums_equal_elementwise_sums_on_random_poles():
     value, derivative, magnitude = frequency.modal_terms(poles, residues, omega)
     scale = 1.0 + np.abs(residues * inverse).sum(axis=1)  # the round-off scale of each sum
     np.testing.assert_allclose(value, 1.0 + (residues * inverse).sum(axis=1), rtol=0, atol=1e-14 * scale.max())
-    np.testing.assert_allclose(frequency.modal_value(poles, residues, omega), value, rtol=1e-15, atol=1e-15)
+    sums = frequency.ChannelSums(poles, residues)
+    np.testing.assert_allclose(sums.value(omega), value, rtol=1e-15, atol=1e-15)
+    kept = np.arange(0, 50, 3)  # dropping rows keeps the others' terms
+    sums.keep(kept)
+    np.testing.assert_allclose(sums.terms(omega[kept])[1], derivative[kept], rtol=1e-15, atol=1e-15)
+    sums.keep(np.array([1, 4]))
+    np.testing.assert_allclose(sums.value(omega[kept[[1, 4]]]), value[kept[[1, 4]]], rtol=1e-15, atol=1e-15)
     exact = -1j * z * (residues * inverse**2).sum(axis=1)
     np.testing.assert_allclose(derivative, exact, rtol=1e-12)
     np.testing.assert_allclose(magnitude, scale, rtol=1e-13)

@@ -16,6 +16,13 @@ disk margin (σ̄ of S − I/2).
 
 Modes on the unit circle that no gain of the breaking point moves (the drive loop with the command held) have
 no residue in S; they are dropped, and their residues checked to be negligible.
+
+**Cost.** The eigen-decomposition and V⁻¹ (LAPACK, once per loop) are about half of the work and are computed
+as they always were: the modal sums carry the round-off of V⁻¹ amplified by the condition of V (up to a few
+1e-9 relative in the crossover frequencies against direct solves of ``(zI − A) x = b``), so another route to
+V⁻¹, as exact, would move the margins by that much. The rest is elementwise: one channel's ``S_ii`` at one
+frequency per row, again and again during the crossover refinement, is evaluated by :class:`ChannelSums` on
+rows gathered once, buffers allocated once and sums taken as products with a vector of ones.
 """
 
 from __future__ import annotations
@@ -70,13 +77,22 @@ class Sensitivity:
         K, N, n = self.right.shape
         return np.einsum("kin,knj->knij", self.left, self.right).reshape(K, N, n * n)
 
+    @cached_property
+    def diagonal_residues(self) -> np.ndarray:
+        """The residues of the diagonal of S, ``R_k,ii``, (K, N, n)."""
+        return self.left.transpose(0, 2, 1) * self.right  # type: ignore[no-any-return]
+
+    @cached_property
+    def _channel_residues(self) -> np.ndarray:
+        """:attr:`diagonal_residues` per channel, contiguous along the modes, (K, n, N)."""
+        return np.ascontiguousarray(self.diagonal_residues.transpose(0, 2, 1))
+
     def diagonal(self, omega: np.ndarray, resolvent: np.ndarray | None = None) -> np.ndarray:
         """``S_ii(e^{jω})`` for ω [rad per sample] of shape (K, F): (K, F, n). ``resolvent``: ``1/(e^{jω} − λ_k)``,
         (K, F, N), when already computed for these poles and frequencies."""
-        residues = self.left.transpose(0, 2, 1) * self.right  # (K, N, n): R_k,ii
         if resolvent is None:
             resolvent = resolvent_of(self.poles, omega)
-        values = resolvent @ residues
+        values = resolvent @ self.diagonal_residues
         values += 1.0
         if self.schur:
             z = np.exp(1j * omega)
@@ -108,7 +124,7 @@ class Sensitivity:
 
     def channel_residues(self, rows: np.ndarray, channels: np.ndarray) -> np.ndarray:
         """The residues of ``S_ii`` of configuration ``rows[r]``, channel ``channels[r]``, (R, N)."""
-        return self.left[rows, channels, :] * self.right[rows, :, channels]  # type: ignore[no-any-return]
+        return self._channel_residues[rows, channels]  # type: ignore[no-any-return]
 
     def channel(
         self, rows: np.ndarray, channels: np.ndarray, omega: np.ndarray, residues: np.ndarray | None = None
@@ -209,11 +225,10 @@ def sensitivity(
     """The modal form of S at every configuration (``points``: one breaking point per configuration, the same
     name and size), the structural modes of marginal breaking points dropped. ``eigen``: the eigen-decomposition of
     the points' A, when already computed (breaking points of one loop share it)."""
-    A = np.array([p.A for p in points])
     B = _stack([p.B for p in points]).astype(complex)
     C = _stack([p.C for p in points])
     if eigen is None:
-        eigen = LoopEigen.of(A)
+        eigen = LoopEigen.of(np.array([p.A for p in points]))
     elif not isinstance(eigen, LoopEigen):
         eigen = LoopEigen(*eigen)
     poles, vectors = eigen.values, eigen.vectors
@@ -229,11 +244,12 @@ def sensitivity(
         residue = np.abs(left.transpose(0, 2, 1)[:, :, :, None] * right[:, :, None, :])  # (K, N, n, n)
         structural_residue = np.where(structural[:, :, None, None], residue, 0.0).max(axis=(1, 2, 3))
     eigenvalues = poles
-    poles = np.where(structural, 0.0, poles)
-    left = np.where(structural[:, None, :], 0.0, left)
-    right = np.where(structural[:, :, None], 0.0, right)
+    if structural.any():
+        poles = np.where(structural, 0.0, poles)
+        left = np.where(structural[:, None, :], 0.0, left)
+        right = np.where(structural[:, :, None], 0.0, right)
     for k in np.nonzero(~np.isfinite(condition) | (condition > CONDITION_LIMIT))[0]:
-        T, Q = scipy.linalg.schur(A[k].astype(complex), output="complex")
+        T, Q = scipy.linalg.schur(points[int(k)].A.astype(complex), output="complex")
         schur[int(k)] = (T, Q.conj().T @ B[k], C[k] @ Q)
         left[k], right[k] = 0.0, 0.0
     return Sensitivity(poles, left, right, condition, structural_residue, schur, eigenvalues)
@@ -250,32 +266,63 @@ def modal_terms(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One channel's ``S_ii(e^{jω}) = 1 + Σ_k r_k/(e^{jω} − λ_k)`` per row, from the row's poles λ_k and residues
     r_k, (R, N) each, at ω [rad per sample], (R,), with ``dS_ii/dω = −j e^{jω} Σ_k r_k/(e^{jω} − λ_k)²`` and the
-    magnitude ``1 + Σ_k |r_k/(e^{jω} − λ_k)|`` (:meth:`Sensitivity.channel_terms`). The sums over k are products
-    with a vector of ones: one pass of the BLAS over the terms, without the reductions' temporaries."""
-    inverse, weighted = _modal_weights(poles, residues, omega)
-    ones = np.ones(poles.shape[1], dtype=complex)
-    value = weighted @ ones
-    value += 1.0
-    magnitude = np.abs(weighted) @ np.ones(poles.shape[1])
-    magnitude += 1.0
-    weighted *= inverse
-    derivative = weighted @ ones
-    derivative *= -1j * np.exp(1j * omega)
-    return value, derivative, magnitude
+    magnitude ``1 + Σ_k |r_k/(e^{jω} − λ_k)|`` (:meth:`Sensitivity.channel_terms`, :class:`ChannelSums`)."""
+    return ChannelSums(poles, residues).terms(omega)
 
 
-def modal_value(poles: np.ndarray, residues: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """:func:`modal_terms`' ``S_ii(e^{jω})`` alone, (R,)."""
-    value = _modal_weights(poles, residues, omega)[1] @ np.ones(poles.shape[1], dtype=complex)
-    value += 1.0
-    return value  # type: ignore[no-any-return]
+class ChannelSums:
+    """:func:`modal_terms` of a set of rows evaluated again and again (the crossover refinement's steps), on
+    buffers allocated once: a fresh array of this size costs a page fault per 4 kB at every call, as much as the
+    arithmetic. The sums over k are products with a vector of ones (one pass of the BLAS over the terms).
 
+    Attributes:
+        poles, residues: The rows' λ_k and r_k, (R, N) each, contiguous; :meth:`keep` drops rows.
+    """
 
-def _modal_weights(poles: np.ndarray, residues: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``1/(e^{jω} − λ_k)`` and ``r_k/(e^{jω} − λ_k)`` per row, (R, N) each."""
-    inverse = np.subtract(np.exp(1j * omega)[:, None], poles)
-    np.reciprocal(inverse, out=inverse)
-    return inverse, np.multiply(residues, inverse)
+    def __init__(self, poles: np.ndarray, residues: np.ndarray) -> None:
+        self.poles = np.ascontiguousarray(poles, dtype=complex)
+        self.residues = np.ascontiguousarray(residues, dtype=complex)
+        R, N = self.poles.shape
+        self._inverse, self._weighted = np.empty((R, N), dtype=complex), np.empty((R, N), dtype=complex)
+        self._magnitude = np.empty((R, N))
+        self._buffers: list[tuple[np.ndarray, np.ndarray]] = []  # where keep() compacts to, in turn
+        self._turn = 0
+        self._ones, self._real_ones = np.ones(N, dtype=complex), np.ones(N)
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the rows (indices, increasing) and drop the others. The arrays given are never written: the rows
+        go to two buffers of their own, in turn."""
+        if not self._buffers:
+            self._buffers = [(np.empty_like(self.poles), np.empty_like(self.residues)) for _ in range(2)]
+        poles, residues = self._buffers[self._turn]
+        self._turn = 1 - self._turn
+        self.poles = np.take(self.poles, rows, axis=0, out=poles[: rows.size], mode="clip")
+        self.residues = np.take(self.residues, rows, axis=0, out=residues[: rows.size], mode="clip")
+
+    def _weights(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``1/(e^{jω} − λ_k)`` and ``r_k/(e^{jω} − λ_k)`` per row, (R, N) each (views of the buffers)."""
+        count = self.poles.shape[0]
+        inverse = np.subtract(np.exp(1j * omega)[:, None], self.poles, out=self._inverse[:count])
+        np.reciprocal(inverse, out=inverse)
+        return inverse, np.multiply(self.residues, inverse, out=self._weighted[:count])
+
+    def value(self, omega: np.ndarray) -> np.ndarray:
+        """S_ii at ω [rad per sample], one per row, (R,)."""
+        value = self._weights(omega)[1] @ self._ones
+        value += 1.0
+        return value  # type: ignore[no-any-return]
+
+    def terms(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S_ii, dS_ii/dω and the magnitude of the terms at ω [rad per sample], one per row, (R,) each."""
+        inverse, weighted = self._weights(omega)
+        value = weighted @ self._ones
+        value += 1.0
+        magnitude = np.abs(weighted, out=self._magnitude[: weighted.shape[0]]) @ self._real_ones
+        magnitude += 1.0
+        weighted *= inverse
+        derivative = weighted @ self._ones
+        derivative *= -1j * np.exp(1j * omega)
+        return value, derivative, magnitude
 
 
 def _stack(arrays: Sequence[np.ndarray]) -> np.ndarray:

@@ -39,11 +39,10 @@ import numpy as np
 from .frequency import (
     LOWEST_FREQUENCY,
     STRUCTURAL_TOLERANCE,
+    ChannelSums,
     LoopEigen,
     Sensitivity,
     frequency_grid,
-    modal_terms,
-    modal_value,
     resolvent_of,
     sensitivity,
 )
@@ -171,15 +170,15 @@ def _refine(
     the step or the bracket is at the precision of ω, or the function value at the round-off of the terms it sums.
     Returns (ω, S_ii(ω)).
 
-    The rows' poles and residues are gathered once into contiguous arrays (:func:`~.frequency.modal_terms`), and
-    the state of the rows still iterating is compacted whenever some finish: each step evaluates those rows alone.
+    The rows' poles and residues are gathered once into contiguous arrays on reused buffers
+    (:class:`~.frequency.ChannelSums`), and the state of the rows still iterating is compacted whenever some
+    finish: each step evaluates those rows alone.
     S_ii at the roots is the last step's value where the root did not move after it."""
 
     def part(value: np.ndarray) -> np.ndarray:
         return value.real - 0.5 if real else value.imag
 
-    poles = response.poles[rows]
-    residues = response.channel_residues(rows, channels)
+    sums = ChannelSums(response.poles[rows], response.channel_residues(rows, channels))
     a, b = low, high
     fa, fb = f_low, f_high
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -187,13 +186,12 @@ def _refine(
     x = np.where(np.isfinite(x) & (x > a) & (x < b), x, 0.5 * (a + b))
     evaluated = np.full(rows.size, np.nan)  # ω of each row's last evaluation, and S_ii there
     value_there = np.zeros(rows.size, dtype=complex)
-    # the rows still iterating: positions, state, poles and residues, compacted as they finish
-    at, xa, active_poles, active_residues = np.arange(rows.size), x.copy(), poles, residues
-    active_rows, active_channels = rows, channels
+    # the rows still iterating: their positions, state, poles and residues (in sums), compacted as they finish
+    at, xa, active_rows, active_channels = np.arange(rows.size), x.copy(), rows, channels
     for _ in range(60):
         if not at.size:
             break
-        value, derivative, magnitude = modal_terms(active_poles, active_residues, xa)
+        value, derivative, magnitude = sums.terms(xa)
         response.schur_terms(active_rows, active_channels, xa, value, derivative, magnitude)
         evaluated[at], value_there[at] = xa, value
         fx, dfx = part(value), (derivative.real if real else derivative.imag)
@@ -212,14 +210,15 @@ def _refine(
         new = np.where(small, xa, new)
         x[at] = new
         if done.any():
-            keep = ~done
+            keep = np.nonzero(~done)[0]
             at, new, a, b, fa, fb = at[keep], new[keep], a[keep], b[keep], fa[keep], fb[keep]
-            active_poles, active_residues = active_poles[keep], active_residues[keep]
             active_rows, active_channels = active_rows[keep], active_channels[keep]
+            sums.keep(keep)
         xa = new
     moved = np.nonzero(x != evaluated)[0]
     if moved.size:
-        value = modal_value(poles[moved], residues[moved], x[moved])
+        residues = response.channel_residues(rows[moved], channels[moved])
+        value = ChannelSums(response.poles[rows[moved]], residues).value(x[moved])
         response.schur_terms(rows[moved], channels[moved], x[moved], value)
         value_there[moved] = value
     return x, value_there
