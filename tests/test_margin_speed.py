@@ -257,8 +257,10 @@ def test_the_channel_terms_equal_direct_solves_and_a_finite_difference(loops):
     np.testing.assert_allclose(derivative, (ahead - behind) / (2 * h), rtol=1e-4, atol=1e-6)
 
 
-def test_the_modal_sums_equal_elementwise_sums_on_random_poles():
-    # modal_terms and ChannelSums (products with a vector of ones) against np.sum of the same terms.
+@pytest.mark.parametrize("block", [7, frequency.BLOCK_ROWS])
+def test_the_modal_sums_equal_elementwise_sums_on_random_poles(block, monkeypatch):
+    # modal_terms and ChannelSums (products with a vector of ones, blocks of rows) against np.sum of the same terms.
+    monkeypatch.setattr(frequency, "BLOCK_ROWS", block)
     rng = np.random.default_rng(0)
     poles = rng.uniform(0.2, 0.999, (50, 35)) * np.exp(1j * rng.uniform(-math.pi, math.pi, (50, 35)))
     residues = rng.normal(size=(50, 35)) + 1j * rng.normal(size=(50, 35))

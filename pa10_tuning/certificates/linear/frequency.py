@@ -44,6 +44,8 @@ CONDITION_LIMIT = 1e10
 STRUCTURAL_TOLERANCE = 1e-9
 #: The smallest frequency of the grid [rad per sample].
 LOWEST_FREQUENCY = 1e-6
+#: Rows of :class:`ChannelSums` evaluated at once: their terms stay in a core's cache between the passes.
+BLOCK_ROWS = 512
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,8 +274,9 @@ def modal_terms(
 
 class ChannelSums:
     """:func:`modal_terms` of a set of rows evaluated again and again (the crossover refinement's steps), on
-    buffers allocated once: a fresh array of this size costs a page fault per 4 kB at every call, as much as the
-    arithmetic. The sums over k are products with a vector of ones (one pass of the BLAS over the terms).
+    buffers allocated once (a fresh array of this size costs a page fault per 4 kB at every call, as much as the
+    arithmetic), :data:`BLOCK_ROWS` rows at a time (their terms stay in cache between the passes over them). The
+    sums over k are products with a vector of ones (one pass of the BLAS over the terms).
 
     Attributes:
         poles, residues: The rows' λ_k and r_k, (R, N) each, contiguous; :meth:`keep` drops rows.
@@ -283,8 +286,9 @@ class ChannelSums:
         self.poles = np.ascontiguousarray(poles, dtype=complex)
         self.residues = np.ascontiguousarray(residues, dtype=complex)
         R, N = self.poles.shape
-        self._inverse, self._weighted = np.empty((R, N), dtype=complex), np.empty((R, N), dtype=complex)
-        self._magnitude = np.empty((R, N))
+        block = min(R, BLOCK_ROWS)
+        self._inverse, self._weighted = np.empty((block, N), dtype=complex), np.empty((block, N), dtype=complex)
+        self._magnitude = np.empty((block, N))
         self._buffers: list[tuple[np.ndarray, np.ndarray]] = []  # where keep() compacts to, in turn
         self._turn = 0
         self._ones, self._real_ones = np.ones(N, dtype=complex), np.ones(N)
@@ -299,29 +303,39 @@ class ChannelSums:
         self.poles = np.take(self.poles, rows, axis=0, out=poles[: rows.size], mode="clip")
         self.residues = np.take(self.residues, rows, axis=0, out=residues[: rows.size], mode="clip")
 
-    def _weights(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``1/(e^{jω} − λ_k)`` and ``r_k/(e^{jω} − λ_k)`` per row, (R, N) each (views of the buffers)."""
-        count = self.poles.shape[0]
-        inverse = np.subtract(np.exp(1j * omega)[:, None], self.poles, out=self._inverse[:count])
+    def _weights(self, omega: np.ndarray, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """``1/(e^{jω} − λ_k)`` and ``r_k/(e^{jω} − λ_k)`` of rows start..stop, (stop − start, N) each (views of
+        the buffers)."""
+        count = stop - start
+        inverse = np.subtract(omega[start:stop, None], self.poles[start:stop], out=self._inverse[:count])
         np.reciprocal(inverse, out=inverse)
-        return inverse, np.multiply(self.residues, inverse, out=self._weighted[:count])
+        return inverse, np.multiply(self.residues[start:stop], inverse, out=self._weighted[:count])
 
     def value(self, omega: np.ndarray) -> np.ndarray:
         """S_ii at ω [rad per sample], one per row, (R,)."""
-        value = self._weights(omega)[1] @ self._ones
+        z = np.exp(1j * omega)
+        value = np.empty(omega.size, dtype=complex)
+        for start in range(0, omega.size, BLOCK_ROWS):
+            stop = min(omega.size, start + BLOCK_ROWS)
+            np.matmul(self._weights(z, start, stop)[1], self._ones, out=value[start:stop])
         value += 1.0
-        return value  # type: ignore[no-any-return]
+        return value
 
     def terms(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """S_ii, dS_ii/dω and the magnitude of the terms at ω [rad per sample], one per row, (R,) each."""
-        inverse, weighted = self._weights(omega)
-        value = weighted @ self._ones
+        z = np.exp(1j * omega)
+        value, derivative = np.empty(omega.size, dtype=complex), np.empty(omega.size, dtype=complex)
+        magnitude = np.empty(omega.size)
+        for start in range(0, omega.size, BLOCK_ROWS):
+            stop = min(omega.size, start + BLOCK_ROWS)
+            inverse, weighted = self._weights(z, start, stop)
+            np.matmul(weighted, self._ones, out=value[start:stop])
+            np.matmul(np.abs(weighted, out=self._magnitude[: stop - start]), self._real_ones, out=magnitude[start:stop])
+            weighted *= inverse
+            np.matmul(weighted, self._ones, out=derivative[start:stop])
         value += 1.0
-        magnitude = np.abs(weighted, out=self._magnitude[: weighted.shape[0]]) @ self._real_ones
         magnitude += 1.0
-        weighted *= inverse
-        derivative = weighted @ self._ones
-        derivative *= -1j * np.exp(1j * omega)
+        derivative *= -1j * z
         return value, derivative, magnitude
 
 
