@@ -172,8 +172,8 @@ def _refine(
 
     The rows' poles and residues are gathered once into contiguous arrays on reused buffers
     (:class:`~.frequency.ChannelSums`), and the state of the rows still iterating is compacted whenever some
-    finish: each step evaluates those rows alone.
-    S_ii at the roots is the last step's value where the root did not move after it."""
+    finish: each step evaluates those rows alone. S_ii at the roots is the last step's value where the root did not
+    move after it."""
 
     def part(value: np.ndarray) -> np.ndarray:
         return value.real - 0.5 if real else value.imag
