@@ -16,6 +16,13 @@ disk margin (σ̄ of S − I/2).
 
 Modes on the unit circle that no gain of the breaking point moves (the drive loop with the command held) have
 no residue in S; they are dropped, and their residues checked to be negligible.
+
+**Cost.** The eigen-decomposition and V⁻¹ (LAPACK, once per loop) are about half of the work and are computed
+as they always were: the modal sums carry the round-off of V⁻¹ amplified by the condition of V (up to a few
+1e-9 relative in the crossover frequencies against direct solves of ``(zI − A) x = b``), so another route to
+V⁻¹, as exact, would move the margins by that much. The rest is elementwise: one channel's ``S_ii`` at one
+frequency per row, again and again during the crossover refinement, is evaluated by :class:`ChannelSums` on
+rows gathered once, buffers allocated once and sums taken as products with a vector of ones.
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ CONDITION_LIMIT = 1e10
 STRUCTURAL_TOLERANCE = 1e-9
 #: The smallest frequency of the grid [rad per sample].
 LOWEST_FREQUENCY = 1e-6
+#: Rows of :class:`ChannelSums` evaluated at once: their terms stay in a core's cache between the passes.
+BLOCK_ROWS = 512
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +55,7 @@ class Sensitivity:
     Attributes:
         poles: Eigenvalues λ_k of A, (K, N) (structural modes set to 0 with zero residue).
         left: C V, (K, n, N); right: V⁻¹ B, (K, N, n) (V the eigenvectors).
-        condition: The condition number of V per configuration (in the ∞-norm), (K,).
+        condition: The condition number of V per configuration in the 1-norm (:attr:`LoopEigen.condition`), (K,).
         structural_residue: The largest residue of the dropped structural modes per configuration, (K,).
         schur: Configurations (indices) evaluated through the complex Schur form instead, with their forms.
         eigenvalues: All eigenvalues of A (the structural ones included), (K, N).
@@ -70,16 +79,27 @@ class Sensitivity:
         K, N, n = self.right.shape
         return np.einsum("kin,knj->knij", self.left, self.right).reshape(K, N, n * n)
 
+    @cached_property
+    def diagonal_residues(self) -> np.ndarray:
+        """The residues of the diagonal of S, ``R_k,ii``, (K, N, n)."""
+        return self.left.transpose(0, 2, 1) * self.right  # type: ignore[no-any-return]
+
+    @cached_property
+    def _channel_residues(self) -> np.ndarray:
+        """:attr:`diagonal_residues` per channel, contiguous along the modes, (K, n, N)."""
+        return np.ascontiguousarray(self.diagonal_residues.transpose(0, 2, 1))
+
     def diagonal(self, omega: np.ndarray, resolvent: np.ndarray | None = None) -> np.ndarray:
         """``S_ii(e^{jω})`` for ω [rad per sample] of shape (K, F): (K, F, n). ``resolvent``: ``1/(e^{jω} − λ_k)``,
         (K, F, N), when already computed for these poles and frequencies."""
-        z = np.exp(1j * omega)
-        residues = self.left.transpose(0, 2, 1) * self.right  # (K, N, n): R_k,ii
         if resolvent is None:
             resolvent = resolvent_of(self.poles, omega)
-        values = 1.0 + resolvent @ residues
-        for k, form in self.schur.items():
-            values[k] = np.diagonal(_schur_response(form, z[k]), axis1=1, axis2=2)
+        values = resolvent @ self.diagonal_residues
+        values += 1.0
+        if self.schur:
+            z = np.exp(1j * omega)
+            for k, form in self.schur.items():
+                values[k] = np.diagonal(_schur_response(form, z[k]), axis1=1, axis2=2)
         return values
 
     def full(self, omega: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -106,7 +126,7 @@ class Sensitivity:
 
     def channel_residues(self, rows: np.ndarray, channels: np.ndarray) -> np.ndarray:
         """The residues of ``S_ii`` of configuration ``rows[r]``, channel ``channels[r]``, (R, N)."""
-        return self.left[rows, channels, :] * self.right[rows, :, channels]  # type: ignore[no-any-return]
+        return self._channel_residues[rows, channels]  # type: ignore[no-any-return]
 
     def channel(
         self, rows: np.ndarray, channels: np.ndarray, omega: np.ndarray, residues: np.ndarray | None = None
@@ -121,20 +141,27 @@ class Sensitivity:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`channel`, and the sum of the magnitudes of the terms that make up S_ii, ``1 + Σ|R_k/(z − λ_k)|``
         (the scale of S_ii's round-off: a value below about 1e-16 of it is zero to machine precision)."""
-        z = np.exp(1j * omega)
         residue = self.channel_residues(rows, channels) if residues is None else residues
-        inverse = 1.0 / (z[:, None] - self.poles[rows])
-        weighted = residue * inverse
-        value = 1.0 + np.sum(weighted, axis=1)
-        derivative = -1j * z * np.sum(weighted * inverse, axis=1)
-        magnitude = 1.0 + np.sum(np.abs(weighted), axis=1)
+        value, derivative, magnitude = modal_terms(self.poles[rows], residue, omega)
+        self.schur_terms(rows, channels, omega, value, derivative, magnitude)
+        return value, derivative, magnitude
+
+    def schur_terms(
+        self, rows: np.ndarray, channels: np.ndarray, omega: np.ndarray, value: np.ndarray,
+        derivative: np.ndarray | None = None, magnitude: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """Overwrite, in place, the terms of :meth:`channel_terms` (value, derivative, magnitude; the last two may
+        be omitted) at the rows whose configuration is evaluated through its Schur form (their modal residues are
+        zero)."""
         for k, form in self.schur.items():
             for r in np.nonzero(rows == k)[0]:
-                first, second = _schur_response(form, z[r : r + 1], derivative=True)
+                z = np.exp(1j * omega[r : r + 1])
+                first, second = _schur_response(form, z, derivative=True)
                 value[r] = first[0, channels[r], channels[r]]
-                derivative[r] = 1j * z[r] * second[0, channels[r], channels[r]]
-                magnitude[r] = 1.0 + abs(value[r])
-        return value, derivative, magnitude
+                if derivative is not None:
+                    derivative[r] = 1j * z[0] * second[0, channels[r], channels[r]]
+                if magnitude is not None:
+                    magnitude[r] = 1.0 + abs(value[r])
 
     def significant_poles(self, count: int) -> np.ndarray:
         """The ``count`` poles nearest the unit circle per configuration (those the grid refines around), (K, count)."""
@@ -184,7 +211,8 @@ class LoopEigen:
 
     @property
     def condition(self) -> np.ndarray:
-        """The condition number of V in the ∞-norm, (K,) (inf where V is singular)."""
+        """The condition number of V in the 1-norm (the largest column sum of magnitudes), ``‖V‖₁ ‖V⁻¹‖₁``, (K,)
+        (inf where V is singular)."""
         return self._inverse[1]
 
     @property
@@ -199,11 +227,10 @@ def sensitivity(
     """The modal form of S at every configuration (``points``: one breaking point per configuration, the same
     name and size), the structural modes of marginal breaking points dropped. ``eigen``: the eigen-decomposition of
     the points' A, when already computed (breaking points of one loop share it)."""
-    A = np.array([p.A for p in points])
     B = _stack([p.B for p in points]).astype(complex)
     C = _stack([p.C for p in points])
     if eigen is None:
-        eigen = LoopEigen.of(A)
+        eigen = LoopEigen.of(np.array([p.A for p in points]))
     elif not isinstance(eigen, LoopEigen):
         eigen = LoopEigen(*eigen)
     poles, vectors = eigen.values, eigen.vectors
@@ -219,11 +246,12 @@ def sensitivity(
         residue = np.abs(left.transpose(0, 2, 1)[:, :, :, None] * right[:, :, None, :])  # (K, N, n, n)
         structural_residue = np.where(structural[:, :, None, None], residue, 0.0).max(axis=(1, 2, 3))
     eigenvalues = poles
-    poles = np.where(structural, 0.0, poles)
-    left = np.where(structural[:, None, :], 0.0, left)
-    right = np.where(structural[:, :, None], 0.0, right)
+    if structural.any():
+        poles = np.where(structural, 0.0, poles)
+        left = np.where(structural[:, None, :], 0.0, left)
+        right = np.where(structural[:, :, None], 0.0, right)
     for k in np.nonzero(~np.isfinite(condition) | (condition > CONDITION_LIMIT))[0]:
-        T, Q = scipy.linalg.schur(A[k].astype(complex), output="complex")
+        T, Q = scipy.linalg.schur(points[int(k)].A.astype(complex), output="complex")
         schur[int(k)] = (T, Q.conj().T @ B[k], C[k] @ Q)
         left[k], right[k] = 0.0, 0.0
     return Sensitivity(poles, left, right, condition, structural_residue, schur, eigenvalues)
@@ -231,7 +259,84 @@ def sensitivity(
 
 def resolvent_of(poles: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """``1/(e^{jω} − λ_k)`` for poles (K, N) and frequencies (K, F) [rad per sample]: (K, F, N)."""
-    return 1.0 / (np.exp(1j * omega)[:, :, None] - poles[:, None, :])  # type: ignore[no-any-return]
+    resolvent = np.subtract(np.exp(1j * omega)[:, :, None], poles[:, None, :])
+    return np.reciprocal(resolvent, out=resolvent)
+
+
+def modal_terms(
+    poles: np.ndarray, residues: np.ndarray, omega: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One channel's ``S_ii(e^{jω}) = 1 + Σ_k r_k/(e^{jω} − λ_k)`` per row, from the row's poles λ_k and residues
+    r_k, (R, N) each, at ω [rad per sample], (R,), with ``dS_ii/dω = −j e^{jω} Σ_k r_k/(e^{jω} − λ_k)²`` and the
+    magnitude ``1 + Σ_k |r_k/(e^{jω} − λ_k)|`` (:meth:`Sensitivity.channel_terms`, :class:`ChannelSums`)."""
+    return ChannelSums(poles, residues).terms(omega)
+
+
+class ChannelSums:
+    """:func:`modal_terms` of a set of rows evaluated again and again (the crossover refinement's steps), on
+    buffers allocated once (a fresh array of this size costs a page fault per 4 kB at every call, as much as the
+    arithmetic), :data:`BLOCK_ROWS` rows at a time (their terms stay in cache between the passes over them). The
+    sums over k are products with a vector of ones (one pass of the BLAS over the terms).
+
+    Attributes:
+        poles, residues: The rows' λ_k and r_k, (R, N) each, contiguous; :meth:`keep` drops rows.
+    """
+
+    def __init__(self, poles: np.ndarray, residues: np.ndarray) -> None:
+        self.poles = np.ascontiguousarray(poles, dtype=complex)
+        self.residues = np.ascontiguousarray(residues, dtype=complex)
+        R, N = self.poles.shape
+        block = min(R, BLOCK_ROWS)
+        self._inverse, self._weighted = np.empty((block, N), dtype=complex), np.empty((block, N), dtype=complex)
+        self._magnitude = np.empty((block, N))
+        self._buffers: list[tuple[np.ndarray, np.ndarray]] = []  # where keep() compacts to, in turn
+        self._turn = 0
+        self._ones, self._real_ones = np.ones(N, dtype=complex), np.ones(N)
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the rows (indices, increasing) and drop the others. The arrays given are never written: the rows
+        go to two buffers of their own, in turn."""
+        if not self._buffers:
+            self._buffers = [(np.empty_like(self.poles), np.empty_like(self.residues)) for _ in range(2)]
+        poles, residues = self._buffers[self._turn]
+        self._turn = 1 - self._turn
+        self.poles = np.take(self.poles, rows, axis=0, out=poles[: rows.size], mode="clip")
+        self.residues = np.take(self.residues, rows, axis=0, out=residues[: rows.size], mode="clip")
+
+    def _weights(self, omega: np.ndarray, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """``1/(e^{jω} − λ_k)`` and ``r_k/(e^{jω} − λ_k)`` of rows start..stop, (stop − start, N) each (views of
+        the buffers)."""
+        count = stop - start
+        inverse = np.subtract(omega[start:stop, None], self.poles[start:stop], out=self._inverse[:count])
+        np.reciprocal(inverse, out=inverse)
+        return inverse, np.multiply(self.residues[start:stop], inverse, out=self._weighted[:count])
+
+    def value(self, omega: np.ndarray) -> np.ndarray:
+        """S_ii at ω [rad per sample], one per row, (R,)."""
+        z = np.exp(1j * omega)
+        value = np.empty(omega.size, dtype=complex)
+        for start in range(0, omega.size, BLOCK_ROWS):
+            stop = min(omega.size, start + BLOCK_ROWS)
+            np.matmul(self._weights(z, start, stop)[1], self._ones, out=value[start:stop])
+        value += 1.0
+        return value
+
+    def terms(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S_ii, dS_ii/dω and the magnitude of the terms at ω [rad per sample], one per row, (R,) each."""
+        z = np.exp(1j * omega)
+        value, derivative = np.empty(omega.size, dtype=complex), np.empty(omega.size, dtype=complex)
+        magnitude = np.empty(omega.size)
+        for start in range(0, omega.size, BLOCK_ROWS):
+            stop = min(omega.size, start + BLOCK_ROWS)
+            inverse, weighted = self._weights(z, start, stop)
+            np.matmul(weighted, self._ones, out=value[start:stop])
+            np.matmul(np.abs(weighted, out=self._magnitude[: stop - start]), self._real_ones, out=magnitude[start:stop])
+            weighted *= inverse
+            np.matmul(weighted, self._ones, out=derivative[start:stop])
+        value += 1.0
+        magnitude += 1.0
+        derivative *= -1j * z
+        return value, derivative, magnitude
 
 
 def _stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
