@@ -170,7 +170,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         import yaml
 
         write_atomic(out / "task.yaml", yaml.safe_dump(written_task, sort_keys=False, allow_unicode=True, width=110))
-    tracking_stages = 4 if (_is_pa10(robot) and options.tracking_evaluations) else 0
+    tracking_stages = 3 if (_is_pa10(robot) and options.tracking_evaluations) else 0
     stages = _Stages((8 if options.campaign_runs else 7) + tracking_stages, options.progress)
     results: dict[str, Any] = {
         "schema": RESULTS_SCHEMA,
@@ -297,21 +297,17 @@ def _tracking_stages(
     Proposition 1 verdicts and runs, and the robustness campaign; their results go into ``results``."""
     recommended: dict[str, tuple[GainSet, str]] = {}
     if _is_pa10(robot) and options.tracking_evaluations:
+        chapter_verdicts: dict[str, Any] = {}
         results["tracking"] = stages.run(
-            f"tune for tracking (cases A and B) and verify, on {describe_executor(executor)}",
-            lambda: _tracking(robot, bounds, bounds_path, task, options, out, executor),
+            f"tune for tracking (cases A and B) and verify them and the chapter's sets on every arm, on "
+            f"{describe_executor(executor)}",
+            lambda: _tracking(robot, bounds, bounds_path, task, options, out, executor, chapter_sets, chapter_verdicts),
         )
         for case in ("A", "B"):
             document = results["tracking"][case]
             results["gain_files"] += document.get("gain_files", [])
             if document.get("recommended_gains"):
                 recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
-        chapter_verdicts = stages.run(
-            "verify the chapter's sets on every arm",
-            lambda: _verify_chapter(
-                robot, bounds, task, chapter_sets, options.verify_configurations, options.verify_lyapunov, executor
-            ),
-        )
         results["verify"] = {name: v["nominal"] for name, v in chapter_verdicts.items()}
         results["verify_arms"] = {name: v["arms"] for name, v in chapter_verdicts.items()}
         for case in ("A", "B"):
@@ -349,18 +345,26 @@ def _tracking_stages(
 
 def _tracking(
     robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any, options: PipelineOptions, out: Path,
-    executor: Any = None,
+    executor: Any = None, chapter_sets: dict[str, GainSet] | None = None,
+    chapter_verdicts: dict[str, Any] | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """The tracking synthesis of both architectures (side by side on ``executor``), their gain files, and their
-    Proposition 1 verdicts."""
+    Proposition 1 verdicts; beside them, on the same workers, the verification of ``chapter_sets`` on every arm
+    (:func:`_verify_chapter_set`), whose results go into ``chapter_verdicts``."""
     from .gainfiles import write_tracking_gain_files
     from .tracking.synthesis import synthesize_cases
 
     documents = {}
     report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
     cases = ("A", "B")
+    chapter = list((chapter_sets or {}).items())
+    beside = [(_verify_chapter_set, (robot, bounds, task, name, gains, options.verify_configurations,
+                                     options.verify_lyapunov)) for name, gains in chapter]  # fmt: skip
+    verdicts: list[Any] = []
     results = synthesize_cases(robot, bounds, task, [_tracking_options(options, c) for c in cases], executor, report,
-                               bar=options.progress)  # fmt: skip
+                               bar=options.progress, beside=beside, beside_results=verdicts)  # fmt: skip
+    if chapter_verdicts is not None:
+        chapter_verdicts.update({name: v for (name, _), v in zip(chapter, verdicts, strict=True)})
     for case, result in zip(cases, results, strict=True):
         document = result.to_json()
         if result.recommended is not None:
@@ -423,28 +427,24 @@ def _path_count(options: PipelineOptions) -> int:
     return max(4, options.verify_configurations // 5)
 
 
-def _verify_chapter(
-    robot: Robot, bounds: ModelBounds, task: Any, chapter_sets: dict[str, GainSet], configurations: int,
-    lyapunov: bool = True, executor: Any = None,
+def _verify_chapter_set(
+    robot: Robot, bounds: ModelBounds, task: Any, name: str, gains: GainSet, configurations: int,
+    lyapunov: bool = True,
 ) -> dict[str, Any]:  # fmt: skip
-    """The frozen-configuration certificate of the chapter's sets (Case A in torque mode, Case B in velocity mode)
-    on every arm the recommended sets are verified on: ``{name: {"nominal": certificate JSON, "arms": verdicts}}``."""
-    from .certificates.linear import PlantCache, VerifyOptions, verify_arms
+    """The frozen-configuration certificate of one of the chapter's sets (Case A in torque mode, Case B in velocity
+    mode) on every arm the recommended sets are verified on, in one process (a piece of work beside the tracking
+    synthesis): ``{"nominal": certificate JSON, "arms": verdicts}``."""
+    from .certificates.linear import VerifyOptions, verify_arms
     from .tracking import every_arm
 
-    arms = every_arm(robot)
-    cache = PlantCache()
-    table = {}
-    for name, gains in chapter_sets.items():
-        case = "A" if name == "paper_case_a" else "B"
-        options = VerifyOptions(
-            case=case,  # type: ignore[arg-type]
-            configurations=configurations, task_configurations=max(4, configurations // 5), lyapunov=lyapunov,
-        )  # fmt: skip
-        verdicts = verify_arms(arms, gains, task, bounds.domain, options, cache=cache, executor=executor)
-        nominal = verdicts.nominal
-        table[name] = {"nominal": None if nominal is None else nominal.to_json(), "arms": verdicts.to_json()}
-    return table
+    case = "A" if name == "paper_case_a" else "B"
+    options = VerifyOptions(
+        case=case,  # type: ignore[arg-type]
+        configurations=configurations, task_configurations=max(4, configurations // 5), lyapunov=lyapunov,
+    )  # fmt: skip
+    verdicts = verify_arms(every_arm(robot), gains, task, bounds.domain, options)
+    nominal = verdicts.nominal
+    return {"nominal": None if nominal is None else nominal.to_json(), "arms": verdicts.to_json()}
 
 
 #: What an earlier version named Proposition 1's certified, not implementable set (now

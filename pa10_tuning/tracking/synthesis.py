@@ -299,12 +299,18 @@ class _Progress:
 def synthesize_cases(
     robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any = None,
     progress: Callable[[str], None] | None = None, bar: bool = False,
+    beside: Sequence[tuple[Callable[..., Any], tuple[Any, ...]]] = (), beside_results: list[Any] | None = None,
 ) -> list[TrackingResult]:  # fmt: skip
     """The tracking synthesis of every case in ``cases``, their payloads' pieces on ``executor`` (default: here, one
     after the other). Pieces are started in the order (case 1, heaviest payload), (case 2, heaviest), (case 1, next
     payload), ..., as many at once as the executor has workers; a case's remaining pieces are cancelled once it is
     settled. The results are the same for any number of workers (module docstring). ``progress`` gets the pieces'
-    lines as they come, and ``bar`` draws a bar over their candidates on a terminal."""
+    lines as they come, and ``bar`` draws a bar over their candidates on a terminal.
+
+    ``beside``: other work of the caller, ``(function, arguments)``, run on the same workers, never cancelled: it is
+    started after the first fallback payloads' pieces and before any lighter one, so that a worker that would
+    otherwise run a second speculation runs it (the run's verification of the chapter's sets). Its results, in
+    order, are appended to ``beside_results``."""
     for options in cases:
         if robot.n_joints != 7:
             raise InputError("robot", robot.name, "a 7-axis arm: tracking is scored on the emulated PA10 cabinet")
@@ -316,11 +322,13 @@ def synthesize_cases(
     if client is not None:
         client.subscribe_topic(TOPIC, shown.event)
     try:
-        found, finished = _run_pieces(robot, bounds, task, cases, executor, shown)
+        found, finished, others = _run_pieces(robot, bounds, task, cases, executor, shown, beside)
     finally:
         if client is not None:
             client.unsubscribe_topic(TOPIC)
         shown.close()
+    if beside_results is not None:
+        beside_results.extend(others)
     results = []
     for c, options in enumerate(cases):
         searches = []
@@ -335,25 +343,38 @@ def synthesize_cases(
 
 
 def _run_pieces(
-    robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any, shown: _Progress
-) -> tuple[list[list[PayloadSearch | None]], list[float]]:
+    robot: Robot, bounds: ModelBounds, task: Task, cases: Sequence[TrackingOptions], executor: Any, shown: _Progress,
+    beside: Sequence[tuple[Callable[..., Any], tuple[Any, ...]]] = (),
+) -> tuple[list[list[PayloadSearch | None]], list[float], list[Any]]:  # fmt: skip
     """Start, gather and cancel the pieces (:func:`synthesize_cases`): per case, its payloads' pieces in payload
-    order (None: not run) and when the case was settled [s]."""
+    order (None: not run), when the case was settled [s], and the results of the work run ``beside``."""
     here = isinstance(executor, InProcess)
     started = time.perf_counter()
     payloads = [payloads_of(options) for options in cases]
     found: list[list[PayloadSearch | None]] = [[None] * len(p) for p in payloads]
     memos = [SimulationMemo() for _ in cases]  # shared by a case's pieces when they run here
-    order = [(c, p) for p in range(max(len(p) for p in payloads)) for c in range(len(cases)) if p < len(payloads[c])]
+    pieces = [(c, p) for p in range(max(len(p) for p in payloads)) for c in range(len(cases)) if p < len(payloads[c])]
+    # the work beside goes after the first fallbacks (payload index 1), before any second one
+    cut = sum(1 for _, p in pieces if p <= 1)
+    order: list[tuple[int, int]] = pieces[:cut] + [(-1, i) for i in range(len(beside))] + pieces[cut:]
+    others: list[Any] = [None] * len(beside)
+    started_beside: set[int] = set()
     running: dict[Any, tuple[int, int]] = {}
     finished: list[float] = [0.0] * len(cases)
 
     def pending() -> list[tuple[int, int]]:
-        return [(c, p) for c, p in order if found[c][p] is None and (c, p) not in running.values()
-                and not settled(found[c], len(payloads[c]))]  # fmt: skip
+        return [(c, p) for c, p in order
+                if (c < 0 and p not in started_beside)
+                or (c >= 0 and found[c][p] is None and (c, p) not in running.values()
+                    and not settled(found[c], len(payloads[c])))]  # fmt: skip
 
     while True:
         for c, p in pending()[: max(0, executor.workers - len(running))]:
+            if c < 0:
+                function, arguments = beside[p]
+                started_beside.add(p)
+                running[executor.submit(function, *arguments)] = (c, p)
+                continue
             options = dataclasses.replace(cases[c], payload_kg=payloads[c][p])
             piece = (options.case, options.payload_kg)
             shown.started(piece, budget_of(options))
@@ -367,6 +388,9 @@ def _run_pieces(
             break
         for handle in executor.wait_any(list(running)):
             c, p = running.pop(handle)
+            if c < 0:
+                others[p] = executor.gather([handle])[0]
+                continue
             search = executor.gather([handle])[0]
             found[c][p] = search
             shown.finished((search.options.case, search.payload_kg), len(search.candidates))
@@ -380,7 +404,7 @@ def _run_pieces(
                     by = next(i for i, f in enumerate(found[c]) if f is not None and f.settles)
                     shown.line(f"case {cases[c].case}: settled with the {payloads[c][by]:g} kg payload; the "
                                f"{payloads[c][q]:g} kg search started beside it is given up")  # fmt: skip
-    return found, finished
+    return found, finished, others
 
 
 def synthesize_tracking(
