@@ -42,13 +42,19 @@ def test_one_worker_and_two_on_a_scheduler_address_give_the_same_sets(pa10, boun
 
     task = load_task("paper_line")
     cases = [_small("A"), _small("B")]
-    alone = synthesize_cases(pa10, bounds, task, cases, InProcess())
+    beside = [(max, (3, 7)), (min, (3, 7))]  # other work on the same workers, its results in order
+    alone_beside: list = []
+    alone = synthesize_cases(pa10, bounds, task, cases, InProcess(), beside=beside, beside_results=alone_beside)
+    assert alone_beside == [7, 3]
     assert any(r.limits for r in alone)  # a payload fallback: the lighter payloads' pieces ran side by side
     existing = local_cluster(2)  # a cluster started elsewhere, reached by its scheduler's address
     try:
         with Cluster(scheduler=existing.scheduler_address) as cluster:
             assert cluster.workers == 2
-            side_by_side = synthesize_cases(pa10, bounds, task, cases, cluster)
+            side_beside: list = []
+            side_by_side = synthesize_cases(pa10, bounds, task, cases, cluster, beside=beside,
+                                            beside_results=side_beside)  # fmt: skip
+            assert side_beside == [7, 3]
     finally:
         existing.close()
     assert [_fingerprint(r) for r in alone] == [_fingerprint(r) for r in side_by_side]
@@ -61,6 +67,29 @@ def _piece(payload: float, settles: bool, feasible: bool = True) -> PayloadSearc
     options = dataclasses.replace(_small("B"), payload_kg=payload)
     return PayloadSearch(payload, options, (), None, None, (), settles, False, feasible,
                          "" if settles else f"out of reach with {payload:g} kg", None)  # fmt: skip
+
+
+def test_work_beside_the_pieces_starts_after_the_first_fallbacks_and_before_any_second_one(pa10, bounds, monkeypatch):
+    from pa10_tuning.tracking import synthesis
+
+    calls: list[tuple] = []
+
+    def fake_search(robot, bounds, task, options, *rest):  # every payload out of reach: all pieces run
+        calls.append((options.case, options.payload_kg))
+        return PayloadSearch(options.payload_kg, options, (), None, None, (), False, False, False,
+                             f"out of reach with {options.payload_kg:g} kg", None)  # fmt: skip
+
+    def beside_work(label: str) -> str:
+        calls.append(("beside", label))
+        return label.upper()
+
+    monkeypatch.setattr(synthesis, "search_payload", fake_search)
+    found: list = []
+    results = synthesize_cases(pa10, bounds, load_task("paper_line"), [_small("A"), _small("B")], InProcess(),
+                               beside=[(beside_work, ("x",)), (beside_work, ("y",))], beside_results=found)  # fmt: skip
+    assert calls == [("A", 2.0), ("B", 2.0), ("A", 1.0), ("B", 1.0), ("beside", "x"), ("beside", "y"), ("A", 0.0),
+                     ("B", 0.0)]  # fmt: skip
+    assert found == ["X", "Y"] and [len(r.limits) for r in results] == [3, 3]
 
 
 def test_a_case_is_settled_by_the_first_payload_that_settles_it_in_order():
