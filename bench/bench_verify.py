@@ -1,7 +1,7 @@
 """Benchmark of ``verify`` (the frozen-configuration certificate) against today's eigenvalue-scan margins.
 
     python bench/bench_verify.py [--configurations 500] [--task-configurations 100] [--scan-configurations 10]
-                                 [--k-position 13.02] [--k-orientation 16.35]
+                                 [--k-position 12.95] [--k-orientation 17.11]
 
 On the PA10-7CE with the default task, one Case B gain set (default: the README's recommended set), one core
 (the BLAS threads are set to 1 before numpy loads):
@@ -64,8 +64,8 @@ def main() -> int:
     parser.add_argument("--configurations", type=int, default=500)
     parser.add_argument("--task-configurations", type=int, default=100)
     parser.add_argument("--scan-configurations", type=int, default=10)
-    parser.add_argument("--k-position", type=float, default=13.02, help="K of x, y, z [1/s]")
-    parser.add_argument("--k-orientation", type=float, default=16.35, help="K of the angles [1/s]")
+    parser.add_argument("--k-position", type=float, default=12.95, help="K of x, y, z [1/s]")
+    parser.add_argument("--k-orientation", type=float, default=17.11, help="K of the angles [1/s]")
     args = parser.parse_args()
 
     robot, task = load_robot("pa10_7ce"), load_task("paper_line")
