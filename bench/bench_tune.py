@@ -1,7 +1,7 @@
 """Benchmark of the tune stage on the PA10 default against a bare random search.
 
     python bench/bench_tune.py [--samples 100000] [--baseline-budget-s 60] [--workers W] [--skip-tracking]
-        [--skip-proposition1]
+        [--skip-proposition1] [--per-joint-budget 300] [--skip-per-joint]
 
 Tracking synthesis (``--objective tracking``, the default), for each case: the wall time of
 ``synthesize_tracking`` (Nelder–Mead on the simulated tracking under the frozen-configuration constraints, the
@@ -10,6 +10,11 @@ parameter box (log-uniform, a factor 4 around the simplex's start) scored by the
 :meth:`Problem.evaluate`: constraints, with the configurations the toolkit's rounds added, then the
 simulation), for the same number of candidates; the best score each reached and the time ratio. The random
 search's best is not verified in full: its score is what the toolkit's recommended set is compared with.
+
+Per-joint Case A (``--parametrisation per-joint``: a bandwidth and an integral ratio per joint, 16 parameters with
+K): the synthesis with Nelder–Mead and with CMA-ES on the same budget of candidates per search
+(``--per-joint-budget``), each its wall time, candidates, the payload it is certified with and the recommended
+RMS(p̃); the shared 5-parameter search with the same budget beside them.
 
 Proposition 1 synthesis (``--objective ultimate-bound``):
 Prints, from one run: the wall time of ``synthesize`` (SDP bounds, Ipopt programs, re-certification)
@@ -89,6 +94,26 @@ def tracking(robot, bounds, task, seed: int, workers: int | None) -> None:
         )
 
 
+def per_joint(robot, bounds, task, workers: int | None, budget: int) -> None:
+    """Case A's synthesis over 16 parameters with each optimiser, and over the shared 5, on one budget."""
+    from pa10_tuning.cluster import describe_executor, executor_for
+    from pa10_tuning.tracking import TrackingOptions, synthesize_tracking
+
+    runs = (("shared", "nelder-mead"), ("per-joint", "nelder-mead"), ("per-joint", "cma"))
+    for parametrisation, optimizer in runs:
+        options = TrackingOptions(case="A", evaluations=budget, parametrisation=parametrisation, optimizer=optimizer)
+        with executor_for(workers) as executor:
+            where = describe_executor(executor)
+            started = time.perf_counter()
+            result = synthesize_tracking(robot, bounds, task, options, executor=executor)
+            seconds = time.perf_counter() - started
+        rms = result.recommended.rms_position_mm if result.recommended is not None else math.nan
+        verdict = "certified on every arm" if result.certified else "not certified"
+        print(f"case A, {parametrisation} parameters, {optimizer}, budget {budget} (on {where}): {seconds:8.1f} s, "
+              f"{result.evaluations} candidates kept, payload {result.options.payload_kg:g} kg, RMS(p̃) {rms:.4g} mm "
+              f"({verdict})")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=100_000, help="bounds samples (not timed)")
@@ -97,6 +122,8 @@ def main() -> None:
     parser.add_argument("--skip-tracking", action="store_true")
     parser.add_argument("--workers", type=int, default=None, help="Dask workers of the tracking synthesis")
     parser.add_argument("--skip-proposition1", action="store_true")
+    parser.add_argument("--per-joint-budget", type=int, default=300, help="candidates of each per-joint search")
+    parser.add_argument("--skip-per-joint", action="store_true")
     args = parser.parse_args()
 
     robot = load_robot("pa10_7ce")
@@ -104,6 +131,8 @@ def main() -> None:
     task = load_task("paper_line")
     if not args.skip_tracking:
         tracking(robot, bounds, task, args.seed, args.workers)
+    if not args.skip_per_joint:
+        per_joint(robot, bounds, task, args.workers, args.per_joint_budget)
     if args.skip_proposition1:
         return
     options = SynthesisOptions()

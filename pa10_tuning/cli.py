@@ -188,6 +188,15 @@ def _build_parser() -> argparse.ArgumentParser:
         help="tracking: the most configurations a round adds to each arm's constraints (16)",
     )  # fmt: skip
     tune.add_argument(
+        "--parametrisation", choices=("shared", "per-joint"), default="shared",
+        help="tracking, case A: shared (two inner bandwidths and one integral ratio, the chapter's structure: 5 "
+        "parameters with K) or per-joint (a bandwidth and an integral ratio per joint: 16) (shared)",
+    )  # fmt: skip
+    tune.add_argument(
+        "--optimizer", choices=("nelder-mead", "cma"), default="nelder-mead",
+        help="tracking: Nelder-Mead (scipy) or CMA-ES (the cma package) (nelder-mead)",
+    )  # fmt: skip
+    tune.add_argument(
         "--orientation-weight-m", type=float, default=0.1, help="tracking: w of RMS(p̃) + w RMS(φ̃) [m/rad]"
     )
     tune.add_argument("--target-ultimate-bound", type=float, default=None, help="κη̄ target for --objective gamma")
@@ -574,6 +583,7 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
         refinement_rounds=args.refinement_rounds,
         refinement_configurations=args.refinement_configurations,
+        parametrisation=args.parametrisation, optimizer=args.optimizer,
         null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
         controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
     )  # fmt: skip

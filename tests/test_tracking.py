@@ -69,6 +69,50 @@ def test_case_a_parameters_map_to_per_joint_gains_through_the_inertia(pa10, boun
     assert gains.location == "controller" and gains.null_space_gain == 2.5
 
 
+def test_per_joint_parameters_give_each_joint_its_bandwidth_and_integral_ratio(pa10, bounds):
+    options = TrackingOptions(case="A", path_configurations=2, domain_configurations=2, robust=False,
+                              parametrisation="per-joint")  # fmt: skip
+    problem = Problem(pa10, bounds, load_task("paper_line"), options)
+    assert len(problem.names) == 16 and problem.names[0] == "omega_1_rad_s" and problem.names[7] == "alpha_1_per_s"
+    omega, alpha = np.arange(10.0, 17.0), np.arange(1.0, 8.0)
+    gains = problem.gains(np.log(np.concatenate([omega, alpha, [3.0, 2.0]])))
+    np.testing.assert_allclose(gains.Kp, omega * problem.inertia_reference)
+    np.testing.assert_allclose(gains.Ki, alpha * gains.Kp)
+    np.testing.assert_allclose(np.diag(gains.K), [3.0, 3.0, 3.0, 2.0, 2.0, 2.0])
+    shared = Problem(pa10, bounds, load_task("paper_line"), dataclasses.replace(options, parametrisation="shared"))
+    start = problem.gains(problem.start())  # the same first point as the shared search's
+    np.testing.assert_allclose(start.Kp, shared.gains(shared.start()).Kp)
+    np.testing.assert_allclose(start.Ki, shared.gains(shared.start()).Ki)
+
+
+def test_a_search_space_or_optimiser_that_does_not_exist_is_refused_in_one_line():
+    from pa10_tuning.errors import InputError
+
+    with pytest.raises(InputError, match="parametrisation"):
+        TrackingOptions(case="B", parametrisation="per-joint")  # the drives' PI is given in case B
+    with pytest.raises(InputError, match="parametrisation"):
+        TrackingOptions(case="A", parametrisation="per-axis")
+    with pytest.raises(InputError, match="optimizer"):
+        TrackingOptions(optimizer="bfgs")
+
+
+def test_cma_es_searches_within_its_budget_and_gives_the_same_candidates_again(pa10, bounds):
+    from pa10_tuning.tracking.refinement import _search
+
+    task = load_task("paper_line")
+    options = TrackingOptions(case="A", path_configurations=1, domain_configurations=1, robust=False,
+                              parametrisation="per-joint", optimizer="cma")  # fmt: skip
+    runs = []
+    for _ in range(2):
+        problem = Problem(pa10, bounds, task, options)
+        _search(problem, None, problem.start(), 0.3, 30)  # type: ignore[arg-type]
+        runs.append(problem)
+    first, second = runs
+    assert 0 < len(first.history) <= 30 and len(first.history) % 12 == 0  # whole generations of 4 + 3 ln 16 = 12
+    assert [c.parameters for c in first.history] == [c.parameters for c in second.history]
+    assert len({tuple(c.parameters.values()) for c in first.history}) == len(first.history)  # a spread, not a point
+
+
 def test_configurations_where_the_full_verification_finds_a_set_short_join_the_constraints(pa10, bounds):
     """Constraint generation: a set that passes the problem's few check configurations but not the full
     verification's margins fails the constraints once those configurations are added, and a candidate of the

@@ -13,6 +13,11 @@ from ..sampled_data import MarginRequirement
 from ..simulation import DEFAULT_ENGINE
 
 Case = Literal["A", "B"]
+#: The search spaces of Case A: two inner bandwidths and one integral ratio shared by the joints (the chapter's
+#: structure), or a bandwidth and an integral ratio per joint.
+PARAMETRISATIONS = ("shared", "per-joint")
+#: The optimisers of the search: scipy's Nelder–Mead simplex, or CMA-ES (the ``cma`` package).
+OPTIMIZERS = ("nelder-mead", "cma")
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,9 @@ class TrackingOptions:
             of each binding constraint first (:meth:`~.problem.Shortfall.worst`).
         refinement_evaluations: Candidates of each of those searches (default: a third of ``evaluations``, at
             least 5); see :attr:`refinement_budget`.
+        parametrisation: Case A's search space: ``shared`` (ω_arm for joints 1–4, ω_wrist for the others, one
+            integral ratio α: 5 parameters with K) or ``per-joint`` (ω_j and α_j for every joint: 16 with K).
+        optimizer: ``nelder-mead`` (scipy) or ``cma`` (CMA-ES, seeded from ``seed``).
     """
 
     case: Case = "A"
@@ -68,6 +76,8 @@ class TrackingOptions:
     refinement_rounds: int = 12
     refinement_configurations: int = 16
     refinement_evaluations: int | None = None
+    parametrisation: str = "shared"
+    optimizer: str = "nelder-mead"
 
     @property
     def verify_path_count(self) -> int:
@@ -86,6 +96,12 @@ class TrackingOptions:
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
             raise InputError("case", self.case, "A (torque mode) or B (velocity mode)")
+        if self.parametrisation not in PARAMETRISATIONS:
+            raise InputError("parametrisation", self.parametrisation, " or ".join(PARAMETRISATIONS))
+        if self.parametrisation != "shared" and self.case != "A":
+            raise InputError("parametrisation", self.parametrisation, "shared in case B (the drives' PI is given)")
+        if self.optimizer not in OPTIMIZERS:
+            raise InputError("optimizer", self.optimizer, " or ".join(OPTIMIZERS))
         if not (math.isfinite(self.orientation_weight_m) and self.orientation_weight_m >= 0):
             raise InputError("orientation_weight_m", self.orientation_weight_m, "a weight >= 0 [m/rad]")
         if isinstance(self.evaluations, bool) or not isinstance(self.evaluations, int) or self.evaluations < 5:

@@ -236,19 +236,26 @@ class Problem:
 
     @property
     def names(self) -> tuple[str, ...]:
-        if self.options.case == "A":
-            return ("omega_arm_rad_s", "omega_wrist_rad_s", "alpha_per_s", "K_position_per_s", "K_orientation_per_s")
-        return ("K_position_per_s", "K_orientation_per_s")
+        if self.options.case == "B":
+            return ("K_position_per_s", "K_orientation_per_s")
+        if self.options.parametrisation == "per-joint":
+            n = self.robot.n_joints
+            return (*(f"omega_{j + 1}_rad_s" for j in range(n)), *(f"alpha_{j + 1}_per_s" for j in range(n)),
+                    "K_position_per_s", "K_orientation_per_s")  # fmt: skip
+        return ("omega_arm_rad_s", "omega_wrist_rad_s", "alpha_per_s", "K_position_per_s", "K_orientation_per_s")
 
     def point(self, candidate: Candidate) -> np.ndarray:
-        """A candidate's parameters as the simplex's coordinates (logarithms)."""
+        """A candidate's parameters as the search's coordinates (logarithms)."""
         return np.log([candidate.parameters[name] for name in self.names])
 
     def start(self) -> np.ndarray:
-        """The simplex's first vertex (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
-        if self.options.case == "A":
-            return np.log([20.0, 32.0, 12.0, 2.84, 2.84])
-        return np.log([15.0, 20.0])
+        """The search's first point (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
+        if self.options.case == "B":
+            return np.log([15.0, 20.0])
+        if self.options.parametrisation == "per-joint":
+            omega = np.where(self.wrist, 32.0, 20.0)
+            return np.log(np.concatenate([omega, np.full(self.robot.n_joints, 12.0), [2.84, 2.84]]))
+        return np.log([20.0, 32.0, 12.0, 2.84, 2.84])
 
     def gains(self, x: np.ndarray) -> GainSet:
         values = dict(zip(self.names, np.exp(x).tolist(), strict=True))
@@ -258,9 +265,15 @@ class Problem:
             K[i, i] = values["K_position_per_s"] if i in self.position_rows else values["K_orientation_per_s"]
         if self.options.case == "B":
             return dataclasses.replace(self.template, K=K)
-        omega = np.where(self.wrist, values["omega_wrist_rad_s"], values["omega_arm_rad_s"])
+        n = self.robot.n_joints
+        if self.options.parametrisation == "per-joint":
+            omega = np.array([values[f"omega_{j + 1}_rad_s"] for j in range(n)])
+            alpha = np.array([values[f"alpha_{j + 1}_per_s"] for j in range(n)])
+        else:
+            omega = np.where(self.wrist, values["omega_wrist_rad_s"], values["omega_arm_rad_s"])
+            alpha = np.full(n, values["alpha_per_s"])
         Kp = omega * self.inertia_reference
-        return dataclasses.replace(self.template, K=K, Kp=Kp, Ki=values["alpha_per_s"] * Kp)
+        return dataclasses.replace(self.template, K=K, Kp=Kp, Ki=alpha * Kp)
 
     # --- constraints and objective ------------------------------------------------------------------------------
 

@@ -192,9 +192,30 @@ def _search(
     problem: Problem, minimize: Callable[..., Any], x0: np.ndarray, step: float, evaluations: int,
     xatol: float = 0.01,
 ) -> None:  # fmt: skip
-    """A Nelder–Mead search from ``x0`` (logarithms), its first simplex ``step`` along each parameter."""
+    """A search of at most ``evaluations`` candidates from ``x0`` (logarithms) with the problem's optimiser:
+    Nelder–Mead (``minimize``, scipy's), its first simplex ``step`` along each parameter; or CMA-ES
+    (:func:`_cma_search`), its first mean ``x0`` shifted by ``step`` when it is negative (towards gentler gains) and
+    its spread ``|step|``."""
+    if problem.options.optimizer == "cma":
+        _cma_search(problem, x0 + min(step, 0.0), abs(step), evaluations)
+        return
     simplex = np.vstack([x0] + [x0 + step * e for e in np.eye(x0.size)])
     minimize(
         lambda x: problem.evaluate(x).objective, x0, method="Nelder-Mead",
         options={"maxfev": evaluations, "initial_simplex": simplex, "xatol": xatol, "fatol": 2e-6},
     )  # fmt: skip
+
+
+def _cma_search(problem: Problem, mean: np.ndarray, spread: float, evaluations: int) -> None:
+    """CMA-ES (Hansen's ``cma``) from ``mean`` with step size ``spread`` (logarithms), whole generations only, so
+    that it evaluates at most ``evaluations`` candidates; seeded from the options' seed and the candidates so far,
+    so that the same problem gives the same candidates on any worker."""
+    import cma
+
+    seed = 1 + problem.options.seed * 100_003 + len(problem.history)  # cma takes 0 for "random"
+    strategy = cma.CMAEvolutionStrategy(mean, spread, {"seed": seed, "verbose": -9, "maxfevals": evaluations})
+    used = 0
+    while not strategy.stop() and used + strategy.popsize <= evaluations:
+        points = strategy.ask()
+        strategy.tell(points, [problem.evaluate(np.asarray(x, dtype=float)).objective for x in points])
+        used += len(points)

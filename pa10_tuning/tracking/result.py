@@ -128,7 +128,7 @@ def why_not_better(
     requirement = problem.options.margins
     rows = binding_margins(verdicts)
     stable = [r for r in rows if "breaking_point" in r]
-    scaled = {k: v * (1.0 if k == "alpha_per_s" else factor) for k, v in best.parameters.items()}
+    scaled = {k: v * (1.0 if k.startswith("alpha") else factor) for k, v in best.parameters.items()}
     bolder = problem.score(np.log([scaled[name] for name in problem.names]))  # an analysis point, not a candidate
     tight = sorted(stable, key=lambda r: min(r["gain_margin"] / requirement.gain_margin,
                                              r["phase_margin_deg"] / requirement.phase_margin_deg))[:3]  # fmt: skip
