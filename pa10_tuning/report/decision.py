@@ -334,8 +334,10 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
     head: list[str | Num] = [f"Tracking synthesis, case {case}: ", num(results, f"{at}.evaluations"),
                              " candidates evaluated" if document["evaluations"] != 1 else " candidate evaluated"]  # fmt: skip
     if rounds:
-        head.append(f", {plural(len(rounds), 'round')} of constraint generation (the best candidate screened at every "
-                    "verification configuration of every arm)")
+        head.append(
+            f", {plural(len(rounds), 'round')} of constraint generation (the best candidate screened at every "
+            "verification configuration of every arm)"
+        )
         blind: list[int] = []  # consecutive rounds where nothing passed (their indices), said once
 
         def say_blind() -> None:
@@ -348,8 +350,8 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
             else:
                 head.append(f"; rounds {first}–{last}: nothing passed the grown constraints; each searched again from "
                             "the least violating candidate (its violation ")  # fmt: skip
-                head += [num(results, f"{at}.refinement.{blind[0]}.least_violation"), " in the first, ",
-                         num(results, f"{at}.refinement.{blind[-1]}.least_violation"), " in the last)"]  # fmt: skip
+                head.extend([num(results, f"{at}.refinement.{blind[0]}.least_violation"), " in the first, ",
+                             num(results, f"{at}.refinement.{blind[-1]}.least_violation"), " in the last)"])  # fmt: skip
             blind.clear()
 
         for i, entry in enumerate(rounds):

@@ -6,7 +6,8 @@ among the gain sets that the frozen-configuration certificate accepts, on the no
 * Case A (torque mode, PI in the controller): the inner loop's bandwidths ω_arm (joints 1–4) and ω_wrist
   (the others) [rad/s], with ``K_p,j = ω M_ref,j`` where ``M_ref,j`` is the geometric mean of the sampled range
   of M_jj(q) (the bounds file); the integral ratio α [1/s] with ``K_i = α K_p``; the outer gains K_pos and K_ori
-  [1/s] on the position and orientation coordinates;
+  [1/s] on the position and orientation coordinates. With ``parametrisation="per-joint"`` each joint has its
+  own ω_j and α_j (16 parameters with K), the same first point;
 * Case B (velocity mode, the drives' own PI as given): K_pos and K_ori.
 
 **Objective.** The simulated tracking of the whole task (by default the compiled twin of the loop, with the
@@ -24,12 +25,18 @@ an orientation error weighs as the position error it makes 10 cm from the flange
 * the simulated run a success: no torque at a drive's limit in more than 1 % of frames, no speed beyond its
   limit, no limit cycle.
 
-**Optimiser.** Nelder–Mead (scipy) on the logarithms of the parameters. Why: the constraints are spectral
-radii and margins of lifted multirate loops, maxima over configurations and channels: nonsmooth, with kinks
-where the worst configuration or eigenvalue changes, and the objective comes out of a simulation with count
-quantisation and saturation, not a formula. casadi/Ipopt would need smooth surrogates of both and their
-derivatives; a derivative-free simplex needs neither and, with two to five parameters, converges in a few
-dozen evaluations (``bench/bench_tune.py`` measures it against a random search scored by the same checks).
+**Optimiser.** Nelder–Mead (scipy) on the logarithms of the parameters, by default; CMA-ES (the ``cma``
+package, ``optimizer="cma"``) as the alternative. Why: the constraints are spectral radii and margins of lifted
+multirate loops, maxima over configurations and channels: nonsmooth, with kinks where the worst configuration or
+eigenvalue changes, and the objective comes out of a simulation with count quantisation and saturation, not a
+formula. casadi/Ipopt would need smooth surrogates of both and their derivatives; a derivative-free method needs
+neither. With two to five parameters the simplex converges in a few dozen evaluations (``bench/bench_tune.py``
+measures it against a random search scored by the same checks). With sixteen (per-joint), CMA-ES is the usual
+choice for a nonsmooth, rugged function, so both are offered and ``bench/bench_tune.py`` measures them on one
+budget: on the PA10's default task the simplex, restarted by every constraint-generation round from the best
+candidate still passing, certifies a better set than CMA-ES's generations of twelve (the README gives the
+numbers). The penalty that steers both through infeasible regions is the same: 1 + 100 × the constraints'
+violation.
 
 **Constraint generation on the complete certificate.** The simplex's check configurations are few (they are
 evaluated for every candidate); the certificate samples hundreds. So the best candidate is then screened at

@@ -89,6 +89,7 @@ def _refine_and_verify(
     lyapunov_tries = 0
     screened: set[int] = set()
     blind_violation = math.inf  # the least violation when the last search started where nothing passed
+    piece = f"case {options.case}, {options.payload_kg:g} kg"  # the lines' prefix: pieces run side by side
 
     def ranked() -> list[int]:
         return sorted(
@@ -109,7 +110,7 @@ def _refine_and_verify(
                                "least_violation": least.violation})  # fmt: skip
             if progress:
                 elapsed = time.perf_counter() - started
-                progress(f"case {options.case}, round {round_index + 1}: nothing passes; searched again from the "
+                progress(f"{piece}, round {round_index + 1}: nothing passes; searched again from the "
                          f"least violating candidate (violation {least.violation:.3g}; {elapsed:.0f} s since the "
                          "search began)")  # fmt: skip
             continue
@@ -143,7 +144,7 @@ def _refine_and_verify(
                       "short_configurations": counts}  # fmt: skip
             refinement.append(entry)
             if progress:
-                progress(f"case {options.case}, round {round_index + 1}: the best candidate "
+                progress(f"{piece}, round {round_index + 1}: the best candidate "
                          f"({best.rms_position_mm:.3g} mm) falls short at "
                          + ", ".join(f"{plural(count, 'configuration')} on the {name} arm"
                                      for name, count in counts.items())
@@ -169,7 +170,7 @@ def _refine_and_verify(
                   "lyapunov_routes": {n: c.lyapunov.route for n, c in verdicts.certificates.items()}}  # fmt: skip
         refinement.append(entry)
         if progress:
-            progress(f"case {options.case}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
+            progress(f"{piece}, round {round_index + 1}: the best candidate ({best.rms_position_mm:.3g} mm)"
                      f" passes every screen on every arm; {'not certified' if failed else 'CERTIFIED on every arm'} "
                      f"({time.perf_counter() - started:.0f} s since the search began)")  # fmt: skip
         if not failed:
