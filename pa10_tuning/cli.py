@@ -61,6 +61,24 @@ def _displacement(text: str) -> dict[str, float]:
     return moves
 
 
+def _margin_front(text: str | None) -> list[tuple[float, float]]:
+    """``1.5:20,2:30`` → ``[(1.5, 20.0), (2.0, 30.0)]``: gain margins > 1, phase margins in [0, 90) deg (else one
+    line naming ``--margin-front``)."""
+    if text is None:
+        return []
+    pairs = []
+    expected = "comma-separated gain margin:phase margin [deg] pairs, a gain margin > 1 and a phase margin in [0, 90)"
+    for item in text.split(","):
+        try:
+            gain, phase = (float(v) for v in item.split(":"))
+        except ValueError:
+            raise InputError("--margin-front", text, expected + ", e.g. 1.5:20,2:30,2.5:40") from None
+        if not (math.isfinite(gain) and gain > 1 and 0 <= phase < 90):
+            raise InputError("--margin-front", text, expected)
+        pairs.append((gain, phase))
+    return pairs
+
+
 def _add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default="pa10_7ce", help="shipped robot name or path to a URDF/robot folder")
     parser.add_argument(
@@ -191,6 +209,11 @@ def _build_parser() -> argparse.ArgumentParser:
         "--parametrisation", choices=("shared", "per-joint"), default="shared",
         help="tracking, case A: shared (two inner bandwidths and one integral ratio, the chapter's structure: 5 "
         "parameters with K) or per-joint (a bandwidth and an integral ratio per joint: 16) (shared)",
+    )  # fmt: skip
+    tune.add_argument(
+        "--margin-front", default=None, metavar="GM:PM,...",
+        help="tracking: also synthesize under each of these margin requirements (gain margin:phase margin [deg], "
+        "e.g. 1.5:20,2:30,2.5:40), print what each costs and write margin_front.json beside the gain files",
     )  # fmt: skip
     tune.add_argument(
         "--optimizer", choices=("nelder-mead", "cma"), default="nelder-mead",
@@ -587,9 +610,12 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
         null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
         controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
     )  # fmt: skip
+    front_requirements = _margin_front(args.margin_front)
     name = f"tracking_case_{args.case.lower()}"
     default = output_under("reports", bounds.robot["name"], "gains", name)
     out_dir = _gain_folder(args.out_dir if args.out_dir is not None else default, args.json)
+    if front_requirements:
+        check_output_folder(out_dir, "--out-dir", ("margin_front.json",))
     task = load_task(args.task)
     robot = check_same_robot(bounds, task.robot, "the task", task.source, task.fits) or robot_of_bounds(bounds)
     if robot is None:
@@ -602,8 +628,22 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     with executor_for(args.workers, args.scheduler) as executor:
         print(f"tracking synthesis of case {args.case} on {describe_executor(executor)}", flush=True)
         result = synthesize_tracking(robot, bounds, task, options, progress=print, executor=executor, bar=True)
+        front = None
+        if front_requirements:
+            from .tracking.synthesis import FrontPoint, margin_front
+
+            here = FrontPoint(args.gain_margin, args.phase_margin_deg, result)
+            front = margin_front(robot, bounds, task, options, front_requirements, executor, print, known=[here])
     print(format_tracking(result))
     written = []
+    if front is not None:
+        from .tracking.synthesis import format_front
+
+        print(format_front(front))
+        written.append(write_json_atomic(out_dir / "margin_front.json", {
+            "schema": "pa10_tuning.margin_front", "case": args.case, "parametrisation": args.parametrisation,
+            "points": [point.to_json() for point in front],
+        }))  # fmt: skip
     if result.recommended is not None:
         gains = result.recommended.gains
         proposition1 = {}

@@ -245,3 +245,27 @@ def test_a_short_case_b_synthesis_recommends_a_healthy_set_and_writes_its_files(
         assert key in provenance, key
     ros2 = yaml.safe_load((tmp_path / "gains.ros2_control.yaml").read_text())
     assert ros2["pa10_rmrc"]["ros__parameters"]["command_interface"] == "velocity"
+
+
+def test_the_margin_front_synthesizes_once_per_requirement_and_reuses_a_known_point(pa10, bounds):
+    from pa10_tuning.sampled_data import MarginRequirement
+    from pa10_tuning.tracking.synthesis import FrontPoint, format_front, margin_front
+
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", evaluations=6, path_configurations=2, domain_configurations=2, robust=False,
+                              verify_configurations=8, verify_lyapunov=False, refinement_rounds=1,
+                              refinement_evaluations=5)  # fmt: skip
+    here = synthesize_tracking(pa10, bounds, task, options)
+    known = FrontPoint(2.0, 30.0, here)
+    points = margin_front(pa10, bounds, task, options, [(1.5, 20.0), (2.0, 30.0)], known=[known])
+    assert [(p.gain_margin, p.phase_margin_deg) for p in points] == [(1.5, 20.0), (2.0, 30.0)]
+    assert points[1] is known  # not searched again
+    loose = points[0].result
+    assert loose.options.margins == MarginRequirement(1.5, 20.0) and loose.recommended is not None
+    if loose.verdicts is not None:  # its own verification holds it to its own requirement
+        gain = min(c.gain_extreme().value for c in loose.verdicts.certificates.values())
+        assert gain >= 1.5 or not loose.certified
+    table = format_front(points)
+    assert "1.5" in table and "20°" in table and table.count("\n") == 3
+    document = points[0].to_json()
+    assert document["gain_margin"] == 1.5 and document["rms_position_mm"] == loose.recommended.rms_position_mm

@@ -407,6 +407,71 @@ def _run_pieces(
     return found, finished, others
 
 
+@dataclass(frozen=True, eq=False)
+class FrontPoint:
+    """One point of the margin front: the tracking synthesis under one margin requirement.
+
+    Attributes:
+        gain_margin: The required gain margin (both ways) at every breaking point and configuration.
+        phase_margin_deg: The required phase margin [deg].
+        result: The synthesis' result (its recommended set, its payload, its verdicts).
+    """
+
+    gain_margin: float
+    phase_margin_deg: float
+    result: TrackingResult
+
+    def to_json(self) -> dict[str, Any]:
+        recommended = self.result.recommended
+        return {
+            "gain_margin": self.gain_margin, "phase_margin_deg": self.phase_margin_deg,
+            "certified_on_every_arm": self.result.certified, "payload_kg": self.result.options.payload_kg,
+            "rms_position_mm": None if recommended is None else recommended.rms_position_mm,
+            "rms_orientation_rad": None if recommended is None else recommended.rms_orientation_rad,
+            "parameters": None if recommended is None else recommended.parameters,
+            "candidates": self.result.evaluations, "wall_time_s": self.result.wall_time_s,
+            "statement": self.result.statement,
+        }  # fmt: skip
+
+
+def margin_front(
+    robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions,
+    requirements: Sequence[tuple[float, float]], executor: Any = None,
+    progress: Callable[[str], None] | None = None, known: Sequence[FrontPoint] = (),
+) -> list[FrontPoint]:  # fmt: skip
+    """The tracking synthesis of ``options`` once per margin requirement ``(gain margin, phase margin [deg])``, the
+    other options the same: what each requirement costs in tracking (RMS(p̃)) and in payload. ``known``: points
+    already computed (a requirement found there is not searched again). In the requirements' order."""
+    from ..sampled_data import MarginRequirement
+
+    points = []
+    for gain_margin, phase_margin_deg in requirements:
+        requirement = MarginRequirement(gain_margin, phase_margin_deg)
+        found = next((k for k in known if (k.gain_margin, k.phase_margin_deg) == (gain_margin, phase_margin_deg)),
+                     None)  # fmt: skip
+        if found is None:
+            if progress:
+                progress(f"margin front: gain margin {gain_margin:g}, phase margin {phase_margin_deg:g}°")
+            result = synthesize_tracking(robot, bounds, task, dataclasses.replace(options, margins=requirement),
+                                         progress, executor)  # fmt: skip
+            found = FrontPoint(gain_margin, phase_margin_deg, result)
+        points.append(found)
+    return points
+
+
+def format_front(points: Sequence[FrontPoint]) -> str:
+    """The margin front as a table: per requirement, the recommended set's tracking, payload and verdict."""
+    lines = ["Margin front (what each requirement costs):",
+             "  gain margin  phase margin  RMS(p̃) [mm]  payload  certified on every arm"]  # fmt: skip
+    for point in points:
+        recommended = point.result.recommended
+        rms = "—" if recommended is None else f"{recommended.rms_position_mm:.4g}"
+        certified = "yes" if point.result.certified else "NO"
+        lines.append(f"  {point.gain_margin:11g}  {point.phase_margin_deg:11g}°  {rms:>12}  "
+                     f"{point.result.options.payload_kg:5g} kg  {certified}")  # fmt: skip
+    return "\n".join(lines)
+
+
 def synthesize_tracking(
     robot: Robot, bounds: ModelBounds, task: Task, options: TrackingOptions | None = None,
     progress: Callable[[str], None] | None = None, executor: Any = None, bar: bool = False,
