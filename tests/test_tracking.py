@@ -163,6 +163,23 @@ def test_the_screen_at_every_configuration_finds_where_the_full_verification_fin
     assert all(screen.binding[i] for i in screen.short if not screen.unstable[i])  # each names what binds
     only = {"nominal": list(problem.verify_set.all)}
     assert problem.constraints(gains, only=only)[0] == pytest.approx(float(screen.violation.sum()), rel=1e-12)
+    # the violation, computed here from the margins' smallest values: per unstable configuration 10 + 100 (ρ − 1);
+    # per stable one and breaking point, the relative shortfalls of the smallest gain and phase margins, + 1e-6 if
+    # short
+    plants = problem.cache.plants(pa10, np.array(problem.verify_set.all), problem.key)
+    loops = linear.close_many(plants, gains)
+    radii = np.array([np.max(np.abs(np.linalg.eigvals(loop.A))) for loop in loops])
+    stable = np.nonzero(radii < 1.0)[0]
+    expected_violation = float(np.sum(10.0 + 100.0 * (radii[radii >= 1.0] - 1.0)))
+    points = {"velocity command": [loops[i].breaking_points["velocity command"] for i in stable],
+              "drive torque": [plants[i].drive_loop for i in stable]}  # fmt: skip
+    for name, bps in points.items():
+        margins = linear.loop_margins(bps, disk=False, confirm=False)
+        gain = np.maximum(0.0, 2.0 / margins.smallest_gain - 1.0)
+        phase = np.maximum(0.0, 1.0 - margins.smallest_phase / 30.0)
+        expected_violation += float(np.sum(gain + phase) + 1e-6 * np.sum((gain > 0) | (phase > 0)))
+    assert expected_violation > 0
+    assert problem.constraints(gains, only=only)[0] == pytest.approx(expected_violation, rel=1e-9)
 
 
 def test_a_round_adds_the_worst_configuration_of_each_binding_constraint_first():
@@ -269,3 +286,19 @@ def test_the_margin_front_synthesizes_once_per_requirement_and_reuses_a_known_po
     assert "1.5" in table and "20°" in table and table.count("\n") == 3
     document = points[0].to_json()
     assert document["gain_margin"] == 1.5 and document["rms_position_mm"] == loose.recommended.rms_position_mm
+
+
+def test_cma_es_fits_a_small_budget_and_leaves_numpy_s_global_generator_alone(pa10, bounds):
+    from pa10_tuning.tracking.refinement import _search
+
+    task = load_task("paper_line")
+    options = TrackingOptions(case="B", path_configurations=1, domain_configurations=1, robust=False,
+                              optimizer="cma", seed=50_000)  # fmt: skip
+    problem = Problem(pa10, bounds, task, options)
+    np.random.seed(123)
+    first = np.random.rand()
+    _search(problem, None, problem.start(), 0.3, 5)  # type: ignore[arg-type]  # below cma's population of 6
+    second = np.random.rand()
+    np.random.seed(123)
+    assert (np.random.rand(), np.random.rand()) == (first, second)  # the global stream was neither used nor reseeded
+    assert 2 <= len(problem.history) <= 5  # one generation cut to the budget

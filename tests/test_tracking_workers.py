@@ -166,3 +166,25 @@ def test_cli_tune_tracking_on_two_workers_writes_the_set_and_refuses_zero_worker
     else:  # nothing recommended: it says so and writes no gain file
         assert code == 1 and not (tmp_path / "gains" / "gains.yaml").exists()
     assert (tmp_path / "tune.json").is_file()
+
+
+def test_pieces_done_together_with_the_one_that_settles_their_case_are_given_up_without_error(pa10, bounds, monkeypatch):
+    from pa10_tuning.tracking import synthesis
+
+    class TwoAtOnce(InProcess):
+        """Two workers whose pieces are both done before the client looks (as Dask's FIRST_COMPLETED may say)."""
+
+        @property
+        def workers(self) -> int:
+            return 2
+
+    def fake_search(robot, bounds, task, options, *rest):  # the 2 kg piece settles the case
+        settles = options.payload_kg == 2.0
+        return PayloadSearch(options.payload_kg, options, (), None, None, (), settles, settles, settles,
+                             "" if settles else "out of reach", None)  # fmt: skip
+
+    monkeypatch.setattr(synthesis, "search_payload", fake_search)
+    lines: list[str] = []
+    (result,) = synthesize_cases(pa10, bounds, load_task("paper_line"), [_small("A")], TwoAtOnce(), lines.append)
+    assert result.options.payload_kg == 2.0 and not result.limits
+    assert any("the 1 kg search started beside it is given up" in line for line in lines)

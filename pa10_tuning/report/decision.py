@@ -366,7 +366,8 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
                 head.append("passes every screen, " + ("certified on every arm" if entry.get("certified")
                                                        else f"not certified on {failed}"))  # fmt: skip
             else:
-                head.append("short on the " + ", ".join(entry.get("short_on", {})) + " arms")
+                short_on = list(entry.get("short_on", {}))
+                head.append("short on the " + ", ".join(short_on) + (" arm" if len(short_on) == 1 else " arms"))
         say_blind()
         head.append("." if rounds[-1].get("screens_passed") else " (the rounds stopped there).")
     else:

@@ -123,6 +123,7 @@ def _refine_and_verify(
         screen = {name: found for name, found in problem.shortfalls(best.gains, everywhere=True).items()
                   if found.short.size}  # fmt: skip
         verdicts = None
+        which = "the worst " if screen else ""  # the screen's worst joins; the full verification's all
         if screen:
             found = {name: shortfall.worst(options.refinement_configurations) for name, shortfall in screen.items()}
             short_on = {name: shortfall.reasons(options.margins) for name, shortfall in screen.items()}
@@ -148,7 +149,7 @@ def _refine_and_verify(
                          f"({best.rms_position_mm:.3g} mm) falls short at "
                          + ", ".join(f"{plural(count, 'configuration')} on the {name} arm"
                                      for name, count in counts.items())
-                         + f"; the worst {plural(added, 'configuration')} added, {plural(kept, 'candidate')} still "
+                         + f"; {which}{plural(added, 'configuration')} added, {plural(kept, 'candidate')} still "
                          f"{'passes' if kept == 1 else 'pass'} ({time.perf_counter() - started:.0f} s since the "
                          "search began)")  # fmt: skip
             if round_index < options.refinement_rounds:
@@ -209,12 +210,19 @@ def _search(
 
 def _cma_search(problem: Problem, mean: np.ndarray, spread: float, evaluations: int) -> None:
     """CMA-ES (Hansen's ``cma``) from ``mean`` with step size ``spread`` (logarithms), whole generations only, so
-    that it evaluates at most ``evaluations`` candidates; seeded from the options' seed and the candidates so far,
-    so that the same problem gives the same candidates on any worker."""
+    that it evaluates at most ``evaluations`` candidates (the population is cut to the budget when one default
+    generation would not fit). Its samples come from a generator of its own, seeded from the options' seed and the
+    candidates so far (numpy's global one is neither used nor reseeded), so that the same problem gives the same
+    candidates on any worker, whatever else runs in that process."""
     import cma
 
-    seed = 1 + problem.options.seed * 100_003 + len(problem.history)  # cma takes 0 for "random"
-    strategy = cma.CMAEvolutionStrategy(mean, spread, {"seed": seed, "verbose": -9, "maxfevals": evaluations})
+    rng = np.random.default_rng([problem.options.seed & 0xFFFFFFFF, len(problem.history)])
+    options = {"randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "verbose": -9,
+               "maxfevals": evaluations}  # fmt: skip
+    default = 4 + int(3 * np.log(mean.size))  # cma's default population
+    if evaluations < default:
+        options["popsize"] = max(2, evaluations)
+    strategy = cma.CMAEvolutionStrategy(mean, spread, options)
     used = 0
     while not strategy.stop() and used + strategy.popsize <= evaluations:
         points = strategy.ask()

@@ -236,7 +236,8 @@ def refinement_text(entry: Mapping[str, Any]) -> str:
         verdict = "certified on every arm" if entry.get("certified") else f"not certified on {failed}"
         verdict = f"passes every screen, {verdict}"
     else:
-        verdict = "short on the " + ", ".join(entry.get("short_on", {})) + " arms"
+        short_on = list(entry.get("short_on", {}))
+        verdict = "short on the " + ", ".join(short_on) + (" arm" if len(short_on) == 1 else " arms")
     return f"best {entry['rms_position_mm']:.3g} mm, {verdict}"
 
 

@@ -387,6 +387,8 @@ def _run_pieces(
         if not running:
             break
         for handle in executor.wait_any(list(running)):
+            if handle not in running:  # done together with a piece that settled its case: given up with the others
+                continue
             c, p = running.pop(handle)
             if c < 0:
                 others[p] = executor.gather([handle])[0]
