@@ -173,7 +173,7 @@ def test_the_screen_at_every_configuration_finds_where_the_full_verification_fin
     expected_violation = float(np.sum(10.0 + 100.0 * (radii[radii >= 1.0] - 1.0)))
     points = {"velocity command": [loops[i].breaking_points["velocity command"] for i in stable],
               "drive torque": [plants[i].drive_loop for i in stable]}  # fmt: skip
-    for name, bps in points.items():
+    for bps in points.values():
         margins = linear.loop_margins(bps, disk=False, confirm=False)
         gain = np.maximum(0.0, 2.0 / margins.smallest_gain - 1.0)
         phase = np.maximum(0.0, 1.0 - margins.smallest_phase / 30.0)

@@ -168,7 +168,9 @@ def test_cli_tune_tracking_on_two_workers_writes_the_set_and_refuses_zero_worker
     assert (tmp_path / "tune.json").is_file()
 
 
-def test_pieces_done_together_with_the_one_that_settles_their_case_are_given_up_without_error(pa10, bounds, monkeypatch):
+def test_pieces_done_together_with_the_one_that_settles_their_case_are_given_up_without_error(
+    pa10, bounds, monkeypatch
+):
     from pa10_tuning.tracking import synthesis
 
     class TwoAtOnce(InProcess):
