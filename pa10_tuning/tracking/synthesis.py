@@ -427,7 +427,8 @@ class FrontPoint:
         recommended = self.result.recommended
         return {
             "gain_margin": self.gain_margin, "phase_margin_deg": self.phase_margin_deg,
-            "certified_on_every_arm": self.result.certified, "payload_kg": self.result.options.payload_kg,
+            "recommended": recommended is not None, "certified_on_every_arm": self.result.certified,
+            "payload_kg": None if recommended is None else self.result.options.payload_kg,
             "rms_position_mm": None if recommended is None else recommended.rms_position_mm,
             "rms_orientation_rad": None if recommended is None else recommended.rms_orientation_rad,
             "parameters": None if recommended is None else recommended.parameters,
@@ -467,10 +468,13 @@ def format_front(points: Sequence[FrontPoint]) -> str:
              "  gain margin  phase margin  RMS(p̃) [mm]  payload  certified on every arm"]  # fmt: skip
     for point in points:
         recommended = point.result.recommended
-        rms = "—" if recommended is None else f"{recommended.rms_position_mm:.4g}"
-        certified = "yes" if point.result.certified else "NO"
-        lines.append(f"  {point.gain_margin:11g}  {point.phase_margin_deg:11g}°  {rms:>12}  "
-                     f"{point.result.options.payload_kg:5g} kg  {certified}")  # fmt: skip
+        if recommended is None:
+            rms, payload, certified = "—", "—", "nothing to recommend"
+        else:
+            rms, payload = f"{recommended.rms_position_mm:.4g}", f"{point.result.options.payload_kg:g} kg"
+            certified = "yes" if point.result.certified else "NO"
+        lines.append(f"  {point.gain_margin:11g}  {point.phase_margin_deg:11g}°  {rms:>12}  {payload:>7}  "
+                     f"{certified}")  # fmt: skip
     return "\n".join(lines)
 
 
