@@ -54,6 +54,5 @@ def test_the_tracking_rounds_where_nothing_passed_are_said_once_with_their_first
     keys = {n.key for n in line.numbers()}
     assert {"tracking.A.refinement.1.least_violation", "tracking.A.refinement.3.least_violation"} <= keys
     single = _tracking_lines(results | {}, "A", document | {"refinement": rounds[:2]})[0]
-    assert "round 2: nothing passed the grown constraints; searched again from the least violating candidate" in (
-        single.text
-    )
+    assert ("round 2: nothing passed the grown constraints; searched again from the least violating candidate; the "
+            "rounds stopped there.") in single.text  # fmt: skip

@@ -369,7 +369,7 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
                 short_on = list(entry.get("short_on", {}))
                 head.append("short on the " + ", ".join(short_on) + (" arm" if len(short_on) == 1 else " arms"))
         say_blind()
-        head.append("." if rounds[-1].get("screens_passed") else " (the rounds stopped there).")
+        head.append("." if rounds[-1].get("screens_passed") else "; the rounds stopped there.")
     else:
         head.append(".")
     if not document.get("recommended"):
