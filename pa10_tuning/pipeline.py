@@ -297,11 +297,10 @@ def _tracking_stages(
     Proposition 1 verdicts and runs, and the robustness campaign; their results go into ``results``."""
     recommended: dict[str, tuple[GainSet, str]] = {}
     if _is_pa10(robot) and options.tracking_evaluations:
-        chapter_verdicts: dict[str, Any] = {}
-        results["tracking"] = stages.run(
+        results["tracking"], chapter_verdicts = stages.run(
             f"tune for tracking (cases A and B) and verify them and the chapter's sets on every arm, on "
             f"{describe_executor(executor)}",
-            lambda: _tracking(robot, bounds, bounds_path, task, options, out, executor, chapter_sets, chapter_verdicts),
+            lambda: _tracking(robot, bounds, bounds_path, task, options, out, executor, chapter_sets),
         )
         for case in ("A", "B"):
             document = results["tracking"][case]
@@ -346,11 +345,10 @@ def _tracking_stages(
 def _tracking(
     robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any, options: PipelineOptions, out: Path,
     executor: Any = None, chapter_sets: dict[str, GainSet] | None = None,
-    chapter_verdicts: dict[str, Any] | None = None,
-) -> dict[str, Any]:  # fmt: skip
+) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
     """The tracking synthesis of both architectures (side by side on ``executor``), their gain files, and their
     Proposition 1 verdicts; beside them, on the same workers, the verification of ``chapter_sets`` on every arm
-    (:func:`_verify_chapter_set`), whose results go into ``chapter_verdicts``."""
+    (:func:`_verify_chapter_set`). Returns the cases' documents and the chapter's sets' verdicts by name."""
     from .gainfiles import write_tracking_gain_files
     from .tracking.synthesis import synthesize_cases
 
@@ -363,8 +361,6 @@ def _tracking(
     verdicts: list[Any] = []
     results = synthesize_cases(robot, bounds, task, [_tracking_options(options, c) for c in cases], executor, report,
                                bar=options.progress, beside=beside, beside_results=verdicts)  # fmt: skip
-    if chapter_verdicts is not None:
-        chapter_verdicts.update({name: v for (name, _), v in zip(chapter, verdicts, strict=True)})
     for case, result in zip(cases, results, strict=True):
         document = result.to_json()
         if result.recommended is not None:
@@ -377,7 +373,7 @@ def _tracking(
             document["gain_files"] = [str(p.relative_to(out)) for p in written]
             document["proposition1"] = proposition1
         documents[case] = document
-    return documents
+    return documents, {name: v for (name, _), v in zip(chapter, verdicts, strict=True)}
 
 
 def _in_run(path: str | None, out: Path) -> str | None:

@@ -153,7 +153,7 @@ def test_the_screen_at_every_configuration_finds_where_the_full_verification_fin
                               verify_configurations=40, verify_path_configurations=10)  # fmt: skip
     problem = Problem(pa10, bounds, task, options)
     gains = dataclasses.replace(problem.template, K=1.3 * load_gains("paper_case_b").K)
-    screen = problem.shortfalls(gains, everywhere=True)["nominal"]
+    screen = problem.shortfalls(gains, problem.everywhere)["nominal"]
     check = linear.VerifyOptions(case="B", configurations=40, task_configurations=10, lyapunov=False, predict=False)
     full = linear.verify_arms({"nominal": pa10}, gains, task, bounds.domain, check,
                               configurations=problem.verify_set).certificates["nominal"]  # fmt: skip
@@ -209,7 +209,7 @@ def test_a_round_joins_at_most_its_count_of_the_worst_configurations_to_the_chec
     gains = dataclasses.replace(problem.template, K=1.3 * load_gains("paper_case_b").K)
     problem.history.append(Candidate({"K_position_per_s": 1.0, "K_orientation_per_s": 1.0}, gains, True, 0.0, 1e-3,
                                      0.5, 1e-3))  # fmt: skip
-    screen = problem.shortfalls(gains, everywhere=True)["nominal"]
+    screen = problem.shortfalls(gains, problem.everywhere)["nominal"]
     assert screen.short.size > 3
     outcome = _refine_and_verify(problem, options, None, None, 0.0)  # type: ignore[arg-type]
     entry = outcome.refinement[0]

@@ -278,21 +278,16 @@ class Problem:
     # --- constraints and objective ------------------------------------------------------------------------------
 
     def shortfalls(
-        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None,
-        everywhere: bool = False,
-    ) -> dict[str, Shortfall]:  # fmt: skip
+        self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray] | np.ndarray] | None = None
+    ) -> dict[str, Shortfall]:
         """How far ``gains`` are from the constraints at each configuration of each arm (:class:`Shortfall`). By
         default the search's checks: the spectral radius at every check configuration of every arm; the margins
         at every check configuration of the nominal arm, and on each arm at the configurations constraint
         generation added for it (:meth:`add_configurations`). ``only``: just these configurations per arm,
-        margins included. ``everywhere``: every configuration of the full verification (:attr:`verify_set`, the
-        same on every arm), margins included: the screen of a round's best candidate."""
+        margins included (:attr:`everywhere`: the screen of a round's best candidate)."""
         found: dict[str, Shortfall] = {}
         for name, arm in self.arms.items():
-            if everywhere:
-                qs = [np.asarray(q, dtype=float) for q in self.verify_set.all]
-                with_margins = np.ones(len(qs), dtype=bool)
-            elif only is not None:
+            if only is not None:
                 qs = [np.asarray(q, dtype=float) for q in only.get(name, ())]
                 with_margins = np.ones(len(qs), dtype=bool)
             else:
@@ -316,6 +311,11 @@ class Problem:
                     binding[r] = label
             found[name] = Shortfall(np.array(qs), radii, margin, tuple(binding), with_margins)
         return found
+
+    @property
+    def everywhere(self) -> dict[str, np.ndarray]:
+        """Every configuration of the full verification (:attr:`verify_set`, the same on every arm), per arm."""
+        return {name: self.verify_set.all for name in self.arms}
 
     def constraints(
         self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray]] | None = None
@@ -422,13 +422,6 @@ class Problem:
                     worst[r] = largest[r]
                     binding[r] = f"{name}, joint {channel[r] + 1}, {kind}"
         return total, binding
-
-    def margin_violation(
-        self, loops: Sequence[linear.FrozenLoop], plants: Sequence[linear.FrozenPlant],
-        eigen: linear.LoopEigen | None = None,
-    ) -> float:  # fmt: skip
-        """The sum over configurations of :meth:`margin_shortfalls`."""
-        return float(np.sum(self.margin_shortfalls(loops, plants, eigen)[0]))
 
     def evaluate(self, x: np.ndarray) -> Candidate:
         """Score a point of the search (:meth:`score`) and keep it in the history."""

@@ -120,7 +120,7 @@ def _refine_and_verify(
         screened.add(index)
         # the screen at every configuration of every arm (ρ and the exact loop-at-a-time margins): the cheap part
         # of the full verification, which only a candidate that passes it gets
-        screen = {name: found for name, found in problem.shortfalls(best.gains, everywhere=True).items()
+        screen = {name: found for name, found in problem.shortfalls(best.gains, problem.everywhere).items()
                   if found.short.size}  # fmt: skip
         verdicts = None
         which = "the worst " if screen else ""  # the screen's worst joins; the full verification's all
@@ -219,10 +219,9 @@ def _cma_search(problem: Problem, mean: np.ndarray, spread: float, evaluations: 
     rng = np.random.default_rng([problem.options.seed & 0xFFFFFFFF, len(problem.history)])
     options = {"randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "verbose": -9,
                "maxfevals": evaluations}  # fmt: skip
-    default = 4 + int(3 * np.log(mean.size))  # cma's default population
-    if evaluations < default:
-        options["popsize"] = max(2, evaluations)
     strategy = cma.CMAEvolutionStrategy(mean, spread, options)
+    if strategy.popsize > evaluations:  # one generation of cma's default population would not fit
+        strategy = cma.CMAEvolutionStrategy(mean, spread, options | {"popsize": max(2, evaluations)})
     used = 0
     while not strategy.stop() and used + strategy.popsize <= evaluations:
         points = strategy.ask()
