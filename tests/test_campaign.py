@@ -33,6 +33,9 @@ from pa10_tuning.task import load_task
 from pa10_tuning.uncertainty import load_uncertainty
 
 RUNS, DURATION_S, CHUNK = 20, 0.5, 3
+#: The kill -9 campaign: long enough that the kill lands mid-campaign on a fast machine (the compiled loop
+#: wrote all 7 chunks of the short campaign within 45 ms, before the test could kill it).
+KILL_RUNS, KILL_DURATION_S = 150, 10.0
 #: Columns that measure the machine, not the runs.
 MACHINE_COLUMNS = ("wall_time_s",)
 
@@ -91,19 +94,21 @@ def test_an_existing_scheduler_runs_the_same_code(inputs, serial_table, tmp_path
     assert_same_table(read_table(tmp_path / "remote"), serial_table)
 
 
-def _campaign_command(out: Path, *extra: str) -> list[str]:
+def _campaign_command(out: Path, *extra: str, runs: int = RUNS, duration_s: float = DURATION_S) -> list[str]:
     return [
         "campaign", "--gains", "paper_case_b", "--task", "paper_line", "--uncertainty", "pa10_default",
-        "--runs", str(RUNS), "--duration-s", str(DURATION_S), "--seed", "7", "--chunk-size", str(CHUNK),
+        "--runs", str(runs), "--duration-s", str(duration_s), "--seed", "7", "--chunk-size", str(CHUNK),
         "--out", str(out), *extra,
     ]  # fmt: skip
 
 
 @pytest.mark.e2e
-def test_resume_after_kill_9_finishes_without_redoing_chunks(serial_table, tmp_path):
+def test_resume_after_kill_9_finishes_without_redoing_chunks(pa10, tmp_path):
     out = tmp_path / "killed"
+    long = {"runs": KILL_RUNS, "duration_s": KILL_DURATION_S}
+    chunks = -(-KILL_RUNS // CHUNK)
     process = subprocess.Popen(
-        [sys.executable, "-m", "pa10_tuning.cli", *_campaign_command(out, "--workers", "2")],
+        [sys.executable, "-m", "pa10_tuning.cli", *_campaign_command(out, "--workers", "2", **long)],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
@@ -117,13 +122,17 @@ def test_resume_after_kill_9_finishes_without_redoing_chunks(serial_table, tmp_p
         process.wait()
     assert not (out / "runs.parquet").exists()
     before = {p.name: p.stat().st_mtime_ns for p in (out / "chunks").glob("chunk_*.parquet")}
-    assert 2 <= len(before) < -(-RUNS // CHUNK)
-    (out / "chunks" / ".chunk_000099.parquet.abc.tmp").write_bytes(b"half a file")  # a killed write
-    assert main(_campaign_command(out, "--workers", "2", "--resume")) == 0
+    assert 2 <= len(before) < chunks
+    (out / "chunks" / ".chunk_000999.parquet.abc.tmp").write_bytes(b"half a file")  # a killed write
+    assert main(_campaign_command(out, "--workers", "2", "--resume", **long)) == 0
     after = {p.name: p.stat().st_mtime_ns for p in (out / "chunks").glob("chunk_*.parquet")}
     assert all(after[name] == mtime for name, mtime in before.items())  # finished chunks were not redone
-    assert len(after) == -(-RUNS // CHUNK) and not list((out / "chunks").glob(".*.tmp"))
-    assert_same_table(read_table(out), serial_table)
+    assert len(after) == chunks and not list((out / "chunks").glob(".*.tmp"))
+    serial = tmp_path / "serial"
+    spec = CampaignSpec(runs=KILL_RUNS, case="B", duration_s=KILL_DURATION_S, seed=7, chunk_size=CHUNK)
+    run_campaign_serially(CampaignInputs(pa10, load_gains("paper_case_b"), load_task("paper_line"),
+                                         load_uncertainty("pa10_default"), spec), serial)  # fmt: skip
+    assert_same_table(read_table(out), read_table(serial))
 
 
 def test_a_started_campaign_needs_resume_and_another_campaign_another_folder(inputs, tmp_path, capsys):
