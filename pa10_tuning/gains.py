@@ -10,8 +10,10 @@ Schema ``pa10_tuning.gains`` version 1 (YAML; JSON with the same keys is accepte
       K_per_s: [40, 50, 40, 12, 12, 12]    # diagonal of K [1/s], or the full symmetric matrix (rows)
     inner_loop:
       location: controller                 # controller (drives in torque mode) | drives (velocity mode)
+      architecture: pi                     # pi (the chapter's) | pi+gravity | scheduled (torque mode only)
       Kp_Nm_s_per_rad: [80, 120, ...]      # one number (scalar gain) or one per joint; null if unknown
       Ki_Nm_per_rad: [36, 50, ...]         # same shape rules as Kp
+      # scheduled: Kp_per_s (ω [1/s]) and Ki_per_s2 (ω α [1/s²]) per unit inertia instead
       period_s: 0.01                       # PI period where it runs (controller: a divisor of controller.period_s)
     controller:
       period_s: 0.01                       # RMRC period [s]
@@ -19,7 +21,8 @@ Schema ``pa10_tuning.gains`` version 1 (YAML; JSON with the same keys is accepte
       gain: 2.5                            # λ of the secondary task, Eq. (55) (0: none)
 
 The PI law is Eqs. (14)-(15): ``tau = Kp ṽ + Ki ξ``, ``ξ̇ = ṽ``, ``ṽ = v_d - q̇``; the RMRC law is
-Eq. (13): ``v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0``.
+Eq. (13): ``v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0``. The architectures ``pi+gravity`` and ``scheduled`` add the
+controller's nominal model to the PI (:mod:`pa10_tuning.architecture`, docs/theory.md §16).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
+from .architecture import ARCHITECTURES, DEFAULT_ARCHITECTURE, GAIN_KEYS, Architecture
 from .errors import InputError, SchemaError
 from .fileio import yaml_number
 from .names import check_name
@@ -57,8 +61,11 @@ class GainSet:
 
     Attributes:
         K: Outer-loop gain [1/s], (m, m), symmetric positive definite.
-        Kp: Inner-loop proportional gains [N m s/rad], (n,) or (1,) for a scalar gain; None if unknown.
-        Ki: Inner-loop integral gains [N m/rad], same shape as Kp; None if unknown.
+        Kp: Inner-loop proportional gains [N m s/rad], (n,) or (1,) for a scalar gain; None if unknown. For the
+            ``scheduled`` architecture, ω [1/s] per unit inertia.
+        Ki: Inner-loop integral gains [N m/rad], same shape as Kp; None if unknown. For ``scheduled``, ω α [1/s²].
+        architecture: The torque-mode inner loop (:data:`~pa10_tuning.architecture.ARCHITECTURES`): ``pi`` (the
+            chapter's), ``pi+gravity`` or ``scheduled`` (docs/theory.md §16).
         location: Where the PI runs: ``controller`` (torque mode) or ``drives`` (velocity mode).
         inner_period_s: Sampling period of the PI [s].
         controller_period_s: Period of the RMRC loop [s].
@@ -83,6 +90,7 @@ class GainSet:
     notes: tuple[str, ...] = field(default=())
     provenance: Mapping[str, Any] = field(default_factory=dict)
     robots: tuple[str, ...] = field(default=())
+    architecture: Architecture = DEFAULT_ARCHITECTURE
 
     @property
     def fits(self) -> tuple[str, ...]:
@@ -105,8 +113,14 @@ class GainSet:
         self._check_inner(n)
         return np.broadcast_to(self.Kp, (n,)).copy(), np.broadcast_to(self.Ki, (n,)).copy()
 
+    @property
+    def gain_keys(self) -> tuple[str, str]:
+        """The file keys of K_p and K_i for this set's architecture (``Kp_per_s``/``Ki_per_s2`` when scheduled)."""
+        (kp, _), (ki, _) = GAIN_KEYS[self.architecture]
+        return kp, ki
+
     def _check_inner(self, n: int) -> None:
-        for key, gains in (("Kp_Nm_s_per_rad", self.Kp), ("Ki_Nm_per_rad", self.Ki)):
+        for key, gains in zip(self.gain_keys, (self.Kp, self.Ki), strict=True):
             if gains is not None and gains.size not in (1, n):
                 raise SchemaError(
                     f"{self.source or self.name}: inner_loop.{key}",
@@ -144,8 +158,9 @@ class GainSet:
             "outer_loop": {"K_per_s": [float(v) for v in np.diag(self.K)] if diagonal else self.K.tolist()},
             "inner_loop": {
                 "location": self.location,
-                "Kp_Nm_s_per_rad": gains(self.Kp),
-                "Ki_Nm_per_rad": gains(self.Ki),
+                "architecture": self.architecture,
+                self.gain_keys[0]: gains(self.Kp),
+                self.gain_keys[1]: gains(self.Ki),
                 "period_s": self.inner_period_s,
             },
             "controller": {"period_s": self.controller_period_s},
@@ -258,18 +273,38 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         raise SchemaError(
             f"{where}inner_loop.location", location, "'controller' (torque mode) or 'drives' (velocity mode)"
         )
-    Kp = _gain_vector(inner.get("Kp_Nm_s_per_rad"), f"{where}inner_loop.Kp_Nm_s_per_rad", "N m s/rad")
-    Ki = _gain_vector(inner.get("Ki_Nm_per_rad"), f"{where}inner_loop.Ki_Nm_per_rad", "N m/rad")
+    architecture = inner.get("architecture", DEFAULT_ARCHITECTURE)
+    if architecture not in ARCHITECTURES:
+        raise SchemaError(
+            f"{where}inner_loop.architecture", architecture,
+            "one of " + ", ".join(f"'{a}'" for a in ARCHITECTURES) + " ('pi' is the chapter's PI)",
+        )  # fmt: skip
+    if architecture != "pi" and location != "controller":
+        raise SchemaError(
+            f"{where}inner_loop.architecture", architecture,
+            "'pi' in velocity mode (location: drives): the drives' own PI has no model; the others run in the"
+            " controller",
+        )  # fmt: skip
+    (kp_key, kp_unit), (ki_key, ki_unit) = GAIN_KEYS[architecture]
+    for (other, _), mine in zip(
+        GAIN_KEYS["scheduled" if kp_key == "Kp_Nm_s_per_rad" else "pi"], (kp_key, ki_key), strict=True
+    ):
+        if other in inner:
+            raise SchemaError(
+                f"{where}inner_loop.{other}", inner[other], f"'{mine}' for the {architecture} architecture"
+            )
+    Kp = _gain_vector(inner.get(kp_key), f"{where}inner_loop.{kp_key}", kp_unit)
+    Ki = _gain_vector(inner.get(ki_key), f"{where}inner_loop.{ki_key}", ki_unit)
     if (Kp is None) != (Ki is None):
         raise SchemaError(f"{where}inner_loop", "one of Kp, Ki is null", "both Kp and Ki given, or both null (unknown)")
     if Kp is not None and Ki is not None and Kp.size != Ki.size:  # which one is wrong needs the robot: name both
         raise SchemaError(
-            f"{where}inner_loop.Kp_Nm_s_per_rad/Ki_Nm_per_rad",
+            f"{where}inner_loop.{kp_key}/{ki_key}",
             f"{Kp.size} and {Ki.size} numbers",
             "the same count in both: one number each (a gain for every joint) or one per joint",
         )
     if Kp is None and location == "controller":
-        raise SchemaError(f"{where}inner_loop.Kp_Nm_s_per_rad", None, "known gains when the PI runs in the controller")
+        raise SchemaError(f"{where}inner_loop.{kp_key}", None, "known gains when the PI runs in the controller")
     controller_period = _positive(controller.get("period_s"), f"{where}controller.period_s", "s")
     inner_period = _positive(inner.get("period_s", controller_period), f"{where}inner_loop.period_s", "s")
     if location == "controller":
@@ -298,6 +333,7 @@ def gains_from_dict(data: Mapping[str, Any], source: str = "gains") -> GainSet:
         source=source,
         notes=tuple(str(n).strip() for n in notes),
         provenance=dict(data.get("provenance") or {}),
+        architecture=architecture,
     )
 
 

@@ -9,7 +9,9 @@ Per period k, with the state q_k, q̇_k decoded from the cabinet's reply:
 * x̃_k = x_d(t_k) - h(q_k) (angle errors wrapped to (-π, π]);
 * v_d = J†(ẋ_d + K x̃) + (I - J†J) q̇0(q), q̇0 of Eq. (55) with gain λ (Eq. (13));
 * torque mode (Case A): ṽ = v_d - q̇, τ_k = K_p ṽ_k + K_i ξ_k (Eq. (14)), then ξ_{k+1} = ξ_k + T ṽ_k
-  (Eq. (15), forward Euler), sent as torque counts with the torque-mode bit;
+  (Eq. (15), forward Euler), sent as torque counts with the torque-mode bit; the gain set's architecture may add
+  the nominal model's gravity ĝ(q_k) and schedule the PI on diag(M̂(q_k)) (:func:`~.architecture.inner_torque`,
+  docs/theory.md §16);
 * velocity mode (Case B): v_d is sent as speed counts; the drives' own PI closes the inner loop.
 
 The command computed from the reply of period k is sent at period k + 1: one period of computation
@@ -49,6 +51,7 @@ from .emulator import (
     command_packet,
     decode_reply,
 )
+from .architecture import ControllerModel, inner_torque, uses_model
 from .emulator.protocol import ALARM_CODE_MASK, alarm_code
 from .errors import InputError, ToolkitError
 from .gains import GainSet
@@ -137,9 +140,14 @@ class TwoLoopController:
         task: The task: cycloid of Eq. (54) from h(q0), secondary task of Eq. (55).
         case: ``A`` (torque mode, PI here) or ``B`` (velocity mode, PI in the drives).
         scaling: Count scaling of the cabinet.
+        model: The controller's nominal model for the ``pi+gravity`` and ``scheduled`` architectures (default:
+            ``robot`` itself); a simulation of a perturbed arm passes the nominal arm here.
     """
 
-    def __init__(self, robot: Robot, gains: GainSet, task: Task, case: Case, scaling: Scaling | None = None) -> None:
+    def __init__(
+        self, robot: Robot, gains: GainSet, task: Task, case: Case, scaling: Scaling | None = None,
+        model: Robot | None = None,
+    ) -> None:  # fmt: skip
         if case not in ("A", "B"):
             raise InputError("case", case, "'A' (torque mode) or 'B' (velocity mode)")
         if case == "A" and not gains.inner_gains_known:
@@ -170,6 +178,10 @@ class TwoLoopController:
             gains.joint_gains(n) if gains.inner_gains_known else (np.zeros(n), np.zeros(n))
         )
         self.Kp, self.Ki = gains_pair
+        self.architecture = gains.architecture if case == "A" else "pi"
+        self.model: ControllerModel | None = (
+            ControllerModel(model or robot) if uses_model(self.architecture) else None
+        )
         self.xi = np.zeros(n)
         self.sequence = 0
         self._displacement = task.displacement_vector(robot.task_coordinates)
@@ -248,7 +260,7 @@ class TwoLoopController:
         n = q.size
         unused = [0] * (7 - n)  # axis slots beyond the arm's joints
         if self.case == "A":
-            torque = self.Kp * v_error + self.Ki * self.xi
+            torque = inner_torque(self.architecture, self.model, q, v_error, self.xi, self.Kp, self.Ki)
             xi = self.xi.copy()
             self.xi = self.xi + self.period_s * v_error
             counts = self.scaling.joint_torque_counts_list(torque.tolist() + [0.0] * (7 - n))[:n] + unused
