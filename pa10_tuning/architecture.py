@@ -19,12 +19,12 @@ torque mode only.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .model import ArmModel
-from .robot import Robot
+if TYPE_CHECKING:  # the schema's names load without Pinocchio (the command line's help)
+    from .robot import Robot
 
 Architecture = Literal["pi", "pi+gravity", "scheduled"]
 #: The architectures in the order the report lists them: the chapter's first.
@@ -72,6 +72,8 @@ class ControllerModel:
     """
 
     def __init__(self, robot: Robot) -> None:
+        from .model import ArmModel
+
         self.robot = robot
         self.arm = ArmModel(robot)
 

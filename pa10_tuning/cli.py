@@ -15,11 +15,13 @@ import sys
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import redirect_stdout
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
+from .architecture import ARCHITECTURES
 from .emulator.errors import EmulatorError
 from .errors import InputError, ToolkitError
 from .fileio import check_output_file, check_output_folder, output_under
@@ -209,6 +211,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "--parametrisation", choices=("shared", "per-joint"), default="shared",
         help="tracking, case A: shared (two inner bandwidths and one integral ratio, the chapter's structure: 5 "
         "parameters with K) or per-joint (a bandwidth and an integral ratio per joint: 16) (shared)",
+    )  # fmt: skip
+    tune.add_argument(
+        "--architecture", choices=(*ARCHITECTURES, "all"), default="pi",
+        help="tracking, case A: the inner loop: pi (the chapter's), pi+gravity (the nominal model's gravity added), "
+        "scheduled (gravity and a PI per unit of the nominal joint inertia), or all three side by side, ranked "
+        "(docs/theory.md §16) (pi)",
     )  # fmt: skip
     tune.add_argument(
         "--margin-front", default=None, metavar="GM:PM,...",
@@ -594,14 +602,21 @@ def _run_tune(args: argparse.Namespace) -> int:
 
 
 def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
-    from .certificates.proposition1 import CertificateOptions, certify, check_same_robot, robot_of_bounds
+    from .certificates.proposition1 import check_same_robot, robot_of_bounds
     from .fileio import write_json_atomic
-    from .gainfiles import write_tracking_gain_files
     from .sampled_data import MarginRequirement
     from .task import load_task
-    from .tracking import TrackingOptions, format_tracking, synthesize_tracking
+    from .tracking import TrackingOptions, format_ranking, format_tracking
+    from .tracking.synthesis import synthesize_cases
 
-    options = TrackingOptions(
+    if args.architecture != "pi" and args.case != "A":
+        raise InputError("--architecture", args.architecture, "pi with --case B (the drives' PI has no model)")
+    architectures = ARCHITECTURES if args.architecture == "all" else (args.architecture,)
+    if args.margin_front is not None and len(architectures) > 1:
+        raise InputError("--margin-front", args.margin_front, "one --architecture at a time (not all)")
+    if args.out_dir is not None and len(architectures) > 1 and args.json is not None:
+        raise InputError("--json", str(args.json), "one --architecture at a time (not all): each has its folder")
+    base = TrackingOptions(
         case=args.case, orientation_weight_m=args.orientation_weight_m,
         margins=MarginRequirement(args.gain_margin, args.phase_margin_deg), evaluations=args.evaluations,
         refinement_rounds=args.refinement_rounds,
@@ -610,10 +625,16 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
         null_space_gain=2.5 if args.null_space_gain is None else args.null_space_gain,
         controller_period_s=args.period_s, inner_period_s=args.inner_period_s,
     )  # fmt: skip
+    all_options = [replace(base, architecture=a) for a in architectures]
     front_requirements = _margin_front(args.margin_front)
-    name = f"tracking_case_{args.case.lower()}"
-    default = output_under("reports", bounds.robot["name"], "gains", name)
-    out_dir = _gain_folder(args.out_dir if args.out_dir is not None else default, args.json)
+    folders = {}
+    for options in all_options:  # with several architectures, --out-dir holds one folder per set
+        default = output_under("reports", bounds.robot["name"], "gains", options.name)
+        chosen = (
+            default if args.out_dir is None else args.out_dir / options.name if len(all_options) > 1 else args.out_dir
+        )
+        folders[options.key] = _gain_folder(chosen, args.json)
+    out_dir = folders[all_options[0].key]
     if front_requirements:
         check_output_folder(out_dir, "--out-dir", ("margin_front.json",))
     task = load_task(args.task)
@@ -626,36 +647,52 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     from .cluster import describe_executor, executor_for
 
     with executor_for(args.workers, args.scheduler) as executor:
-        print(f"tracking synthesis of case {args.case} on {describe_executor(executor)}", flush=True)
-        result = synthesize_tracking(robot, bounds, task, options, progress=print, executor=executor, bar=True)
+        labels = ", ".join(options.label for options in all_options)
+        print(f"tracking synthesis of {labels} on {describe_executor(executor)}", flush=True)
+        results = synthesize_cases(robot, bounds, task, all_options, executor, print, bar=True)
+        result = results[0]
         front = None
         if front_requirements:
             from .tracking.synthesis import FrontPoint, margin_front
 
             here = FrontPoint(args.gain_margin, args.phase_margin_deg, result)
-            front = margin_front(robot, bounds, task, options, front_requirements, executor, print, known=[here])
-    print(format_tracking(result))
-    written = []
+            front = margin_front(robot, bounds, task, base, front_requirements, executor, print, known=[here])
+    written: list[Path] = []
+    for each in results:
+        print(format_tracking(each))
+        written += _write_tracking_result(each, bounds, task, robot, folders[each.options.key], args)
+    if len(results) > 1:
+        print(format_ranking(results))
     if front is not None:
         from .tracking.synthesis import format_front
 
         print(format_front(front))
         written.append(write_json_atomic(out_dir / "margin_front.json", {
             "schema": "pa10_tuning.margin_front", "case": args.case, "parametrisation": args.parametrisation,
-            "points": [point.to_json() for point in front],
+            "architecture": base.architecture, "points": [point.to_json() for point in front],
         }))  # fmt: skip
-    if result.recommended is not None:
-        gains = result.recommended.gains
-        proposition1 = {}
-        for mode in ("rigorous", "paper"):
-            c = certify(bounds, task, gains, CertificateOptions(mode=mode), robot)
-            proposition1[mode] = {"certified": c.certified, "verdict": c.verdict, "gamma_gap": c.gap}
-        written = write_tracking_gain_files(result, bounds, task, out_dir, args.bounds, proposition1)
     if args.json is not None:
         written.append(write_json_atomic(args.json, result.to_json()))
     for path in written:
         print(f"wrote {path}")
-    return 0 if result.recommended is not None else 1
+    return 0 if any(each.recommended is not None for each in results) else 1
+
+
+def _write_tracking_result(
+    result: Any, bounds: Any, task: Any, robot: Any, out_dir: Path, args: argparse.Namespace
+) -> list[Path]:
+    """The gain files of one synthesis' recommended set, with Proposition 1's verdicts in both modes."""
+    from .certificates.proposition1 import CertificateOptions, certify
+    from .gainfiles import write_tracking_gain_files
+
+    if result.recommended is None:
+        return []
+    gains = result.recommended.gains
+    proposition1 = {}
+    for mode in ("rigorous", "paper"):
+        c = certify(bounds, task, gains, CertificateOptions(mode=mode), robot)
+        proposition1[mode] = {"certified": c.certified, "verdict": c.verdict, "gamma_gap": c.gap}
+    return write_tracking_gain_files(result, bounds, task, out_dir, args.bounds, proposition1)
 
 
 def _default_case(gains: object, case: str | None) -> str:

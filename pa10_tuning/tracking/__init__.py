@@ -61,7 +61,15 @@ chapter's set of the same case on it.
 from .options import Case, TrackingOptions
 from .problem import Candidate, Problem, every_arm, pareto_front, perturbed_arms
 from .refinement import _short_of
-from .result import TrackingResult, binding_margins, format_tracking, refinement_text, why_not_better
+from .result import (
+    TrackingResult,
+    binding_margins,
+    format_ranking,
+    format_tracking,
+    ranking,
+    refinement_text,
+    why_not_better,
+)
 from .synthesis import synthesize_tracking
 
 __all__ = [
@@ -73,9 +81,11 @@ __all__ = [
     "_short_of",
     "binding_margins",
     "every_arm",
+    "format_ranking",
     "format_tracking",
     "pareto_front",
     "perturbed_arms",
+    "ranking",
     "refinement_text",
     "synthesize_tracking",
     "why_not_better",

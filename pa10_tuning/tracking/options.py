@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ..architecture import ARCHITECTURES, DEFAULT_ARCHITECTURE, scheduled
 from ..emulator import DriveSettings
 from ..errors import InputError
 from ..gains import check_pi_period
@@ -54,6 +55,9 @@ class TrackingOptions:
         parametrisation: Case A's search space: ``shared`` (ω_arm for joints 1–4, ω_wrist for the others, one
             integral ratio α: 5 parameters with K) or ``per-joint`` (ω_j and α_j for every joint: 16 with K).
         optimizer: ``nelder-mead`` (scipy) or ``cma`` (CMA-ES, seeded from ``seed``).
+        architecture: Case A's inner loop (:mod:`pa10_tuning.architecture`): ``pi`` (the chapter's), ``pi+gravity``
+            or ``scheduled``; the searched ω_j and α_j map to ``K_p = ω M_ref``, ``K_i = α K_p`` for the first two
+            and to the scheduled law's ``ω``, ``ω α`` per unit inertia for the third.
     """
 
     case: Case = "A"
@@ -78,6 +82,39 @@ class TrackingOptions:
     refinement_evaluations: int | None = None
     parametrisation: str = "shared"
     optimizer: str = "nelder-mead"
+    architecture: str = DEFAULT_ARCHITECTURE
+
+    @property
+    def key(self) -> str:
+        """What tells this synthesis from the others of one run: the case, a non-default architecture and
+        non-default margins (``A``, ``A:scheduled``, ``A:scheduled@1.5/20``)."""
+        key = self.case + ("" if self.architecture == DEFAULT_ARCHITECTURE else f":{self.architecture}")
+        default = MarginRequirement()
+        if (self.margins.gain_margin, self.margins.phase_margin_deg) != (default.gain_margin,
+                                                                          default.phase_margin_deg):  # fmt: skip
+            key += f"@{self.margins.gain_margin:g}/{self.margins.phase_margin_deg:g}"
+        return key
+
+    @property
+    def label(self) -> str:
+        """The synthesis in words, as its progress lines begin: ``case A``, ``case A, scheduled``,
+        ``case A, scheduled, GM 1.5 / PM 20°``."""
+        label = f"case {self.case}" + ("" if self.architecture == DEFAULT_ARCHITECTURE else f", {self.architecture}")
+        if "@" in self.key:
+            label += f", GM {self.margins.gain_margin:g} / PM {self.margins.phase_margin_deg:g}°"
+        return label
+
+    @property
+    def name(self) -> str:
+        """The synthesized set's name (and its folder under ``gains/``): ``tracking_case_a``,
+        ``tracking_case_a_pi_gravity``, ``tracking_case_a_scheduled``."""
+        suffix = "" if self.architecture == DEFAULT_ARCHITECTURE else "_" + self.architecture.replace("+", "_")
+        return f"tracking_case_{self.case.lower()}{suffix}"
+
+    @property
+    def scheduled(self) -> bool:
+        """The searched bandwidths are the scheduled law's own gains (per unit inertia)."""
+        return scheduled(self.architecture)
 
     @property
     def verify_path_count(self) -> int:
@@ -100,6 +137,10 @@ class TrackingOptions:
             raise InputError("parametrisation", self.parametrisation, " or ".join(PARAMETRISATIONS))
         if self.parametrisation != "shared" and self.case != "A":
             raise InputError("parametrisation", self.parametrisation, "shared in case B (the drives' PI is given)")
+        if self.architecture not in ARCHITECTURES:
+            raise InputError("architecture", self.architecture, " or ".join(ARCHITECTURES))
+        if self.architecture != DEFAULT_ARCHITECTURE and self.case != "A":
+            raise InputError("architecture", self.architecture, "pi in case B (the drives' PI has no model)")
         if self.optimizer not in OPTIMIZERS:
             raise InputError("optimizer", self.optimizer, " or ".join(OPTIMIZERS))
         if not (math.isfinite(self.orientation_weight_m) and self.orientation_weight_m >= 0):

@@ -206,8 +206,8 @@ class Problem:
         template = load_gains(template_name)
         inner = options.inner_period_s or options.controller_period_s
         self.template = dataclasses.replace(
-            template, name=f"tracking_case_{options.case.lower()}", robot=robot.name, source="",
-            description=f"Synthesized by pa10-tune (tracking objective, case {options.case}).",
+            template, name=options.name, robot=robot.name, source="", architecture=options.architecture,
+            description=f"Synthesized by pa10-tune (tracking objective, {options.label}).",
             controller_period_s=options.controller_period_s, inner_period_s=inner,
             null_space_gain=options.null_space_gain if task.secondary is not None else 0.0, notes=(),
         )  # fmt: skip
@@ -272,6 +272,8 @@ class Problem:
         else:
             omega = np.where(self.wrist, values["omega_wrist_rad_s"], values["omega_arm_rad_s"])
             alpha = np.full(n, values["alpha_per_s"])
+        if self.options.scheduled:  # docs/theory.md A2: ω and ω α per unit of the nominal diag(M̂(q))
+            return dataclasses.replace(self.template, K=K, Kp=omega, Ki=alpha * omega)
         Kp = omega * self.inertia_reference
         return dataclasses.replace(self.template, K=K, Kp=Kp, Ki=alpha * Kp)
 

@@ -89,7 +89,7 @@ def _refine_and_verify(
     lyapunov_tries = 0
     screened: set[int] = set()
     blind_violation = math.inf  # the least violation when the last search started where nothing passed
-    piece = f"case {options.case}, {options.payload_kg:g} kg"  # the lines' prefix: pieces run side by side
+    piece = f"{options.label}, {options.payload_kg:g} kg"  # the lines' prefix: pieces run side by side
 
     def ranked() -> list[int]:
         return sorted(

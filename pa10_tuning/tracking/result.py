@@ -4,7 +4,7 @@ limits it, the trade-off, and its plain-text form."""
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,6 +70,10 @@ class TrackingResult:
                 "certified_on_every_arm": self.certified,
                 "schema_version": 2,
                 "case": self.case,
+                "architecture": self.options.architecture,
+                "key": self.options.key,
+                "label": self.options.label,
+                "name": self.options.name,
                 "statement": self.statement,
                 "recommended": None if self.recommended is None else self.recommended.describe(),
                 "recommended_gains": None if self.recommended is None else self.recommended.gains.to_dict(),
@@ -90,6 +94,9 @@ class TrackingResult:
                 "payload_kg": self.options.payload_kg,
                 "options": {
                     "case": self.options.case,
+                    "architecture": self.options.architecture,
+                    "parametrisation": self.options.parametrisation,
+                    "optimizer": self.options.optimizer,
                     "orientation_weight_m": self.options.orientation_weight_m,
                     "gain_margin": self.options.margins.gain_margin,
                     "phase_margin_deg": self.options.margins.phase_margin_deg,
@@ -172,7 +179,7 @@ def _limit_analysis(problem: Problem, best: Candidate, payload_kg: float) -> str
     else:
         cause = "every arm is stable there but the margins fall short of the requirement"
     return (
-        f"Out of reach with a {payload_kg:g} kg payload in case {problem.options.case}: after "
+        f"Out of reach with a {payload_kg:g} kg payload in {problem.options.label}: after "
         f"{len(problem.history)} candidates none met the constraints; the least violating ({best.reason or 'margins'})"
         f" has {cause}."
     )
@@ -198,7 +205,7 @@ def _statement(
     chapter: Candidate | None,
 ) -> str:  # fmt: skip
     if recommended is None:
-        return (f"No candidate of case {options.case} met the frozen-configuration certificate's constraints and a "
+        return (f"No candidate of {options.label} met the frozen-configuration certificate's constraints and a "
                 "healthy simulated run: nothing to recommend (see the candidates' reasons).")  # fmt: skip
     certified = verdicts is not None and verdicts.certified
     chapter_text = ""
@@ -220,7 +227,7 @@ def _statement(
             + "."
         )
     return (
-        f"Recommended case {options.case} set: simulated RMS(p̃) = {recommended.rms_position_mm:.3g} mm, RMS(φ̃) = "
+        f"Recommended {options.label} set: simulated RMS(p̃) = {recommended.rms_position_mm:.3g} mm, RMS(φ̃) = "
         f"{recommended.rms_orientation_rad:.3g} rad, uniform gain margin in K {recommended.uniform_K_gain_margin:.3g}; "
         + verdict
         + chapter_text
@@ -241,6 +248,33 @@ def refinement_text(entry: Mapping[str, Any]) -> str:
     return f"best {entry['rms_position_mm']:.3g} mm, {verdict}"
 
 
+def ranking(results: Sequence[TrackingResult]) -> list[TrackingResult]:
+    """The syntheses ranked by certified tracking: certified on every arm first, then the heavier payload the set
+    is certified with, then the lower simulated RMS(p̃); nothing recommended last."""
+
+    def order(result: TrackingResult) -> tuple[int, float, float]:
+        if result.recommended is None:
+            return (2, 0.0, math.inf)
+        rms = result.recommended.rms_position_mm
+        return (0 if result.certified else 1, -result.options.payload_kg, math.inf if rms is None else rms)
+
+    return sorted(results, key=order)
+
+
+def format_ranking(results: Sequence[TrackingResult]) -> str:
+    """The architectures' ranking as a table (:func:`ranking`): one row per synthesis."""
+    lines = ["Ranking by certified tracking:",
+             "  rank  synthesis                          RMS(p̃) [mm]  payload  certified on every arm"]  # fmt: skip
+    for rank, result in enumerate(ranking(results), 1):
+        if result.recommended is None:
+            rms, payload, verdict = "—", "—", "nothing to recommend"
+        else:
+            rms = "—" if result.recommended.rms_position_mm is None else f"{result.recommended.rms_position_mm:.4g}"
+            payload, verdict = f"{result.options.payload_kg:g} kg", "yes" if result.certified else "NO"
+        lines.append(f"  {rank:4d}  {result.options.label:33s}  {rms:>12}  {payload:>7}  {verdict}")
+    return "\n".join(lines)
+
+
 def format_tracking(result: TrackingResult) -> str:
     """Plain-text report: the statement, the recommended gains and the Pareto front."""
     lines = [result.statement, f"  {result.evaluations} candidates in {result.wall_time_s:.0f} s"]
@@ -257,8 +291,10 @@ def format_tracking(result: TrackingResult) -> str:
         gains = result.recommended.gains
         lines.append(f"  K [1/s] = {np.round(np.diag(gains.K), 4).tolist()}")
         if gains.inner_gains_known:
-            lines.append(f"  K_p [N m s/rad] = {np.round(np.asarray(gains.Kp), 4).tolist()}")
-            lines.append(f"  K_i [N m/rad] = {np.round(np.asarray(gains.Ki), 4).tolist()}")
+            kp_unit, ki_unit = ("1/s", "1/s²") if gains.architecture == "scheduled" else ("N m s/rad", "N m/rad")
+            lines.append(f"  inner loop: {gains.architecture}")
+            lines.append(f"  K_p [{kp_unit}] = {np.round(np.asarray(gains.Kp), 4).tolist()}")
+            lines.append(f"  K_i [{ki_unit}] = {np.round(np.asarray(gains.Ki), 4).tolist()}")
     lines.append("  Pareto front (RMS(p̃) [mm] against the uniform gain margin in K along the task):")
     for c in result.pareto:
         lines.append(f"    {c.rms_position_mm:8.4g} mm   margin {c.uniform_K_gain_margin:6.3g}   K = "

@@ -114,7 +114,7 @@ def search_payload(
 
     started = time.perf_counter()
     log: list[str] = []
-    piece = (options.case, options.payload_kg)
+    piece = (options.key, options.payload_kg)
     if events:
         from distributed import get_worker
 
@@ -124,7 +124,7 @@ def search_payload(
         def on_worker(count: int) -> None:
             task = worker.state.tasks.get(key)
             if task is None or task.state in ("cancelled", "released", "forgotten"):
-                raise GivenUp(f"case {piece[0]}, payload {piece[1]:g} kg: given up by the client")
+                raise GivenUp(f"{options.label}, payload {piece[1]:g} kg: given up by the client")
             worker.log_event(TOPIC, {"piece": piece, "candidates": count})
 
         progress = lambda line: worker.log_event(TOPIC, {"piece": piece, "line": line})  # noqa: E731
@@ -141,7 +141,7 @@ def search_payload(
     problem.on_candidate = on_candidate
     payload = options.payload_kg
     _search(problem, minimize, problem.start(), 0.5, options.evaluations, xatol=0.02)
-    say(f"case {options.case}, payload {payload:g} kg: {plural(len(problem.history), 'candidate')} evaluated in "
+    say(f"{options.label}, payload {payload:g} kg: {plural(len(problem.history), 'candidate')} evaluated in "
         f"{time.perf_counter() - started:.0f} s")  # fmt: skip
     feasible = any(c.feasible for c in problem.history)
     recommended, index, verdicts, refinement, limit = None, None, None, [], ""
@@ -165,7 +165,7 @@ def search_payload(
                 + "; ".join(f"{arm} arm: {', '.join(reasons)}" for arm, reasons in last["short_on"].items()) + ")"
             )  # fmt: skip
             limit = (
-                f"Out of reach with a {payload:g} kg payload in case {options.case}: in "
+                f"Out of reach with a {payload:g} kg payload in {options.label}: in "
                 f"{plural(len(refinement), 'round')} of constraint generation, each screening the best candidate at "
                 f"every verification configuration of every arm, no candidate kept its margins on all of them{detail}."
             )
@@ -376,7 +376,7 @@ def _run_pieces(
                 running[executor.submit(function, *arguments)] = (c, p)
                 continue
             options = dataclasses.replace(cases[c], payload_kg=payloads[c][p])
-            piece = (options.case, options.payload_kg)
+            piece = (options.key, options.payload_kg)
             shown.started(piece, budget_of(options))
             if here:
                 handle = executor.submit(search_payload, robot, bounds, task, options, shown.line, memos[c],
@@ -395,16 +395,16 @@ def _run_pieces(
                 continue
             search = executor.gather([handle])[0]
             found[c][p] = search
-            shown.finished((search.options.case, search.payload_kg), len(search.candidates))
+            shown.finished((search.options.key, search.payload_kg), len(search.candidates))
             if settled(found[c], len(payloads[c])):
                 finished[c] = time.perf_counter() - started
                 late = [h for h, (case, _) in running.items() if case == c]
                 executor.cancel(late)
                 for h in late:
                     _, q = running.pop(h)
-                    shown.finished((cases[c].case, payloads[c][q]), None)
+                    shown.finished((cases[c].key, payloads[c][q]), None)
                     by = next(i for i, f in enumerate(found[c]) if f is not None and f.settles)
-                    shown.line(f"case {cases[c].case}: settled with the {payloads[c][by]:g} kg payload; the "
+                    shown.line(f"{cases[c].label}: settled with the {payloads[c][by]:g} kg payload; the "
                                f"{payloads[c][q]:g} kg search started beside it is given up")  # fmt: skip
     return found, finished, others
 
