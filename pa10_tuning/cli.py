@@ -63,6 +63,14 @@ def _displacement(text: str) -> dict[str, float]:
     return moves
 
 
+def _architectures(text: str) -> tuple[str, ...]:
+    """``pi,scheduled`` → ``("pi", "scheduled")``, each one of the architectures (else one line naming the option)."""
+    names = tuple(item.strip() for item in text.split(","))
+    if not names or any(name not in ARCHITECTURES for name in names) or len(set(names)) != len(names):
+        raise InputError("--architectures", text, "comma-separated, distinct names among " + ", ".join(ARCHITECTURES))
+    return names
+
+
 def _margin_front(text: str | None) -> list[tuple[float, float]]:
     """``1.5:20,2:30`` → ``[(1.5, 20.0), (2.0, 30.0)]``: gain margins > 1, phase margins in [0, 90) deg (else one
     line naming ``--margin-front``)."""
@@ -342,8 +350,18 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
     run.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
     run.add_argument(
-        "--runs", type=int, default=200, help="campaign runs, shared by the recommended sets (default 200; 0: none)"
-    )
+        "--runs", type=int, default=400,
+        help="campaign runs, shared by the recommended sets (default 400: 100 for each of the four; 0: none)",
+    )  # fmt: skip
+    run.add_argument(
+        "--architectures", default=",".join(ARCHITECTURES), metavar="A,B,...",
+        help="case A's inner loops to tune side by side (default all: " + ",".join(ARCHITECTURES) + ")",
+    )  # fmt: skip
+    run.add_argument(
+        "--margin-front", default="1.5:20,2.5:40", metavar="GM:PM,...",
+        help="margin requirements each case A architecture is also tuned under, besides 2:30 (the report's margin "
+        "front; 'none': no front) (default 1.5:20,2.5:40)",
+    )  # fmt: skip
     run.add_argument("--uncertainty", default=None, help="campaign uncertainty file (default: <robot>_default)")
     run.add_argument(
         "--workers", type=int, default=None,
@@ -1006,6 +1024,8 @@ def _run_pipeline(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         engine=args.engine,
+        architectures=_architectures(args.architectures),
+        margin_front=() if args.margin_front == "none" else tuple(_margin_front(args.margin_front)),
     )
     out = run_pipeline(options)
     print(f"report: {out / 'report.html'} and {out / 'report.pdf'}")

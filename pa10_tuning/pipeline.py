@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from .architecture import ARCHITECTURES
 from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_model_bounds
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
@@ -34,7 +35,7 @@ from .errors import InputError
 from .fileio import check_output_folder, jsonable, output_under, package_versions, write_atomic, write_json_atomic
 from .gainfiles import LOAD_FILES, write_gain_files, write_loaded_gain_files
 from .gains import GainSet, load_gains
-from .recommendation import perturbed_flag, recommend, verified_envelope
+from .recommendation import label_of, perturbed_flag, recommend, verified_envelope
 from .robot import Robot, load_robot
 from .simulation import DEFAULT_ENGINE, SimulationCase, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
@@ -74,6 +75,11 @@ class PipelineOptions:
         tracking_refinement_rounds: Constraint-generation rounds of each tracking synthesis (each screens the best
             candidate at every verification configuration of the four arms, adds the worst where it falls short, and
             searches again with a third of ``tracking_evaluations``).
+        architectures: Case A's inner loops tuned side by side (:data:`~pa10_tuning.architecture.ARCHITECTURES`),
+            each a set of its own, ranked in the report.
+        parametrisation: Case A's search space (``per-joint``: a bandwidth and an integral ratio per joint).
+        margin_front: The margin requirements ``(gain margin, phase margin [deg])`` each case A architecture is
+            also tuned under, besides the default 2 / 30°: the report's margin front, what each costs.
     """
 
     robot: str = "pa10_7ce"
@@ -86,13 +92,16 @@ class PipelineOptions:
     scheduler: str | None = None
     duration_s: float | None = None
     progress: bool = True
-    campaign_runs: int = 200
+    campaign_runs: int = 400
     uncertainty: str | None = None
     engine: str = DEFAULT_ENGINE
     tracking_evaluations: int = 60
     verify_configurations: int = 500
     verify_lyapunov: bool = True
     tracking_refinement_rounds: int = 12
+    architectures: tuple[str, ...] = ARCHITECTURES
+    parametrisation: str = "per-joint"
+    margin_front: tuple[tuple[float, float], ...] = ((1.5, 20.0), (2.5, 40.0))
 
     def __post_init__(self) -> None:
         from .cluster import check_workers
@@ -108,6 +117,12 @@ class PipelineOptions:
         rounds = self.tracking_refinement_rounds
         if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
             raise InputError("tracking_refinement_rounds", rounds, "a whole number of rounds >= 0")
+        if not self.architectures or any(a not in ARCHITECTURES for a in self.architectures):
+            raise InputError("architectures", list(self.architectures), "one or more of " + ", ".join(ARCHITECTURES))
+        for gain_margin, phase_margin in self.margin_front:
+            if (gain_margin, phase_margin) == (2.0, 30.0):
+                raise InputError("margin_front", f"{gain_margin:g}:{phase_margin:g}",
+                                 "requirements other than 2:30, the run's own (its sets are that point of the front)")
 
 
 class _Stages:
@@ -164,7 +179,8 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     task_fit = check_fits(robot, task)  # before any work: a task for another arm is refused here
     sampling = SamplingOptions(options.samples, options.seed, workers=options.workers, progress=options.progress)
     if _is_pa10(robot) and options.tracking_evaluations:
-        _tracking_options(options, "A")
+        for architecture in options.architectures:
+            _tracking_options(options, "A", architecture)
     uncertainty = _campaign_uncertainty(robot, options) if options.campaign_runs else None
     if written_task is not None:
         import yaml
@@ -297,23 +313,23 @@ def _tracking_stages(
     Proposition 1 verdicts and runs, and the robustness campaign; their results go into ``results``."""
     recommended: dict[str, tuple[GainSet, str]] = {}
     if _is_pa10(robot) and options.tracking_evaluations:
-        results["tracking"], chapter_verdicts = stages.run(
-            f"tune for tracking (cases A and B) and verify them and the chapter's sets on every arm, on "
-            f"{describe_executor(executor)}",
+        architectures = ", ".join(options.architectures)
+        front = f", its margin front ({len(options.margin_front)} more per architecture)" if options.margin_front else ""
+        results["tracking"], chapter_verdicts, results["margin_fronts"] = stages.run(
+            f"tune for tracking (case A: {architectures}; case B){front}, and verify them and the chapter's sets on "
+            f"every arm, on {describe_executor(executor)}",
             lambda: _tracking(robot, bounds, bounds_path, task, options, out, executor, chapter_sets),
         )
-        for case in ("A", "B"):
-            document = results["tracking"][case]
-            results["gain_files"] += document.get("gain_files", [])
-            if document.get("recommended_gains"):
-                recommended[f"recommended_{case.lower()}"] = (load_gains(out / document["gain_files"][0]), case)
         results["verify"] = {name: v["nominal"] for name, v in chapter_verdicts.items()}
         results["verify_arms"] = {name: v["arms"] for name, v in chapter_verdicts.items()}
-        for case in ("A", "B"):
-            document = results["tracking"][case]
+        for key, document in results["tracking"].items():
+            label = label_of(key)
+            results["gain_files"] += document.get("gain_files", [])
+            if document.get("recommended_gains"):
+                recommended[label] = (load_gains(out / document["gain_files"][0]), document["case"])
             if document.get("verify"):
-                results["verify"][f"recommended_{case.lower()}"] = document["verify"]
-                results["verify_arms"][f"recommended_{case.lower()}"] = document.get("arms")
+                results["verify"][label] = document["verify"]
+                results["verify_arms"][label] = document.get("arms")
 
         def certify_recommended() -> dict[str, Any]:
             table: dict[str, Any] = {}
@@ -345,35 +361,49 @@ def _tracking_stages(
 def _tracking(
     robot: Robot, bounds: ModelBounds, bounds_path: Path, task: Any, options: PipelineOptions, out: Path,
     executor: Any = None, chapter_sets: dict[str, GainSet] | None = None,
-) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
-    """The tracking synthesis of both architectures (side by side on ``executor``), their gain files, and their
-    Proposition 1 verdicts; beside them, on the same workers, the verification of ``chapter_sets`` on every arm
-    (:func:`_verify_chapter_set`). Returns the cases' documents and the chapter's sets' verdicts by name."""
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:  # fmt: skip
+    """The tracking synthesis of every architecture (case A with each inner loop of ``options.architectures``, case
+    B) and of case A's margin front, side by side on ``executor``; the sets' gain files and Proposition 1 verdicts;
+    beside them, on the same workers, the verification of ``chapter_sets`` on every arm
+    (:func:`_verify_chapter_set`). Returns the syntheses' documents by key (``A``, ``A:scheduled``, ``B``), the
+    chapter's sets' verdicts by name, and each case A architecture's margin front (its points in the order of the
+    gain margins)."""
     from .gainfiles import write_tracking_gain_files
-    from .tracking.synthesis import synthesize_cases
+    from .sampled_data import MarginRequirement
+    from .tracking.synthesis import FrontPoint, synthesize_cases
 
     documents = {}
     report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
-    cases = ("A", "B")
+    main = [_tracking_options(options, "A", a) for a in options.architectures] + [_tracking_options(options, "B")]
+    front = [replace(o, margins=MarginRequirement(gm, pm)) for o in main if o.case == "A"
+             for gm, pm in options.margin_front]  # fmt: skip
     chapter = list((chapter_sets or {}).items())
     beside = [(_verify_chapter_set, (robot, bounds, task, name, gains, options.verify_configurations,
                                      options.verify_lyapunov)) for name, gains in chapter]  # fmt: skip
     verdicts: list[Any] = []
-    results = synthesize_cases(robot, bounds, task, [_tracking_options(options, c) for c in cases], executor, report,
-                               bar=options.progress, beside=beside, beside_results=verdicts)  # fmt: skip
-    for case, result in zip(cases, results, strict=True):
+    results = synthesize_cases(robot, bounds, task, main + front, executor, report, bar=options.progress,
+                               beside=beside, beside_results=verdicts)  # fmt: skip
+    fronts: dict[str, Any] = {}
+    for result in results:
+        if result.options.case != "A":
+            continue
+        point = FrontPoint(result.options.margins.gain_margin, result.options.margins.phase_margin_deg, result)
+        fronts.setdefault(result.options.architecture, []).append(point)
+    fronts = {architecture: [p.to_json() for p in sorted(points, key=lambda p: p.gain_margin)]
+              for architecture, points in fronts.items() if len(points) > 1}  # fmt: skip
+    for result in results[: len(main)]:
         document = result.to_json()
         if result.recommended is not None:
             proposition1 = {}
             for mode in ("rigorous", "paper"):
                 c = certify(bounds, task, result.recommended.gains, CertificateOptions(mode=mode), robot)
                 proposition1[mode] = {"certified": c.certified, "verdict": c.verdict, "gamma_gap": c.gap}
-            folder = out / "gains" / f"tracking_case_{case.lower()}"
+            folder = out / "gains" / result.options.name
             written = write_tracking_gain_files(result, bounds, task, folder, bounds_path, proposition1)
             document["gain_files"] = [str(p.relative_to(out)) for p in written]
             document["proposition1"] = proposition1
-        documents[case] = document
-    return documents, {name: v for (name, _), v in zip(chapter, verdicts, strict=True)}
+        documents[result.options.key] = document
+    return documents, {name: v for (name, _), v in zip(chapter, verdicts, strict=True)}, fronts
 
 
 def _in_run(path: str | None, out: Path) -> str | None:
@@ -392,11 +422,12 @@ def _summary(result: Any, out: Path) -> dict[str, Any]:
     return summary
 
 
-def _tracking_options(options: PipelineOptions, case: str) -> Any:
+def _tracking_options(options: PipelineOptions, case: str, architecture: str = "pi") -> Any:
     from .tracking import TrackingOptions
 
     return TrackingOptions(
         case=case,  # type: ignore[arg-type]
+        architecture=architecture, parametrisation=options.parametrisation if case == "A" else "shared",
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
         verify_configurations=options.verify_configurations, verify_path_configurations=_path_count(options),
         verify_lyapunov=options.verify_lyapunov,
@@ -484,24 +515,30 @@ def _simulate_sets(
     options: PipelineOptions, out: Path,
 ) -> dict[str, Any]:  # fmt: skip
     """The recommended sets on the nominal arm, and every set of the summary on the perturbed arm (each perturbed
-    run's summary records the perturbation and the perturbed model's hash)."""
+    run's summary records the perturbation and the perturbed model's hash), and the recommended case A set of the
+    chapter's inner loop (``pi``) with the HuMAnS placeholder viscous friction, as the chapter's Case A is run."""
     perturbation = _perturbation(robot)
     perturbed = perturbation.apply(robot)
     perturbed_hash = perturbed_model_hash(robot.model_hash, perturbed)
-    runs: dict[str, tuple[Robot, GainSet, str]] = {}
+    runs: dict[str, tuple[Robot, GainSet, str, tuple[float, ...] | None]] = {}
     for label, (gains, case) in recommended.items():
-        runs[label] = (robot, gains, case)
-        runs[f"{label}_perturbed"] = (perturbed, gains, case)
+        runs[label] = (robot, gains, case, None)
+        if label == "recommended_a":
+            runs[f"{label}_viscous"] = (robot, gains, case, PLACEHOLDER_VISCOUS_NM_S_PER_RAD)
+        runs[f"{label}_perturbed"] = (perturbed, gains, case, None)
     for name, gains in chapter.items():
         runs[f"{'case_a' if name == 'paper_case_a' else 'case_b'}_perturbed"] = (
             perturbed,
             gains,
             "A" if name == "paper_case_a" else "B",
+            None,
         )
     summaries = {}
-    for name, (arm, gains, case) in runs.items():
-        result = simulate(arm, gains, task, SimulationOptions(case=case, duration_s=options.duration_s,  # type: ignore[arg-type]
-                                                              engine=options.engine))  # fmt: skip
+    for name, (arm, gains, case, viscous) in runs.items():
+        sim_options = SimulationOptions(case=case, duration_s=options.duration_s, engine=options.engine,  # type: ignore[arg-type]
+                                        viscous_Nm_s_per_rad=viscous)  # fmt: skip
+        # the perturbed arm runs with the nominal arm as the controller's model (pi+gravity, scheduled)
+        result = simulate(arm, gains, task, sim_options, model=robot)
         if name.endswith("_perturbed"):
             result = _on_perturbed_arm(result, perturbation, robot.model_hash, perturbed_hash)
         result.save(out / "sim" / name)
@@ -523,8 +560,14 @@ def _on_perturbed_arm(result: Any, perturbation: Any, nominal_hash: str, perturb
     return SimulationResult(result.log, summary, result.wire)
 
 
-SUMMARY_SETS = (("paper_case_a", "case_a", "A"), ("paper_case_b", "case_b", "B"),
-                ("recommended_a", "recommended_a", "A"), ("recommended_b", "recommended_b", "B"))  # fmt: skip
+def summary_sets(results: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """The sets of the summary, ``(label, run, case)``: the chapter's A and B, then every tracking synthesis'
+    recommended set (case A with each of its inner loops, case B)."""
+    sets = [("paper_case_a", "case_a", "A"), ("paper_case_b", "case_b", "B")]
+    for key, document in (results.get("tracking") or {}).items():
+        sets.append((label_of(key), label_of(key), document.get("case", key[0])))
+    return sets
+
 
 
 def _mm(value: float | None) -> float | None:
@@ -543,17 +586,19 @@ def _cycle_frequency(cycle: dict[str, Any]) -> float | None:
 def _set_table(results: dict[str, Any]) -> dict[str, Any]:
     """One row per gain set of the summary (the chapter's A and B, the recommended A and B)."""
     rows = {}
-    for label, run, case in SUMMARY_SETS:
+    for label, run, case in summary_sets(results):
         simulation = results["simulations"].get(run)
         if simulation is None:
             continue
         perturbed = results["simulations"].get(f"{run}_perturbed", {})
+        viscous = results["simulations"].get(f"{run}_viscous")
         verify = results.get("verify", {}).get(label) or {}
         arms = results.get("verify_arms", {}).get(label) or {}
         proposition1 = results["certificates"].get(label, {}).get("rigorous", {})
         cycle = simulation.get("limit_cycle") or {}
         rows[label] = {
             "case": case,
+            "architecture": (simulation.get("inner_loop") or {}).get("architecture", "pi"),
             "simulation": run,
             "success": simulation.get("success"),
             "ended": simulation.get("ended"),
@@ -574,6 +619,12 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
             "predicted_peak_position_mm": _mm((verify.get("predicted_peak_error") or {}).get("position_m")),
             "proposition1_certified": proposition1.get("certified"),
             "proposition1_gamma_gap": proposition1.get("gamma_gap"),
+            "viscous": None if viscous is None else {
+                "simulation": f"{run}_viscous", "success": viscous.get("success"), "flags": viscous.get("flags", []),
+                "rms_position_error_mm": viscous.get("rms_position_error_mm"),
+                "torque_saturation_share": viscous.get("torque_saturation_share"),
+                "limit_cycle": bool((viscous.get("limit_cycle") or {}).get("detected")),
+            },
             "perturbed_rms_position_error_mm": perturbed.get("rms_position_error_mm"),
             "perturbed_success": perturbed.get("success"),
             "perturbed_beyond_certified": perturbed_flag(

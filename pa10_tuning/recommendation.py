@@ -4,12 +4,13 @@
 returns the ``recommendation`` section of it:
 
 * ``sets``: one entry per gain set of the decision, the recommended set of each architecture first (case A,
-  torque mode; case B, velocity mode), then the chapter's sets for comparison. Each gives its file, its gains, its
+  torque mode, with each of its inner loops: the chapter's PI, PI plus gravity, the scheduled PI; case B,
+  velocity mode), then the chapter's sets for comparison. Each gives its file, its gains, its
   simulated RMS(p̃) and RMS(φ̃), the frozen-configuration certificate's verdict on every arm with its margins and
   the configurations they were computed at, the campaign's success rate with its 95 % interval, the perturbed
   run, and one line of caveats. A set that is not certified is never "recommended" without "NOT certified".
-* ``load``: the set written as ``gains/gains.yaml`` — the certified set with a healthy simulated run that tracks
-  best — and why; None when no set is certified (then no ``gains.yaml`` is written, and ``why_none`` says so).
+* ``load``: the set written as ``gains/gains.yaml`` — of the certified sets with a healthy simulated run, the one
+  certified with the heaviest payload, and of those the one that tracks best — and why; None when no set is certified (then no ``gains.yaml`` is written, and ``why_none`` says so).
 
 Every number here is copied from the section of the results it names (the simulations, the certificates, the
 campaigns); the report and the console print them with :func:`~pa10_tuning.wording.format_number`, so the three
@@ -21,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .architecture import DEFAULT_ARCHITECTURE, DESCRIPTIONS
 from .wording import format_interval, format_number, plural
 
 SCHEMA = "pa10_tuning.recommendation"
@@ -39,16 +41,25 @@ CHAPTER_SETS = {"A": "paper_case_a", "B": "paper_case_b"}
 CERTIFIED_SCALES = (0.8, 1.2)
 
 
-def label_of(case: str) -> str:
-    """The results' label of the recommended set of a case (``recommended_a``)."""
-    return f"recommended_{case.lower()}"
+def label_of(key: str) -> str:
+    """The results' label of the recommended set of a tracking synthesis, by its key (``A`` → ``recommended_a``,
+    ``A:pi+gravity`` → ``recommended_a_pi_gravity``, ``A:scheduled`` → ``recommended_a_scheduled``)."""
+    case, _, architecture = key.partition(":")
+    return f"recommended_{case.lower()}" + (f"_{architecture.replace('+', '_')}" if architecture else "")
+
+
+def architecture_text(case: str, inner: str = DEFAULT_ARCHITECTURE) -> str:
+    """What an architecture is: the mode and, in torque mode, the inner loop's law."""
+    if case != "A":
+        return ARCHITECTURES[case]
+    return f"{ARCHITECTURES['A']}; inner loop {inner}: {DESCRIPTIONS[inner]}"
 
 
 def title(label: str, certified: bool | None, found: bool = True) -> str:
     """The set's name as printed: a recommended set that is not certified says so beside the word (``found``:
     False when the synthesis recommends nothing)."""
     names = {
-        "recommended_a": "recommended case A (tracking)",
+        "recommended_a": "recommended case A, pi (tracking)",
         "recommended_b": "recommended case B (tracking)",
         "paper_case_a": "chapter Case A",
         "paper_case_b": "chapter Case B",
@@ -56,6 +67,9 @@ def title(label: str, certified: bool | None, found: bool = True) -> str:
         "prop1_certified": "Proposition 1 synthesis, certified (not implementable)",
     }
     name = names.get(label, label)
+    if label.startswith("recommended_a_"):  # another inner loop of case A
+        inner = label.removeprefix("recommended_a_").replace("pi_gravity", "pi+gravity")
+        name = f"recommended case A, {inner} (tracking)"
     if not found:
         return name.replace("recommended ", "") + ": nothing recommended"
     if label.startswith("recommended") or label == "prop1_implementable":
@@ -67,16 +81,17 @@ def recommend(results: Mapping[str, Any]) -> dict[str, Any]:
     """The ``recommendation`` section of a run's results (module docstring)."""
     sets: dict[str, dict[str, Any]] = {}
     tracking = results.get("tracking") or {}
-    for case in ("A", "B"):
-        if case in tracking:
-            sets[label_of(case)] = _tracking_entry(results, case)
+    own = [_tracking_entry(results, key) for key in tracking]
+    for rank, entry in enumerate(sorted(own, key=_rank), 1):  # columns in rank order, by certified tracking
+        entry["rank"] = rank
+        sets[entry["label"]] = entry
     if not tracking and "prop1_implementable" in results.get("certificates", {}):
         sets["prop1_implementable"] = _proposition1_entry(results)
     for case, name in CHAPTER_SETS.items():
         if name in results.get("certificates", {}) and (tracking or name in results.get("verify", {})):
             sets[name] = _chapter_entry(results, name, case)
     candidates = [e for e in sets.values() if e["role"] != "chapter" and e["loadable"]]
-    chosen = min(candidates, key=lambda e: e["simulation"]["rms_position_error_mm"]) if candidates else None
+    chosen = min(candidates, key=_preference) if candidates else None
     load = None if chosen is None else {
         "label": chosen["label"], "case": chosen["case"], "file": LOAD_FILE, "copy_of": chosen["file"],
         "why": _why(chosen, sets),
@@ -93,15 +108,32 @@ def recommend(results: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def _rank(entry: Mapping[str, Any]) -> tuple[int, float, float]:
+    """The ranking of the tracking syntheses' sets by certified tracking: loadable (certified on every arm, a
+    healthy run) first, then certified, then the rest; within each, the heavier payload, then the lower RMS(p̃)."""
+    simulation = entry.get("simulation") or {}
+    rms = simulation.get("rms_position_error_mm")
+    tier = 0 if entry.get("loadable") else 1 if entry.get("certified") else 2 if entry.get("file") else 3
+    return (tier, -float(entry.get("payload_kg") or 0.0), float("inf") if rms is None else float(rms))
+
+
+def _preference(entry: Mapping[str, Any]) -> tuple[float, float]:
+    """The order of the loadable sets: certified with the heavier payload first, then the better tracking."""
+    return (-float(entry.get("payload_kg") or 0.0), float(entry["simulation"]["rms_position_error_mm"]))
+
+
 def _gains(document: Mapping[str, Any] | None) -> dict[str, Any] | None:
-    """The values of a gain document (schema pa10_tuning.gains) that a controller loads."""
+    """The values of a gain document (schema pa10_tuning.gains) that a controller loads (the scheduled inner loop's
+    gains per unit inertia under their own keys)."""
     if not document:
         return None
     inner = document.get("inner_loop") or {}
     return {
         "K_per_s": list(document["outer_loop"]["K_per_s"]),
+        "architecture": inner.get("architecture", DEFAULT_ARCHITECTURE),
         "Kp_Nm_s_per_rad": inner.get("Kp_Nm_s_per_rad"),
         "Ki_Nm_per_rad": inner.get("Ki_Nm_per_rad"),
+        **({"Kp_per_s": inner.get("Kp_per_s"), "Ki_per_s2": inner.get("Ki_per_s2")} if "Kp_per_s" in inner else {}),
         "location": inner.get("location"),
         "null_space_gain": (document.get("null_space") or {}).get("gain"),
         "controller_period_s": (document.get("controller") or {}).get("period_s"),
@@ -216,9 +248,11 @@ def _perturbed(results: Mapping[str, Any], run: str, certified: bool | None, pay
     }
 
 
-def _tracking_entry(results: Mapping[str, Any], case: str) -> dict[str, Any]:
-    label = label_of(case)
-    document = results["tracking"][case]
+def _tracking_entry(results: Mapping[str, Any], key: str) -> dict[str, Any]:
+    label = label_of(key)
+    document = results["tracking"][key]
+    case = document.get("case", key.partition(":")[0])
+    inner = document.get("architecture", DEFAULT_ARCHITECTURE)
     arms, certified = _arms(results, label)
     simulation = _simulation(results, label)
     campaign, campaign_note = _campaign(results, label)
@@ -226,7 +260,8 @@ def _tracking_entry(results: Mapping[str, Any], case: str) -> dict[str, Any]:
     payload = payload_of(arms)
     verdict = bool(certified) if document.get("recommended") else None
     entry: dict[str, Any] = {
-        "label": label, "role": "recommended", "case": case, "architecture": ARCHITECTURES[case],
+        "label": label, "role": "recommended", "case": case, "architecture": architecture_text(case, inner),
+        "inner_loop": inner if case == "A" else None, "key": key,
         "certificate": "frozen-configuration", "certified": verdict,
         "file": files[0] if files else None, "files": list(files),
         "gains": _gains(document.get("recommended_gains")), "simulation": simulation,
@@ -248,7 +283,8 @@ def _chapter_entry(results: Mapping[str, Any], name: str, case: str) -> dict[str
     run = "case_a" if case == "A" else "case_b"
     payload = payload_of(arms)
     entry = {
-        "label": name, "role": "chapter", "case": case, "architecture": ARCHITECTURES[case],
+        "label": name, "role": "chapter", "case": case, "architecture": architecture_text(case),
+        "inner_loop": DEFAULT_ARCHITECTURE if case == "A" else None,
         "certificate": "frozen-configuration", "certified": certified, "file": name, "files": [name],
         "gains": _gains((results.get("chapter_gains") or {}).get(name)), "simulation": _simulation(results, run),
         "arms": arms, "configurations": _configurations(results, name), "payload_kg": payload,
@@ -367,21 +403,28 @@ def _why(chosen: Mapping[str, Any], sets: Mapping[str, Mapping[str, Any]]) -> st
         reason = (f"certified by the frozen-configuration certificate on every arm ({len(arms)}: "
                   f"{', '.join(a['arm'] for a in arms)}){where}")  # fmt: skip
     others = [e for e in sets.values() if e["role"] != "chapter" and e["loadable"] and e is not chosen]
-    best = " the best tracking of the certified sets," if others else ""
+    heavier = [e for e in others if (e.get("payload_kg") or 0.0) < (chosen.get("payload_kg") or 0.0)]
+    best = ""
+    if others:
+        best = (f" the heaviest certified payload ({format_number(chosen.get('payload_kg'))} kg) and the best tracking"
+                " of the sets certified with it," if heavier else " the best tracking of the certified sets,")
     campaign = chosen.get("campaign")
     campaign_text = ""
     if campaign:
         low, high = campaign["success_rate_ci95"]
         campaign_text = (f"; {campaign['successes']} of {plural(campaign['runs'], 'campaign run')} succeeded "
                          f"(95 % interval {format_interval(low, high)})")  # fmt: skip
-    which = (f"the case {chosen['case']} tracking set" if chosen["role"] == "recommended"
+    inner = f" ({chosen['inner_loop']} inner loop)" if chosen.get("inner_loop") else ""
+    which = (f"the case {chosen['case']}{inner} tracking set" if chosen["role"] == "recommended"
              else "Proposition 1's implementable set")  # fmt: skip
     return f"{which}, for {_mode(chosen)}: {reason};{best} {_tracking_figure(chosen)}{campaign_text}."
 
 
 def _mode(entry: Mapping[str, Any]) -> str:
     """The architecture in a few words: ``velocity mode (case B)``."""
-    return str(entry["architecture"]).split(":")[0]
+    mode = str(entry["architecture"]).split(":")[0]
+    inner = entry.get("inner_loop")
+    return mode if not inner else mode.replace("(case A)", f"(case A, {inner} inner loop)")
 
 
 def _why_none(sets: Mapping[str, Mapping[str, Any]]) -> str:

@@ -33,6 +33,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.linalg import lapack
 
+from .architecture import ControllerModel, inner_torque, uses_model
 from .emulator import (
     BRAKE,
     POWER_OFF,
@@ -51,7 +52,6 @@ from .emulator import (
     command_packet,
     decode_reply,
 )
-from .architecture import ControllerModel, inner_torque, uses_model
 from .emulator.protocol import ALARM_CODE_MASK, alarm_code
 from .errors import InputError, ToolkitError
 from .gains import GainSet
@@ -179,9 +179,7 @@ class TwoLoopController:
         )
         self.Kp, self.Ki = gains_pair
         self.architecture = gains.architecture if case == "A" else "pi"
-        self.model: ControllerModel | None = (
-            ControllerModel(model or robot) if uses_model(self.architecture) else None
-        )
+        self.model: ControllerModel | None = ControllerModel(model or robot) if uses_model(self.architecture) else None
         self.xi = np.zeros(n)
         self.sequence = 0
         self._displacement = task.displacement_vector(robot.task_coordinates)

@@ -61,7 +61,7 @@ CERTIFIED = {"certified": True, "payload_kg": 2.0, "success": True}
 
 
 def test_the_certified_set_that_tracks_best_is_loaded_not_a_better_uncertified_one():
-    results = _results({**CERTIFIED, "rms_mm": 16.2, "payload_kg": 1.0}, {**CERTIFIED, "rms_mm": 0.54})
+    results = _results({**CERTIFIED, "rms_mm": 16.2}, {**CERTIFIED, "rms_mm": 0.54})
     recommendation = recommend(results)
     assert recommendation["load"]["label"] == "recommended_b" and recommendation["load"]["file"] == LOAD_FILE
     assert recommendation["load"]["copy_of"] == "gains/tracking_case_b/gains.yaml"
@@ -74,7 +74,7 @@ def test_the_certified_set_that_tracks_best_is_loaded_not_a_better_uncertified_o
     again = recommend(uncertified)
     assert again["load"]["label"] == "recommended_b"
     entry = again["sets"]["recommended_a"]
-    assert entry["title"] == "recommended case A (tracking), NOT certified" and not entry["loadable"]
+    assert entry["title"] == "recommended case A, pi (tracking), NOT certified" and not entry["loadable"]
     assert entry["caveats"].startswith("NOT certified (nominal arm: gain margin 1.8 below 2")
     assert "not certified is not unstable" in entry["caveats"]
 
@@ -97,8 +97,10 @@ def test_with_no_certified_set_nothing_is_loaded_and_the_console_says_why(tmp_pa
     lines = console_lines(recommendation, str(tmp_path))
     assert lines[0] == f"No gains to load: {recommendation['why_none']}"
     file = f"{tmp_path}/gains/tracking_case_a/gains.yaml"
-    assert lines[1].startswith(f"  Torque mode (case A): {file}, recommended case A (tracking), NOT certified, "
-                               "simulated RMS(p̃) 16.2 mm over 20 s")  # fmt: skip
+    # the sets in rank order: both uncertified, case B tracks better
+    assert lines[1].startswith("  Velocity mode (case B): ")
+    assert lines[2].startswith(f"  Torque mode (case A, pi inner loop): {file}, recommended case A, pi (tracking), NOT "
+                               "certified, simulated RMS(p̃) 16.2 mm over 20 s")  # fmt: skip
 
 
 def test_a_set_certified_with_a_lighter_payload_is_flagged_where_it_carries_more():
@@ -119,8 +121,50 @@ def test_a_set_certified_with_a_lighter_payload_is_flagged_where_it_carries_more
 
 
 def test_titles_never_say_recommended_without_the_verdict():
-    assert title("recommended_a", True) == "recommended case A (tracking), certified"
+    assert title("recommended_a", True) == "recommended case A, pi (tracking), certified"
     assert title("recommended_b", False) == "recommended case B (tracking), NOT certified"
     assert title("recommended_b", None, found=False) == "case B (tracking): nothing recommended"
     assert title("prop1_implementable", False) == "Proposition 1 synthesis, implementable, NOT certified"
     assert title("paper_case_a", False) == "chapter Case A"
+
+
+def _with_inner_loop(results: dict[str, Any], key: str, rms_mm: float, certified: bool, payload_kg: float) -> None:
+    """Add case A's tracking set of another inner loop (``A:pi+gravity``, ``A:scheduled``) to ``results``."""
+    architecture = key.partition(":")[2]
+    label = f"recommended_a_{architecture.replace('+', '_')}"
+    folder = f"gains/tracking_case_a_{architecture.replace('+', '_')}"
+    document = copy.deepcopy(results["tracking"]["A"])
+    document.update({"case": "A", "architecture": architecture, "recommended": {"rms_position_mm": rms_mm},
+                     "gain_files": [f"{folder}/gains.yaml"]})  # fmt: skip
+    document["recommended_gains"]["inner_loop"]["architecture"] = architecture
+    results["tracking"][key] = document
+    results["verify"][label] = {"configurations": {"domain": 500, "task": 100, "seed": 0}}
+    results["verify_arms"][label] = _arms(certified, payload_kg)
+    results["simulations"][label] = dict(results["simulations"]["recommended_a"], rms_position_error_mm=rms_mm)
+    results["simulations"][f"{label}_perturbed"] = dict(results["simulations"]["recommended_a_perturbed"])
+    results["campaigns"][label] = copy.deepcopy(results["campaigns"]["recommended_a"])
+
+
+def test_every_inner_loop_is_ranked_by_certified_tracking_and_the_heaviest_certified_payload_is_loaded():
+    results = _results({**CERTIFIED, "rms_mm": 6.5, "payload_kg": 1.0}, {**CERTIFIED, "rms_mm": 0.54})
+    _with_inner_loop(results, "A:pi+gravity", 0.3, certified=True, payload_kg=1.0)  # tracks best, lighter payload
+    _with_inner_loop(results, "A:scheduled", 0.49, certified=True, payload_kg=2.0)
+    recommendation = recommend(results)
+    sets = recommendation["sets"]
+    ranked = sorted((e for e in sets.values() if e["role"] == "recommended"), key=lambda e: e["rank"])
+    # certified with 2 kg first (by RMS), then with 1 kg (by RMS)
+    assert [e["label"] for e in ranked] == ["recommended_a_scheduled", "recommended_b", "recommended_a_pi_gravity",
+                                            "recommended_a"]  # fmt: skip
+    assert list(sets)[:4] == [e["label"] for e in ranked]  # the columns in rank order
+    load = recommendation["load"]
+    assert load["label"] == "recommended_a_scheduled" and load["copy_of"] == "gains/tracking_case_a_scheduled/gains.yaml"
+    assert "(scheduled inner loop)" in load["why"] and "the heaviest certified payload (2 kg)" in load["why"]
+    assert sets["recommended_a_scheduled"]["inner_loop"] == "scheduled"
+    assert sets["recommended_a_pi_gravity"]["title"] == "recommended case A, pi+gravity (tracking), certified"
+    assert "PI plus the nominal model's gravity" in sets["recommended_a_pi_gravity"]["architecture"]
+    assert sets["recommended_b"]["inner_loop"] is None  # velocity mode: the drives' PI, no architecture
+    # an uncertified scheduled set drops below every certified one and is not loaded
+    results["verify_arms"]["recommended_a_scheduled"] = _arms(False, 2.0)
+    again = recommend(results)
+    assert again["load"]["label"] == "recommended_b"
+    assert again["sets"]["recommended_a_scheduled"]["rank"] == 4

@@ -126,8 +126,16 @@ def _gain_rows(entries: Sequence[tuple[str, Mapping[str, Any]]]) -> list[tuple[C
 
     rows.append(("K", *(_values(f"{b}.gains.K_per_s", (e.get("gains") or {}).get("K_per_s"), "1/s")
                         for b, e in entries)))  # fmt: skip
-    rows.append(("K_p", *(inner(b, e.get("gains"), "Kp_Nm_s_per_rad", "N m s/rad") for b, e in entries)))
-    rows.append(("K_i", *(inner(b, e.get("gains"), "Ki_Nm_per_rad", "N m/rad") for b, e in entries)))
+    def scheduled(b: str, gains: Mapping[str, Any] | None, key: str, fixed: str, fixed_unit: str, unit: str) -> Cell:
+        if gains and gains.get(key) is not None:  # the scheduled law: gains per unit of the nominal joint inertia
+            return Phrase((_values(f"{b}.gains.{key}", gains[key], unit), " per unit inertia"))
+        return inner(b, gains, fixed, fixed_unit)
+
+    rows.append(("inner loop", *((e.get("inner_loop") or "the drives' PI (velocity mode)") for _, e in entries)))
+    rows.append(("K_p", *(scheduled(b, e.get("gains"), "Kp_per_s", "Kp_Nm_s_per_rad", "N m s/rad", "1/s")
+                          for b, e in entries)))  # fmt: skip
+    rows.append(("K_i", *(scheduled(b, e.get("gains"), "Ki_per_s2", "Ki_Nm_per_rad", "N m/rad", "1/s²")
+                          for b, e in entries)))  # fmt: skip
     periods: list[Cell] = []
     for b, e in entries:
         gains = e.get("gains")
@@ -156,6 +164,8 @@ def load_section(results: Mapping[str, Any]) -> Section:
     if not entries:
         return Section("load", "Gains to load", tuple(blocks))
     rows: list[tuple[Cell, ...]] = [
+        ("rank by certified tracking", *((Num(e["rank"], f"{b}.rank") if e.get("rank") else "–")
+                                         for b, e in entries)),  # fmt: skip
         ("status", *(_status(e, load) for _, e in entries)),
         ("architecture", *(e["architecture"] for _, e in entries)),
         ("file", *(e.get("file") or "none written" for _, e in entries)),
@@ -177,7 +187,9 @@ def load_section(results: Mapping[str, Any]) -> Section:
     ]
     blocks.append(Table(
         ("", *(e["title"] for _, e in entries)), tuple(rows),
-        "One column per gain set: the recommended set of each architecture, then the chapter's sets for comparison. "
+        "One column per gain set: the recommended set of each architecture, ranked by certified tracking (certified on "
+        "every arm with a healthy run first, then the heavier payload, then the lower simulated RMS(p̃)), then the "
+        "chapter's sets for comparison. "
         "Simulated: the emulated cabinet on the nominal arm, no friction, over the time given. The arms: the nominal "
         "arm, all masses and inertias x0.8 and x1.2, and the flange payload the set was certified with; margins loop at "
         "a time, the smallest over every breaking point and every sampled configuration of that arm; ρ per RMRC "
@@ -296,16 +308,61 @@ def _verify_text(row: Mapping[str, Any]) -> str:
     )
 
 
+#: Issue 17's targets per torque-mode inner loop: RMS(p̃) [mm] to meet and to aim for (docs/theory.md §16).
+ARCHITECTURE_TARGETS_MM = {"pi": (4.379, None), "pi+gravity": (1.0, 0.5), "scheduled": (1.0, 0.5)}
+#: The payload [kg] every recommended set is to be certified with (the heaviest arm of the certificate).
+TARGET_PAYLOAD_KG = 2.0
+#: The largest share of frames with the torque at a drive's limit a recommended set may have.
+TARGET_SATURATION_SHARE = 0.01
+#: The recommended pi set with the HuMAnS placeholder viscous friction: RMS(p̃) [mm] to meet.
+TARGET_VISCOUS_MM = 4.0
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
 def _targets(results: Mapping[str, Any]) -> list[Phrase]:
-    """The issue's targets, met or not, and each tracking synthesis in a few numbers."""
+    """The targets, met or not (each recommended set's tracking, certificate, payload and saturation; the pi set
+    with friction; case B against the chapter's), and each tracking synthesis in a few numbers."""
+    from ..recommendation import verified_envelope
+
     sets = results["sets"]
     targets: list[Phrase] = []
-    a, b, chapter_b = sets.get("recommended_a"), sets.get("recommended_b"), sets.get("paper_case_b")
-    if a:
-        met = a.get("success") and a["rms_position_error_mm"] <= 4.379
-        targets.append(Phrase(("Case A target, RMS(p̃) ≤ 4.379 mm (the chapter's measured Case A), a healthy run, aim "
-                               f"2.5 mm: {'met' if met else 'NOT met'} (",
-                               num(results, "sets.recommended_a.rms_position_error_mm", "mm"), ").")))  # fmt: skip
+    for label, row in sets.items():
+        if not label.startswith("recommended_a"):
+            continue
+        architecture = row.get("architecture", "pi")
+        limit, aim = ARCHITECTURE_TARGETS_MM.get(architecture, (None, None))
+        if limit is None:
+            continue
+        at = f"sets.{label}"
+        rms = row.get("rms_position_error_mm")
+        tracks = bool(row.get("success")) and rms is not None and rms <= limit
+        payload = verified_envelope(results, label)["payload_kg"]
+        certified = bool(row.get("verify_certified")) and payload >= TARGET_PAYLOAD_KG
+        parts: list[str | Num] = [
+            f"Case A, {architecture} inner loop: RMS(p̃) ≤ {limit:g} mm"
+            + (f" (aim {aim:g} mm)" if aim is not None else " (the chapter's measured Case A)")
+            + f", a healthy run: {_met(tracks)} (", num(results, f"{at}.rms_position_error_mm", "mm"),
+            f"{'' if aim is None or rms is None else ', aim ' + _met(tracks and rms <= aim)}); certified on every arm "
+            f"with the {TARGET_PAYLOAD_KG:g} kg payload: {_met(certified)} (",
+        ]  # fmt: skip
+        parts.append(f"certified with {payload:g} kg" if row.get("verify_certified") else "not certified")
+        parts.append(").")
+        targets.append(Phrase(tuple(parts)))
+        viscous = row.get("viscous")
+        if viscous:
+            ok = (bool(viscous.get("success")) and not viscous.get("limit_cycle")
+                  and (viscous.get("rms_position_error_mm") or float("inf")) <= TARGET_VISCOUS_MM)  # fmt: skip
+            targets.append(Phrase((
+                f"Case A, {architecture} inner loop, with the HuMAnS placeholder viscous friction: completes with no "
+                f"limit cycle at RMS(p̃) ≤ {TARGET_VISCOUS_MM:g} mm: {_met(ok)} (",
+                num(results, f"{at}.viscous.rms_position_error_mm", "mm"),
+                ", limit cycle" if viscous.get("limit_cycle") else ", no limit cycle",
+                f"{'' if viscous.get('success') else ', ' + '; '.join(viscous.get('flags') or ['failed'])}).",
+            )))  # fmt: skip
+    b, chapter_b = sets.get("recommended_b"), sets.get("paper_case_b")
     if b and chapter_b:
         tracks = b.get("success") and b["rms_position_error_mm"] <= 1.5 * chapter_b["rms_position_error_mm"]
         certified = bool(b.get("verify_certified"))
@@ -315,23 +372,29 @@ def _targets(results: Mapping[str, Any]) -> list[Phrase]:
             f"{'met' if tracks else 'NOT met'} (", num(results, "sets.recommended_b.rms_position_error_mm", "mm"),
             f"), margins and certificate {'met' if certified else 'NOT met (see the frozen-configuration certificate)'}.",
         )))  # fmt: skip
-    recommended = [row for row in (a, b) if row]
+    recommended = {label: row for label, row in sets.items() if label.startswith("recommended_")}
     if recommended:
-        certified_all = all(row.get("verify_certified") for row in recommended)
+        certified_all = all(row.get("verify_certified") for row in recommended.values())
         targets.append(Phrase(("Target: every recommended set certified by the frozen-configuration certificate on "
-                               f"every arm: {'met' if certified_all else 'NOT met'}.",)))  # fmt: skip
-    for case in ("A", "B"):
-        document = (results.get("tracking") or {}).get(case)
-        if document:
-            targets += _tracking_lines(results, case, document)
+                               f"every arm: {_met(certified_all)}.",)))  # fmt: skip
+        saturated = [label for label, row in recommended.items()
+                     if (row.get("torque_saturation_share") or 0.0) > TARGET_SATURATION_SHARE]  # fmt: skip
+        targets.append(Phrase((
+            f"Target: no recommended set with the torque at a drive's limit in more than "
+            f"{100 * TARGET_SATURATION_SHARE:g} % of frames: {_met(not saturated)}"
+            + (f" ({', '.join(set_title(results, label) for label in saturated)})" if saturated else "") + ".",
+        )))  # fmt: skip
+    for key, document in (results.get("tracking") or {}).items():
+        targets += _tracking_lines(results, key, document)
     return targets
 
 
-def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str, Any]) -> list[Phrase]:
-    at = f"tracking.{case}"
+def _tracking_lines(results: Mapping[str, Any], key: str, document: Mapping[str, Any]) -> list[Phrase]:
+    at = f"tracking.{key}"
+    name = document.get("label") or f"case {key}"
     rounds = document.get("refinement") or []
     lines: list[Phrase] = []
-    head: list[str | Num] = [f"Tracking synthesis, case {case}: ", num(results, f"{at}.evaluations"),
+    head: list[str | Num] = [f"Tracking synthesis, {name}: ", num(results, f"{at}.evaluations"),
                              " candidates evaluated" if document["evaluations"] != 1 else " candidate evaluated"]  # fmt: skip
     if rounds:
         head.append(
@@ -378,7 +441,7 @@ def _tracking_lines(results: Mapping[str, Any], case: str, document: Mapping[str
     limiting = document.get("limiting") or {}
     tightest = limiting.get("tightest") or []
     if tightest:
-        parts: list[str | Num] = [f"What limits the recommended case {case} set: its tightest loops over the ",
+        parts: list[str | Num] = [f"What limits the recommended set ({name}): its tightest loops over the ",
                                   num(results, f"{at}.limiting.tightest.0.configurations"),
                                   " configurations of every arm (required: gain margin ",
                                   num(results, f"{at}.options.gain_margin"), ", phase margin ",

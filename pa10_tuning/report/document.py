@@ -323,9 +323,38 @@ def _frozen(results: Mapping[str, Any]) -> Section | None:
                 "pareto",
             )
         )
+    if results.get("margin_fronts"):
+        blocks += _margin_front(results)
     blocks.append(Paragraph("What it covers and does not: see the limitations at the end, written from the "
                             "certificate's own lists."))  # fmt: skip
     return Section("frozen", "The frozen-configuration certificate", tuple(blocks))
+
+
+def _margin_front(results: Mapping[str, Any]) -> list[Block]:
+    """What each dB of margin costs: case A's tracking synthesis of each inner loop under each margin requirement
+    (RMS(p̃), the payload it is certified with), a table and a figure."""
+    rows = []
+    for architecture, points in results["margin_fronts"].items():
+        for i, point in enumerate(points):
+            at = f"margin_fronts.{architecture}.{i}"
+            if not point.get("recommended"):
+                verdict: Cell = "nothing to recommend"
+            elif point.get("certified_on_every_arm"):
+                verdict = Phrase(("certified on every arm with ", num(results, f"{at}.payload_kg", "kg")))
+            else:
+                verdict = "NOT certified on every arm"
+            rms: Cell = num(results, f"{at}.rms_position_mm", "mm") if point.get("recommended") else "—"
+            rows.append((architecture, Phrase((num(results, f"{at}.gain_margin"), " / ",
+                                               num(results, f"{at}.phase_margin_deg", "°"))), rms, verdict))  # fmt: skip
+    return [
+        Table(("inner loop", "required gain / phase margin", "simulated RMS(p̃)", "verdict"), tuple(rows),
+              "The margin front of case A: the tracking synthesis of each inner loop once per margin requirement, the "
+              "other options the same (the 2 / 30° row is the run's own set). The margins are required at every "
+              "breaking point of every sampled configuration of every arm."),  # fmt: skip
+        _figure(figures.margin_front(results),
+                "What each dB of margin costs: RMS(p̃) of case A's recommended set against the required margins, per "
+                "inner loop.", "margin_front"),  # fmt: skip
+    ]
 
 
 def _simulation(results: Mapping[str, Any], folder: Path) -> Section:

@@ -56,11 +56,16 @@ CASE_LABELS = {
     "prop1_implementable": "Proposition 1 synthesis, implementable (torque mode)",
     "prop1_implementable_ideal": "Proposition 1 synthesis, implementable (continuous time)",
     "prop1_certified_ideal": "Proposition 1 synthesis, certified (continuous time)",
-    "recommended_a": "recommended case A (tracking synthesis, torque mode)",
+    "recommended_a": "recommended case A, pi (tracking synthesis, torque mode)",
     "recommended_b": "recommended case B (tracking synthesis, velocity mode)",
     "case_a_perturbed": "Case A, perturbed arm",
     "case_b_perturbed": "Case B, perturbed arm",
-    "recommended_a_perturbed": "recommended case A, perturbed arm",
+    "recommended_a_viscous": "recommended case A, pi (placeholder viscous friction)",
+    "recommended_a_pi_gravity": "recommended case A, pi+gravity (tracking synthesis, torque mode)",
+    "recommended_a_scheduled": "recommended case A, scheduled (tracking synthesis, torque mode)",
+    "recommended_a_perturbed": "recommended case A, pi, perturbed arm",
+    "recommended_a_pi_gravity_perturbed": "recommended case A, pi+gravity, perturbed arm",
+    "recommended_a_scheduled_perturbed": "recommended case A, scheduled, perturbed arm",
     "recommended_b_perturbed": "recommended case B, perturbed arm",
 }
 
@@ -71,7 +76,7 @@ def run_label(results: Mapping[str, Any], name: str) -> str:
     """A run's label in a legend: a recommended set's says whether it is certified (``..., NOT certified``), from the
     run's ``recommendation``."""
     label = CASE_LABELS.get(name, name)
-    base = name.removesuffix("_perturbed")
+    base = name.removesuffix("_perturbed").removesuffix("_viscous")
     entry = ((results.get("recommendation") or {}).get("sets") or {}).get(base)
     if base.startswith("recommended") and entry is not None:
         label += ", certified" if entry.get("certified") else ", NOT certified"
@@ -501,8 +506,14 @@ def pareto(results: Mapping[str, Any]) -> Figure:
     """RMS(p̃) against the uniform gain margin in K over each tracking synthesis's feasible candidates, its Pareto
     front, the recommended set and the chapter's set of the same case."""
     tracking_results = results.get("tracking", {})
-    figure, axes = _figure(3.6, 1, max(len(tracking_results), 1))
-    for axis, (case, document) in zip(axes[0], tracking_results.items(), strict=False):
+    count = max(len(tracking_results), 1)
+    columns = min(count, 2)
+    rows = -(-count // columns)
+    figure, grid = _figure(3.2 * rows + 0.6, rows, columns)
+    axes = grid.reshape(1, -1)
+    for axis in axes[0][count:]:
+        axis.set_visible(False)
+    for axis, (key, document) in zip(axes[0], tracking_results.items(), strict=False):
         points = [(c["uniform_K_gain_margin"], c["rms_position_mm"]) for c in document.get("candidates", [])
                   if c["feasible"] and c.get("uniform_K_gain_margin") is not None]  # fmt: skip
         if points:
@@ -534,7 +545,51 @@ def pareto(results: Mapping[str, Any]) -> Figure:
                 low, high = min(low, chapter["rms_position_mm"] / 1.2), max(high, chapter["rms_position_mm"] * 1.2)
             axis.set_ylim(low, high)
             _log_ticks(axis, "y", low, high)
-        axis.set_title(f"case {case}")
+        axis.set_title(document.get("label") or f"case {key}")
         axis.grid(alpha=0.3, which="both")
-    _legend_below(figure, axes[0], 4)
+    _legend_below(figure, axes[0][:count], 4)
+    return figure
+
+
+#: Marker of each torque-mode inner loop in the margin-front figure.
+ARCHITECTURE_STYLE = {"pi": ("o", "#4c72b0"), "pi+gravity": ("s", "#dd8452"), "scheduled": ("^", "#55a868")}
+
+
+@_styled
+def margin_front(results: Mapping[str, Any]) -> Figure:
+    """Simulated RMS(p̃) of case A's recommended set against the gain margin required at every breaking point and
+    configuration (its phase margin with it), one line per inner loop; a hollow marker: recommended but not
+    certified on every arm; a cross at the top: nothing to recommend under that requirement."""
+    fronts = results.get("margin_fronts") or {}
+    figure, axes = _figure(3.4)
+    axis = axes[0][0]
+    values = [p["rms_position_mm"] for points in fronts.values() for p in points if p.get("rms_position_mm")]
+    top = max(values) * 1.5 if values else 10.0
+    for architecture, points in fronts.items():
+        marker, color = ARCHITECTURE_STYLE.get(architecture, ("o", "#8c8c8c"))
+        found = [p for p in points if p.get("rms_position_mm")]
+        if found:
+            axis.plot([p["gain_margin"] for p in found], [p["rms_position_mm"] for p in found], "-", color=color,
+                      lw=1, label=architecture)  # fmt: skip
+            for p in found:
+                filled = bool(p.get("certified_on_every_arm"))
+                axis.plot([p["gain_margin"]], [p["rms_position_mm"]], marker, ms=6, color=color,
+                          markerfacecolor=color if filled else "none")  # fmt: skip
+        missing = [p for p in points if not p.get("rms_position_mm")]
+        if missing:
+            axis.plot([p["gain_margin"] for p in missing], [top] * len(missing), "x", ms=7, color=color,
+                      label=f"{architecture}: nothing to recommend")  # fmt: skip
+    axis.plot([], [], "o", color="#8c8c8c", markerfacecolor="none", label="recommended, NOT certified on every arm")
+    gains = sorted({p["gain_margin"] for points in fronts.values() for p in points})
+    phases = {p["gain_margin"]: p["phase_margin_deg"] for points in fronts.values() for p in points}
+    axis.set_xticks(gains, [f"{g:g} / {phases[g]:g}°" for g in gains])
+    axis.set_xlabel("required gain margin / phase margin (every breaking point, every configuration, every arm)")
+    axis.set_ylabel("simulated RMS(p̃) [mm]")
+    axis.set_yscale("log")
+    if values:
+        low, high = min(values) / 1.3, top * 1.2
+        axis.set_ylim(low, high)
+        _log_ticks(axis, "y", low, high)
+    axis.grid(alpha=0.3, which="both")
+    _legend_below(figure, [axis], 3)
     return figure

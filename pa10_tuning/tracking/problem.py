@@ -214,7 +214,8 @@ class Problem:
         self.wrist = np.arange(n) >= min(4, n)
         self.check_options = linear.VerifyOptions(case=options.case, margins=options.margins, predict=False,
                                                   lyapunov=False)  # fmt: skip
-        self.key = linear.PlantKey.of(self.check_options, self.template, task)
+        # the perturbed arms are controlled with the nominal model (pi+gravity, scheduled: docs/theory.md A3)
+        self.key = linear.PlantKey.of(self.check_options, self.template, task, model=robot)
         path, _ = linear.task_path_configurations(robot, self.template, task, options.path_configurations, self.arm)
         domain = linear.domain_configurations(robot, bounds.domain, options.domain_configurations, options.seed,
                                               self.arm)  # fmt: skip
@@ -297,7 +298,7 @@ class Problem:
                 with_margins = np.array([name == "nominal"] * len(self.configurations) + [True] * len(self.added[name]))
             if not qs:
                 continue
-            plants = self.cache.plants(arm, np.array(qs), self.key)
+            plants = self.cache.plants(arm, np.array(qs), self.key, model=self.robot)
             loops = linear.close_many(plants, gains)
             eigen = linear.LoopEigen.of(np.array([loop.A for loop in loops]))
             radii = eigen.spectral_radius
@@ -458,7 +459,7 @@ class Problem:
     def uniform_margin(self, gains: GainSet) -> float:
         """The uniform gain margin in K along the task (two of its path check configurations, nominal arm)."""
         path = self.configurations[: self.options.path_configurations]
-        plants = self.cache.plants(self.robot, path[:: max(1, len(path) // 2)], self.key)
+        plants = self.cache.plants(self.robot, path[:: max(1, len(path) // 2)], self.key, model=self.robot)
         return linear.uniform_gain_margin([p.close(gains) for p in plants])[0]
 
 

@@ -66,7 +66,8 @@ class _Outcome:
 def _verify_all(problem: Problem, gains: GainSet, options: linear.VerifyOptions) -> linear.ArmVerdicts:
     """The full verification on every arm, the problem's configurations, plants and Lyapunov matrices shared."""
     return linear.verify_arms(problem.arms, gains, problem.task, problem.bounds.domain, options,
-                              configurations=problem.verify_set, cache=problem.cache, hints=problem.hints)  # fmt: skip
+                              configurations=problem.verify_set, cache=problem.cache, hints=problem.hints,
+                              model=problem.robot)  # fmt: skip
 
 
 def _refine_and_verify(
