@@ -581,6 +581,8 @@ def _run_tune(args: argparse.Namespace) -> int:
     _output_file(args.json, "--json")
     if args.out_dir is not None:
         _gain_folder(args.out_dir, args.json)
+    if args.architecture != "pi" and args.case != "A":  # before any file is read
+        raise InputError("--architecture", args.architecture, "pi with --case B (the drives' PI has no model)")
     bounds = ModelBounds.load(args.bounds)
     if args.objective is None:  # tracking is scored on the emulated 7-axis PA10 cabinet
         n_joints = int(bounds.robot["n_joints"])
@@ -627,8 +629,6 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     from .tracking import TrackingOptions, format_ranking, format_tracking
     from .tracking.synthesis import synthesize_cases
 
-    if args.architecture != "pi" and args.case != "A":
-        raise InputError("--architecture", args.architecture, "pi with --case B (the drives' PI has no model)")
     architectures = ARCHITECTURES if args.architecture == "all" else (args.architecture,)
     if args.margin_front is not None and len(architectures) > 1:
         raise InputError("--margin-front", args.margin_front, "one --architecture at a time (not all)")
