@@ -22,7 +22,9 @@ The kinds of file:
   PID gains per joint: ``gains.<joint>.p, .i, .d, .i_clamp_max, .i_clamp_min, .u_clamp_max,
   .u_clamp_min, .antiwindup_strategy``) plus the RMRC parameters. The mapping between the
   continuous-time gains and the discrete runtime law is in the README ("Gain files for runtime
-  controllers").
+  controllers"). A set whose inner loop uses the controller's nominal model (``pi+gravity``, ``scheduled``,
+  :mod:`pa10_tuning.architecture`) adds an ``inner_loop_model`` block: the law, the nominal model, and what
+  ros2_control's PID cannot express (the runtime adds ĝ(q), and scales by diag(M̂(q)), itself).
 
 All files of one call are first written to temporary names and renamed together at the end: a
 failure leaves no partial set behind.
@@ -39,6 +41,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .architecture import DESCRIPTIONS, GAIN_KEYS, scheduled, uses_model
 from .bounds import ModelBounds
 from .fileio import jsonable, package_versions, write_files_atomic
 from .gains import GainSet
@@ -109,30 +112,44 @@ def gain_document(
     return jsonable(document)
 
 
-def ros2_control_document(gains: GainSet, joint_names: Sequence[str], effort_Nm: np.ndarray) -> dict[str, Any]:
+def ros2_control_document(
+    gains: GainSet, joint_names: Sequence[str], effort_Nm: np.ndarray, *, model_name: str | None = None,
+    model_hash: str | None = None, joint_inertia_min_kg_m2: np.ndarray | None = None,
+) -> dict[str, Any]:  # fmt: skip
     """ros2_control parameters: ros2_controllers' pid_controller for the inner PI and the RMRC gains.
 
     Per joint: ``p = K_p,jj``, ``i = K_i,jj``, ``d = 0``; integral and output clamps at the effort
     limit [N m]; anti-windup by conditional integration. The PI acts on the joint-velocity error
     ``ṽ = v_d - q̇`` and commands effort.
+
+    For an architecture with a model (:func:`inner_loop_model`) the file also holds ``inner_loop_model``: the
+    PID controller computes only the PI part, and the runtime must add ĝ(q) (and, ``scheduled``, multiply the PI's
+    output by diag(M̂(q)) first) from the nominal model ``model_name`` (``model_hash``). For ``scheduled`` the
+    PID's ``p``, ``i`` are per unit inertia (ω [1/s], ω α [1/s²]) and its output is an acceleration [rad/s²]: the
+    clamps are the effort limit over the joint's smallest nominal inertia over D_q (``joint_inertia_min_kg_m2``
+    [kg m²], the bounds file's), or absent without it; the effort limit itself applies to τ, after scaling.
     """
     n = len(joint_names)
     Kp, Ki = gains.joint_gains(n)
-    per_joint = {
-        name: {
-            "p": float(Kp[j]),
-            "i": float(Ki[j]),
-            "d": 0.0,
-            "i_clamp_max": float(effort_Nm[j]),
-            "i_clamp_min": -float(effort_Nm[j]),
-            "u_clamp_max": float(effort_Nm[j]),
-            "u_clamp_min": -float(effort_Nm[j]),
-            "antiwindup_strategy": "conditional_integration",
-        }
-        for j, name in enumerate(joint_names)
-    }
+    per_unit = scheduled(gains.architecture)
+    if per_unit:
+        clamp = (
+            None
+            if joint_inertia_min_kg_m2 is None
+            else np.asarray(effort_Nm, float)[:n] / np.asarray(joint_inertia_min_kg_m2, float)[:n]
+        )
+    else:
+        clamp = np.asarray(effort_Nm, float)
+    per_joint = {}
+    for j, name in enumerate(joint_names):
+        entry: dict[str, Any] = {"p": float(Kp[j]), "i": float(Ki[j]), "d": 0.0}
+        if clamp is not None:
+            entry |= {"i_clamp_max": float(clamp[j]), "i_clamp_min": -float(clamp[j]), "u_clamp_max": float(clamp[j]),
+                      "u_clamp_min": -float(clamp[j])}  # fmt: skip
+        entry["antiwindup_strategy"] = "conditional_integration"
+        per_joint[name] = entry
     rate = round(1.0 / gains.inner_period_s)
-    return {
+    document: dict[str, Any] = {
         "controller_manager": {
             "ros__parameters": {
                 "update_rate": rate,
@@ -155,6 +172,60 @@ def ros2_control_document(gains: GainSet, joint_names: Sequence[str], effort_Nm:
             }
         },
     }
+    block = inner_loop_model(gains, model_name, model_hash)
+    if block is not None:
+        document["inner_loop_model"] = {"ros__parameters": block}
+    return document
+
+
+def inner_loop_model(gains: GainSet, model_name: str | None, model_hash: str | None) -> dict[str, Any] | None:
+    """The ``inner_loop_model`` block of a set whose inner loop uses the controller's nominal model
+    (``pi+gravity``, ``scheduled``; None for ``pi``): the architecture, the law in one line, the nominal model
+    (name and hash; "not known" without them) and what ros2_control's PID controller cannot express."""
+    architecture = gains.architecture
+    if gains.location != "controller" or not uses_model(architecture):
+        return None
+    (kp_key, kp_unit), (ki_key, ki_unit) = GAIN_KEYS[architecture]
+    block: dict[str, Any] = {
+        "architecture": architecture,
+        "law": DESCRIPTIONS[architecture],
+        "nominal_model": model_name or "not known (no bounds file)",  # ROS parameters hold no null
+        "nominal_model_hash": model_hash or "not known",
+        "model_evaluated_at": "the measured joint angles q of every frame (PI period "
+        f"{gains.inner_period_s:g} s), before the torque of the next frame is sent",
+        "ros2_control_expresses_model_terms": False,
+        "runtime_must": (
+            "add the nominal model's gravity g^(q) (Pinocchio's computeGeneralizedGravity) to the PID output"
+            if not scheduled(architecture)
+            else "multiply each joint's PID output by its nominal inertia M^_jj(q) (diag of Pinocchio's crba, rotor "
+            "inertia included) and add the nominal model's gravity g^(q) (computeGeneralizedGravity)"
+        ),
+        "note": "ros2_controllers' pid_controller computes Kp v~ + Ki xi only: it cannot evaluate g^(q)"
+        + (" or diag(M^(q))" if scheduled(architecture) else "")
+        + "; loaded alone, the PID gains below run the chapter's pi law, which these gains were not certified for",
+        "pid_gain_units": {"p": f"{kp_key} [{kp_unit}]", "i": f"{ki_key} [{ki_unit}]"},
+    }
+    if scheduled(architecture):
+        block["pid_gains_per_unit_inertia"] = True
+        block["pid_output"] = ("an acceleration [rad/s^2] per unit inertia, not a torque: tau_j = g^_j(q) + "
+                               "M^_jj(q) u_j; the effort limit applies to tau")  # fmt: skip
+    return block
+
+
+def _model_of(bounds: ModelBounds) -> dict[str, Any]:
+    """The nominal model's keywords of :func:`ros2_control_document` from a bounds file (the model the gains were
+    tuned and certified for)."""
+    low, _ = bounds.joint_inertia_range()
+    return {"model_name": bounds.robot.get("name"), "model_hash": bounds.model_hash, "joint_inertia_min_kg_m2": low}
+
+
+def _model_header(gains: GainSet) -> str:
+    """The header's line for a set with a model: ros2_control's PID alone does not run its law."""
+    if gains.location != "controller" or not uses_model(gains.architecture):
+        return ""
+    extra = " The PID gains are per unit inertia." if scheduled(gains.architecture) else ""
+    return (f"\nInner loop {gains.architecture}: the PID below is only its PI part; the runtime must add the nominal "
+            f"model's terms itself (see inner_loop_model).{extra}")  # fmt: skip
 
 
 def _yaml(document: Mapping[str, Any], header: str) -> str:
@@ -199,7 +270,7 @@ def write_gain_files(
         yaml_name: _yaml(document, header),
         json_name: json.dumps(document, indent=2, allow_nan=False) + "\n",
         ros2_name: _yaml(
-            ros2_control_document(recommended.gains, joints, effort),
+            ros2_control_document(recommended.gains, joints, effort, **_model_of(bounds)),
             f"ros2_control parameters written by pa10-tune from {yaml_name} (Proposition 1's implementable set: "
             f"{verdict}).\npid_controller on the joint-velocity error, effort command; see README for the discrete "
             "law.",
@@ -311,14 +382,17 @@ def write_tracking_gain_files(
     joints = list(bounds.robot.get("joint_names") or [f"joint{j + 1}" for j in range(int(bounds.robot["n_joints"]))])
     effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)
     ros2 = (
-        ros2_control_document(recommended.gains, joints, effort)
+        ros2_control_document(recommended.gains, joints, effort, **_model_of(bounds))
         if recommended.gains.inner_gains_known
         else velocity_mode_document(recommended.gains, joints)
+    )
+    ros2_header = f"ros2_control parameters written by pa10-tune (case {result.case})." + _model_header(
+        recommended.gains
     )
     files = {
         "gains.yaml": _yaml(document, header),
         "gains.json": json.dumps(document, indent=2, allow_nan=False) + "\n",
-        "gains.ros2_control.yaml": _yaml(ros2, f"ros2_control parameters written by pa10-tune (case {result.case})."),
+        "gains.ros2_control.yaml": _yaml(ros2, ros2_header),
     }
     return write_files_atomic(Path(out_dir), files)
 

@@ -5,7 +5,9 @@
 A chunk is at most :data:`CHUNK_CONFIGURATIONS` configurations of one arm, in the order given; which chunk a
 configuration falls in depends only on the configurations, never on the number of workers, so every result
 computed chunk by chunk is the same on one worker as on many. :class:`ChunkedPlants` remembers the chunks it had
-built (by arm, plant key and configurations) and where each configuration lies in them.
+built (by arm, plant key and configurations) and where each configuration lies in them. With an inner loop that
+uses the controller's nominal model (``pi+gravity``, ``scheduled``) every chunk of every arm is built with the one
+model the plant key names (:attr:`ChunkedPlants.model`, placed on the executor once).
 """
 
 from __future__ import annotations
@@ -50,9 +52,10 @@ class PlantChunk:
         return len(self.plants)
 
 
-def build_chunk(robot: Robot, configurations: np.ndarray, key: PlantKey) -> PlantChunk:
-    """The plants of ``robot`` at ``configurations`` [rad] (K, n), as one chunk (a piece of work for an executor)."""
-    return PlantChunk(tuple(build_plants(robot, configurations, key)))
+def build_chunk(robot: Robot, configurations: np.ndarray, key: PlantKey, model: Robot | None = None) -> PlantChunk:
+    """The plants of ``robot`` at ``configurations`` [rad] (K, n), as one chunk (a piece of work for an executor);
+    ``model``: the controller's nominal model (default: ``robot`` itself, :func:`~.plant.build_plants`)."""
+    return PlantChunk(tuple(build_plants(robot, configurations, key, model=model)))
 
 
 def chunk_bounds(count: int, size: int = CHUNK_CONFIGURATIONS) -> list[range]:
@@ -73,10 +76,13 @@ class ChunkedPlants:
     Attributes:
         executor: Where the chunks are built and kept.
         key: The plant key of every chunk.
+        model: The controller's nominal model every arm's plants are built with, the one ``key`` names (None: each
+            arm is its own, or the architecture uses none).
     """
 
     executor: Any
     key: PlantKey
+    model: Robot | None = None
     _robots: dict[int, tuple[Robot, Any]] = field(default_factory=dict, repr=False)
     _chunks: dict[tuple[int, str], Any] = field(default_factory=dict, repr=False)
     _where: dict[tuple[int, bytes], tuple[Any, int]] = field(default_factory=dict, repr=False)
@@ -96,7 +102,8 @@ class ChunkedPlants:
             part = configurations[rows.start : rows.stop]
             name = (id(robot), _digest(part))
             if name not in self._chunks:
-                self._chunks[name] = self.executor.submit(build_chunk, self.robot(robot), part, self.key)
+                model = None if self.model is None else self.robot(self.model)
+                self._chunks[name] = self.executor.submit(build_chunk, self.robot(robot), part, self.key, model)
                 for row, q in enumerate(part):
                     self._where.setdefault((id(robot), np.ascontiguousarray(q).tobytes()), (self._chunks[name], row))
             handles.append(self._chunks[name])

@@ -8,7 +8,11 @@ and held: ``z = [x, u]``, ``x⁺ = Φ x + Γ u``, ``u⁺ = L δq`` with the line
 frame k + 1: ``τ_{k+1} = K_p ṽ_k + K_i ξ_k``, ``ξ_{k+1} = ξ_k + T ṽ_k``, ``ṽ_k = v_k − q̇_k``, with
 ``v_k = L δq_k`` computed at the first frame of each RMRC period and held over its ``F`` frames
 (``F = frames_per_rmrc``, the PI faster than the RMRC when F > 1): ``A = H^{F−1} U`` with U the frame that
-updates v and H the frames that hold it.
+updates v and H the frames that hold it. With the controller model's terms (docs/theory.md A3) every frame's
+torque is ``τ_{k+1} = P δq_k + K_p' ṽ_k + K_i' ξ_k``: P the plant's :attr:`~.plant.FrozenPlant.position_feedback`
+(Ŝ = ∂ĝ/∂q, plus the inertia schedule's term), K_p', K_i' its :meth:`~.plant.FrozenPlant.effective_gains`
+(D̂(q*) ω, D̂(q*) ωα when scheduled); the model is evaluated at the measured q of frame k, as the runtime
+controller does. A plant is closed only with a gain set of the architecture it was built for.
 
 **Breaking points.** A breaking point has n channels (one per joint). Each is described by the closed loop A it
 lives in, the column b_i where the channel's signal enters and the row c_i that computes it: opening channel i
@@ -34,7 +38,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...gains import GainSet
-from .plant import FrozenPlant, readonly
+from .plant import FrozenPlant, loop_architecture, readonly
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,6 +121,13 @@ def close_many(plants: Sequence[FrozenPlant], gains: GainSet, gain_scale: float 
     key = plants[0].key
     if any(p.key is not key and p.key != key for p in plants):
         raise InputError("plants", next(p.key for p in plants if p.key != key), f"frozen plants built for {key}")
+    architecture = loop_architecture(key.case, gains)
+    if architecture != key.architecture:
+        raise InputError(
+            f"{gains.source or gains.name}: inner_loop.architecture", architecture,
+            f"{key.architecture}, the architecture the frozen plants were built for (build plants for "
+            f"{architecture}: PlantKey.of with this gain set)",
+        )  # fmt: skip
     stack = _PlantStack.of(plants)
     gain_part = -gain_scale * (stack.pseudo_inverse @ gains.K @ stack.jacobian)  # −J†K J, Eq. (13)
     if gains.null_space_gain > 0:
@@ -150,6 +161,8 @@ class _PlantStack:
     frame_input: np.ndarray
     disturbance_input: np.ndarray
     ramp_input: np.ndarray | None
+    position_feedback: np.ndarray
+    inertia_schedule: np.ndarray | None
 
     @classmethod
     def of(cls, plants: Sequence[FrozenPlant]) -> _PlantStack:
@@ -157,10 +170,12 @@ class _PlantStack:
             return np.array([getattr(p, name) for p in plants])
 
         ramps = [p.ramp_input for p in plants]
+        schedules = [p.inertia_schedule for p in plants]
         return cls(
             stacked("mass_matrix"), stacked("jacobian"), stacked("pseudo_inverse"), stacked("null_space_direction"),
             stacked("transition"), stacked("frame_input"), stacked("disturbance_input"),
-            None if any(r is None for r in ramps) else np.array(ramps),
+            None if any(r is None for r in ramps) else np.array(ramps), stacked("position_feedback"),
+            None if any(d is None for d in schedules) else np.array(schedules),
         )  # fmt: skip
 
 
@@ -214,7 +229,11 @@ def _torque_modes(
     count, m, n = stack.jacobian.shape
     L = gain_part + null_part
     Kp_vector, Ki_vector = gains.joint_gains(n)
-    Kp, Ki = np.diag(Kp_vector), np.diag(Ki_vector)
+    if stack.inertia_schedule is not None:  # D̂(q*) ω and D̂(q*) ωα, docs/theory.md A2
+        Kp_vector, Ki_vector = stack.inertia_schedule * Kp_vector, stack.inertia_schedule * Ki_vector
+    Kp = Kp_vector[..., :, None] * np.eye(n)  # (n, n), or (K, n, n) when scheduled
+    Ki = Ki_vector[..., :, None] * np.eye(n)
+    feedback = stack.position_feedback  # P δq_k in the frame's torque, docs/theory.md A3
     T, frames = plants[0].frame_period_s, plants[0].frames_per_rmrc
     eye = np.eye(n)
     size = 6 * n if frames > 1 else 5 * n
@@ -230,6 +249,7 @@ def _torque_modes(
         speed_error = velocity.copy()
         speed_error[:, :, n : 2 * n] -= eye  # ṽ = v − q̇
         F[:, r] = Kp @ speed_error
+        F[:, r, :n] += feedback
         F[:, r, xi] += Ki
         F[:, xi] = T * speed_error
         F[:, xi, xi] += eye
@@ -251,12 +271,12 @@ def _torque_modes(
         A = update
     A = readonly(A)
     # the velocity command: v enters the frame that updates it (r through K_p, ξ through T, and the held copy)
-    enters = np.zeros((size, n))
-    enters[r] = Kp
-    enters[xi] = T * eye
+    enters = np.zeros((count, size, n))
+    enters[:, r] = Kp
+    enters[:, xi] = T * eye
     if frames > 1:
-        enters[held] = eye
-    velocity_in = readonly(lead @ enters) if frames > 1 else readonly(np.broadcast_to(enters, (count, size, n)))
+        enters[:, held] = eye
+    velocity_in = readonly(lead @ enters) if frames > 1 else readonly(enters)
     rmrc = readonly(rmrc)
     if frames == 1:
         torque_in = np.zeros((size, n))

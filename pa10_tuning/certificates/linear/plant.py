@@ -12,7 +12,11 @@ current-loop lag at the tick, the speed command u held; the ticks of one RMRC pe
 own, the drive torque at the tick: it depends on the drives and the arm only.
 
 **Case A** (torque mode): the torque reference r held over one PI period and passed through the current-loop
-lag at each tick, lifted into ``x⁺ = Φ x + Γ r`` with x = [δq, δq̇, τ].
+lag at each tick, lifted into ``x⁺ = Φ x + Γ r`` with x = [δq, δq̇, τ]. The inner loop's architecture (the gain
+set's ``inner_loop.architecture``, docs/theory.md §16) adds the controller model's terms, linearised at q*
+(:mod:`.model_terms`, docs/theory.md A3): the nominal model's gravity stiffness Ŝ = ∂ĝ/∂q, the inertia schedule
+D̂(q*) and the gravity residual g − ĝ. The controller model is the nominal arm's, also on a perturbed arm: the
+plants are keyed by the architecture and the model (:class:`PlantKey`), never shared between them.
 
 :meth:`FrozenPlant.close` adds the gains (:mod:`.loop`).
 """
@@ -27,12 +31,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from ...architecture import uses_model
 from ...emulator import DriveSettings
 from ...errors import InputError
 from ...gains import GainSet
 from ...model import ArmModel, pseudo_inverse
 from ...robot import Robot
 from ...task import Task
+from .model_terms import controller_model_id, model_terms
 from .options import Case, Integration, VerifyOptions
 
 if TYPE_CHECKING:
@@ -49,6 +55,11 @@ class PlantKey:
         controller_period_s: The RMRC period [s].
         inner_period_s: The PI period in torque mode [s] (None in velocity mode: the drives' PI runs at the tick).
         joint_range_rad: The secondary task's joint ranges Δ_i [rad] (Eq. (55)), None without a secondary task.
+        architecture: The torque-mode inner loop the plant is built for (``pi`` in velocity mode: the drives' PI
+            has no model), docs/theory.md §16.
+        controller_model: What identifies the controller's nominal model
+            (:func:`~.model_terms.controller_model_id`) for an architecture with a model; None: each checked arm is
+            its own controller model (or ``pi``, which has none).
     """
 
     case: Case
@@ -58,14 +69,26 @@ class PlantKey:
     controller_period_s: float
     inner_period_s: float | None
     joint_range_rad: tuple[float, ...] | None
+    architecture: str = "pi"
+    controller_model: str | None = None
 
     @classmethod
-    def of(cls, options: VerifyOptions, gains: GainSet, task: Task) -> PlantKey:
+    def of(cls, options: VerifyOptions, gains: GainSet, task: Task, *, model: Robot | None = None) -> PlantKey:
+        """The key of the plants that check ``gains`` on ``task``, the inner loop's model terms computed with the
+        controller model ``model`` (None: each checked arm is its own; :func:`build_plants`)."""
         ranges = None if task.secondary is None else tuple(float(r) for r in task.secondary.joint_range_rad)
+        architecture = loop_architecture(options.case, gains)
+        identity = controller_model_id(model) if model is not None and uses_model(architecture) else None
         return cls(
             options.case, options.integration, options.friction, options.drives, float(gains.controller_period_s),
-            float(gains.inner_period_s) if options.case == "A" else None, ranges,
+            float(gains.inner_period_s) if options.case == "A" else None, ranges, architecture, identity,
         )  # fmt: skip
+
+
+def loop_architecture(case: str, gains: GainSet) -> str:
+    """The inner-loop architecture a gain set runs in ``case``: its own in torque mode (A), ``pi`` in velocity mode
+    (B: the drives' PI, which has no model), as the runtime controller does."""
+    return gains.architecture if case == "A" else "pi"
 
 
 def readonly(array: np.ndarray) -> np.ndarray:
@@ -104,6 +127,12 @@ class FrozenPlant:
             the held input), (N_x, n); None in case A.
         drive_loop: Case B: the drives' own loop at the tick, the command held (the drive-torque breaking point,
             which does not depend on the gains); None in case A.
+        model_gravity: ĝ(q*) [N m], (n,), the controller model's gravity (zeros for ``pi``).
+        gravity_residual: g(q*) − ĝ(q*) [N m], (n,): what the PI's integral carries at rest (all of g for ``pi``).
+        model_stiffness: Ŝ = ∂ĝ/∂q [N m/rad], (n, n) (zeros for ``pi``), docs/theory.md A3.
+        inertia_schedule: D̂(q*) = diag(M̂(q*)) [kg m²], (n,), the scheduled PI's inertias; None otherwise.
+        inertia_schedule_slope: ∂d̂_j/∂q_k [kg m²/rad], (n, n), scheduled; None otherwise.
+        position_feedback: P [N m/rad], (n, n): the law's torque per δq (Ŝ, plus ``diag(r/d̂) ∂d̂/∂q`` scheduled).
     """
 
     q: np.ndarray
@@ -120,10 +149,35 @@ class FrozenPlant:
     disturbance_input: np.ndarray
     ramp_input: np.ndarray | None
     drive_loop: BreakingPoint | None
+    model_gravity: np.ndarray
+    gravity_residual: np.ndarray
+    model_stiffness: np.ndarray
+    inertia_schedule: np.ndarray | None
+    inertia_schedule_slope: np.ndarray | None
+    position_feedback: np.ndarray
 
     @property
     def n_joints(self) -> int:
         return int(self.q.size)
+
+    @property
+    def architecture(self) -> str:
+        """The inner-loop architecture the plant is built for (:attr:`PlantKey.architecture`)."""
+        return self.key.architecture
+
+    @property
+    def loop_stiffness(self) -> np.ndarray:
+        """The stiffness the loop sees [N m/rad], (n, n): G − P (G for ``pi``, G − Ŝ for ``pi+gravity``),
+        docs/theory.md A3."""
+        return self.gravity_stiffness - self.position_feedback
+
+    def effective_gains(self, gains: GainSet) -> tuple[np.ndarray, np.ndarray]:
+        """The PI's gains at q* [N m s/rad], [N m/rad], (n,) each: the set's, or D̂(q*) ω and D̂(q*) ωα when
+        scheduled (docs/theory.md A2)."""
+        Kp, Ki = gains.joint_gains(self.n_joints)
+        if self.inertia_schedule is None:
+            return Kp, Ki
+        return self.inertia_schedule * Kp, self.inertia_schedule * Ki
 
     def null_space_part(self, gains: GainSet) -> np.ndarray:
         """The null-space term of Eq. (13) with Eq. (55), linearised as at an equilibrium: ``λ N ∂q̇0/∂q``, (n, n).
@@ -222,18 +276,47 @@ def _ramp_lift(A: np.ndarray, B: np.ndarray, ticks: int, dt: float) -> np.ndarra
     return total
 
 
+def controller_model(robot: Robot, key: PlantKey, model: Robot | None) -> Robot:
+    """The controller model the plants of ``robot`` with ``key`` are built with: ``model``, or ``robot`` itself;
+    it must be the one the key names (:class:`~pa10_tuning.errors.InputError` otherwise)."""
+    chosen = model if model is not None else robot
+    if not uses_model(key.architecture):
+        return chosen
+    identity = controller_model_id(chosen)
+    if key.controller_model is None:
+        if identity != controller_model_id(robot):
+            raise InputError("model", identity, "no other controller model than the checked arm: the plant key was "
+                             "built for each arm to be its own (PlantKey.of(..., model=) names one)")  # fmt: skip
+        return robot
+    if identity != key.controller_model:
+        raise InputError("model", identity, f"the controller model the plant key was built for, {key.controller_model}"
+                         " (pass it as model=)")  # fmt: skip
+    return chosen
+
+
 def build_plants(
-    robot: Robot, configurations: np.ndarray, key: PlantKey, arm: ArmModel | None = None
-) -> list[FrozenPlant]:
+    robot: Robot, configurations: np.ndarray, key: PlantKey, arm: ArmModel | None = None, *,
+    model: Robot | None = None, model_arm: ArmModel | None = None,
+) -> list[FrozenPlant]:  # fmt: skip
     """The frozen plants of ``robot`` at ``configurations`` [rad] (K, n), computed together (one matrix
-    exponential and one lift for the stack)."""
+    exponential and one lift for the stack).
+
+    Args:
+        model: The controller's nominal model for the inner loop's model terms (default: ``robot`` itself); it
+            must be the one ``key`` names. On a perturbed arm, pass the nominal arm.
+        model_arm: Its :class:`~pa10_tuning.model.ArmModel` (default: a new one, or ``arm`` when it is ``robot``).
+    """
     from .loop import BreakingPoint
 
     arm = arm or ArmModel(robot)
+    controller = controller_model(robot, key, model)
+    if model_arm is None:
+        model_arm = arm if controller is robot else ArmModel(controller)
     configurations = np.atleast_2d(np.asarray(configurations, dtype=float))
     count, n = configurations.shape
     if count == 0:
         return []
+    terms = model_terms(key.architecture, arm, model_arm, configurations)
     masses, stiffness, jacobians, inverses = [], [], [], []
     for q in configurations:
         masses.append(arm.mass_matrix(q))
@@ -304,6 +387,10 @@ def build_plants(
         plants.append(FrozenPlant(
             arrays[0][k], key, arrays[1][k], arrays[2][k], arrays[3][k], arrays[4][k], arrays[5][k], frame_period,
             frames, arrays[6][k], arrays[7][k], arrays[8][k], None if ramps is None else ramps[k], drive_loops[k],
+            terms.model_gravity[k], terms.gravity_residual[k], terms.model_stiffness[k],
+            None if terms.inertia_schedule is None else terms.inertia_schedule[k],
+            None if terms.inertia_schedule_slope is None else terms.inertia_schedule_slope[k],
+            terms.position_feedback[k],
         ))  # fmt: skip
     return plants
 
@@ -311,14 +398,15 @@ def build_plants(
 class PlantCache:
     """Frozen plants built once and shared: across gain sets, constraint-generation rounds, arms and the report.
 
-    Keyed by the arm (the :class:`~pa10_tuning.robot.Robot` object itself), the :class:`PlantKey` and the
-    configuration's bytes. It also keeps, per plant, results that depend on the plant alone (the drive-torque
-    margins, :meth:`fixed`), so that they are computed once per arm. The caller owns the cache: nothing is kept
-    between calls that do not share one.
+    Keyed by the arm (the :class:`~pa10_tuning.robot.Robot` object itself), the controller model (the object, as
+    the arm), the :class:`PlantKey` (which names the architecture and the model) and the configuration's bytes.
+    It also keeps, per plant, results that depend on the plant alone (the drive-torque margins, :meth:`fixed`), so
+    that they are computed once per arm. The caller owns the cache: nothing is kept between calls that do not share
+    one.
     """
 
     def __init__(self) -> None:
-        self._plants: dict[tuple[Robot, PlantKey, bytes], FrozenPlant] = {}
+        self._plants: dict[tuple[Robot, Robot, PlantKey, bytes], FrozenPlant] = {}
         self._arms: dict[Robot, ArmModel] = {}
         self._fixed: dict[tuple[FrozenPlant, str], Any] = {}
 
@@ -329,17 +417,21 @@ class PlantCache:
         return self._arms[robot]
 
     def plants(
-        self, robot: Robot, configurations: np.ndarray | Sequence[np.ndarray], key: PlantKey
-    ) -> list[FrozenPlant]:
-        """The plants at ``configurations`` [rad] (K, n), building the missing ones together."""
+        self, robot: Robot, configurations: np.ndarray | Sequence[np.ndarray], key: PlantKey, *,
+        model: Robot | None = None,
+    ) -> list[FrozenPlant]:  # fmt: skip
+        """The plants at ``configurations`` [rad] (K, n), building the missing ones together; ``model``: the
+        controller's nominal model (default: ``robot`` itself; it must be the one ``key`` names)."""
         configurations = np.atleast_2d(np.asarray(configurations, dtype=float))
-        keys = [(robot, key, np.ascontiguousarray(q).tobytes()) for q in configurations]
-        missing: dict[tuple[Robot, PlantKey, bytes], int] = {}
+        controller = controller_model(robot, key, model) if uses_model(key.architecture) else robot
+        keys = [(robot, controller, key, np.ascontiguousarray(q).tobytes()) for q in configurations]
+        missing: dict[tuple[Robot, Robot, PlantKey, bytes], int] = {}
         for i, k in enumerate(keys):
             if k not in self._plants and k not in missing:
                 missing[k] = i
         if missing:
-            built = build_plants(robot, configurations[list(missing.values())], key, self.arm(robot))
+            built = build_plants(robot, configurations[list(missing.values())], key, self.arm(robot),
+                                 model=controller, model_arm=self.arm(controller))  # fmt: skip
             for k, plant in zip(missing, built, strict=True):
                 self._plants[k] = plant
         return [self._plants[k] for k in keys]
@@ -358,9 +450,11 @@ class PlantCache:
 
 def frozen_loop(
     robot: Robot, gains: GainSet, task: Task, q: np.ndarray, options: VerifyOptions, *, gain_scale: float = 1.0,
-    arm: ArmModel | None = None,
+    arm: ArmModel | None = None, model: Robot | None = None,
 ) -> FrozenLoop:  # fmt: skip
     """The lifted closed loop at the frozen configuration ``q`` [rad] with K scaled by ``gain_scale`` (one plant
-    built and closed; to check many gain sets at the same configurations, keep the plants: :class:`PlantCache`)."""
-    plant = build_plants(robot, np.asarray(q, dtype=float)[None, :], PlantKey.of(options, gains, task), arm)[0]
+    built and closed; to check many gain sets at the same configurations, keep the plants: :class:`PlantCache`);
+    ``model``: the controller's nominal model (default: ``robot`` itself)."""
+    key = PlantKey.of(options, gains, task, model=model)
+    plant = build_plants(robot, np.asarray(q, dtype=float)[None, :], key, arm, model=model)[0]
     return plant.close(gains, gain_scale)

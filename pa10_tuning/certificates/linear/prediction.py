@@ -5,6 +5,11 @@ in velocity mode, by the held command's lag behind it. The bound after the first
 frozen loop's start transient at q0 (the arm at rest with its integrators and torques at zero while gravity
 needs g(q0)) plus the ℓ1 norms of its responses to the reference acceleration (|ẍ_d| ≤ B_a) and to the gravity
 torque's rate along the path, times those bounds, the worst over the path configurations it is computed at.
+
+With the controller model's terms (docs/theory.md A3) the torque the loop itself must supply along the path is
+what the law's position feedback P does not: its rate is ``(G − P) J† ẋ_d`` (:attr:`~.plant.FrozenPlant.loop_stiffness`:
+G for ``pi``, G − Ŝ for ``pi+gravity``), and at the start the PI's integral is short of the gravity residual
+g − ĝ only (all of g for ``pi``).
 """
 
 from __future__ import annotations
@@ -14,7 +19,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from ...gains import GainSet
 from ...robot import Robot
@@ -30,16 +34,20 @@ PREDICTION_CONFIGURATIONS = 20
 def start_state(loop: FrozenLoop, robot: Robot, gains: GainSet) -> np.ndarray:
     """The state at the start of a run, as a deviation from the gravity-balanced equilibrium at ``loop.q``: the
     arm at rest on the start pose with its integrators (the drives' in velocity mode, the controller's ξ in
-    torque mode) and its torques at zero while gravity needs g(q0)."""
-    gravity = np.asarray(pin.computeGeneralizedGravity(robot.model, robot.model.createData(), loop.q))
+    torque mode) and its torques at zero while gravity needs g(q0) (the plant's, ``loop.plant``: ``robot`` is
+    the arm it was built for). In torque mode the equilibrium's integral carries the gravity residual
+    r = g − ĝ (all of g for ``pi``): K_i' ξ* = r with the effective K_i' (D̂(q0) ω α when scheduled),
+    docs/theory.md A3."""
+    plant = loop.plant
+    gravity = plant.model_gravity + plant.gravity_residual  # g(q0) of the plant, whatever the architecture
     state = np.zeros(loop.A.shape[0])
     state[loop.blocks["torque"]] = -gravity
     if "integrator" in loop.blocks:  # velocity mode: the drives' PI output holds gravity through its integrator
         state[loop.blocks["integrator"]] = -gravity
-    else:  # torque mode: the held command and the PI integral ξ (K_i ξ = g at rest)
-        _, Ki = gains.joint_gains(robot.n_joints)
+    else:  # torque mode: the held command (zero before the first frame) and the PI integral ξ
+        _, Ki = plant.effective_gains(gains)
         state[loop.blocks["command"]] = -gravity
-        state[loop.blocks["xi"]] = -gravity / np.where(Ki > 0, Ki, np.inf)
+        state[loop.blocks["xi"]] = -plant.gravity_residual / np.where(Ki > 0, Ki, np.inf)
     return state
 
 
@@ -121,6 +129,15 @@ def _tail(A: np.ndarray, C: np.ndarray, B: np.ndarray, horizon: int, step: bool)
     return float(np.sum(size * (tail / (1.0 - radius) if step else tail)))
 
 
+def _model_terms_note(loop: FrozenLoop) -> str:
+    """The method's clause for a law with model terms (module docstring); empty for ``pi``."""
+    architecture = loop.plant.architecture
+    if architecture == "pi":
+        return ""
+    return (f"; the {architecture} law's model terms in the loop: the rate is that of the torque the loop supplies "
+            "beyond them, (G − P) J† ẋ_d, and the integral starts short of the residual g − ĝ only")  # fmt: skip
+
+
 def predict(
     robot: Robot, gains: GainSet, task: Task, loops: Sequence[FrozenLoop], path_velocity: np.ndarray
 ) -> dict[str, Any]:
@@ -129,7 +146,8 @@ def predict(
     coordinates = robot.task_coordinates
     position = [i for i, c in enumerate(coordinates) if c in ("x", "y", "z")]
     angles = [i for i, c in enumerate(coordinates) if c in ("alpha", "beta", "gamma")]
-    rates = [float(np.linalg.norm(loop.plant.gravity_stiffness @ loop.plant.pseudo_inverse @ xdot))
+    # the rate of the torque the loop must supply: (G − P) J† ẋ_d, the stiffness the loop sees (module docstring)
+    rates = [float(np.linalg.norm(loop.plant.loop_stiffness @ loop.plant.pseudo_inverse @ xdot))
              for loop, xdot in zip(loops, path_velocity, strict=True)]  # fmt: skip
     rate_bound = max(rates) if rates else 0.0
     picks = sorted(set(np.linspace(0, len(loops) - 1, min(PREDICTION_CONFIGURATIONS, len(loops))).round().astype(int)))
@@ -153,6 +171,6 @@ def predict(
             f"after the first {SETTLING_S:g} s: the frozen loop's start transient at q0 (integrators at zero against "
             "gravity) plus the ℓ1 norms of its responses to the reference acceleration and the gravity torque's rate "
             f"times their bounds along the task (the rate's bound over all {len(loops)} path configurations), the "
-            f"worst over {len(picks)} path configurations evenly spaced from q0"
+            f"worst over {len(picks)} path configurations evenly spaced from q0" + _model_terms_note(loops[0])
         ),
     }

@@ -78,6 +78,9 @@ class LinearCertificate:
         reasons: Why not certified (empty when certified).
         statement, covers, does_not_cover: The verdict in words.
         period_s: The RMRC period [s].
+        inner_loop: The inner law the loops were linearised with and the controller model it evaluates
+            (:func:`~.text.inner_loop_terms`: ``architecture``, ``law``, ``controller_model``,
+            ``controller_model_hash``, ``controller_model_id``, ``assumption``); empty when not given.
     """
 
     certified: bool
@@ -99,6 +102,7 @@ class LinearCertificate:
     covers: tuple[str, ...]
     does_not_cover: tuple[str, ...]
     period_s: float
+    inner_loop: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         radii = np.array(self.radii, dtype=float)
@@ -277,6 +281,7 @@ def certificate_document(certificate: LinearCertificate) -> dict[str, Any]:
             "checked": [c.to_json() for c in certificate.checks],
             "reasons": list(certificate.reasons),
             "statement": certificate.statement,
+            "inner_loop": {k: v for k, v in certificate.inner_loop.items() if k not in ("covers", "does_not_cover")},
             "covers": list(certificate.covers),
             "does_not_cover": list(certificate.does_not_cover),
             "per_configuration": {

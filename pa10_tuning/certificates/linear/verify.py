@@ -9,6 +9,12 @@ configuration; the uniform gain margin in K (along the whole path, and at the do
 smallest velocity-command gain margins); the slowest mode; the predicted peak error. Then, only when every
 arm's screen passes and an arm still lacks a Lyapunov function, the semidefinite program on that arm, its
 solution tried on the next arms first.
+
+**The controller model.** In torque mode with ``pi+gravity`` or ``scheduled`` (docs/theory.md §16) the inner loop
+evaluates the controller's nominal model ĝ(q), diag(M̂(q)) at the measured q every frame. Every arm's plants are
+built with one such model (``model=``; :func:`verify_arms` defaults to its first arm, the nominal one by
+convention: a perturbed arm is a plant the controller does not know, controlled with the model the gains were
+tuned for), so that the residual g − ĝ and the stiffness G − Ŝ of a perturbed arm are in its loops.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ...architecture import uses_model
 from ...errors import InputError
 from ...gains import GainSet
 from ...robot import Robot
@@ -34,9 +41,9 @@ from .loop import FrozenLoop, close_many
 from .lyapunov import LyapunovHints, LyapunovResult, screen_lyapunov, solve_lyapunov
 from .margins import Margins, loop_margins, uniform_gain_margin
 from .options import VerifyOptions
-from .plant import FrozenPlant, PlantCache, PlantKey
+from .plant import FrozenPlant, PlantCache, PlantKey, loop_architecture
 from .prediction import predict
-from .text import COVERS, DOES_NOT_COVER, statement
+from .text import COVERS, DOES_NOT_COVER, inner_loop_terms, statement
 from .verdict import DRIVE_NOTE, ArmVerdicts, Check, Extreme, LinearCertificate
 
 #: Domain configurations of the uniform gain margin in K: those with the smallest velocity-command gain margins
@@ -113,11 +120,13 @@ def fixed_margins(cache: FixedStore, plants: Sequence[FrozenPlant], name: str) -
 
 def screen(
     robot: Robot, gains: GainSet, task: Task, configurations: ConfigurationSet, options: VerifyOptions,
-    cache: PlantCache, hints: LyapunovHints, arm: str = "nominal",
+    cache: PlantCache, hints: LyapunovHints, arm: str = "nominal", *, model: Robot | None = None,
 ) -> Screening:  # fmt: skip
-    """One arm's checks before the semidefinite program (module docstring)."""
+    """One arm's checks before the semidefinite program (module docstring); ``model``: the controller's nominal
+    model (default: ``robot`` itself)."""
     started = time.perf_counter()
-    plants = cache.plants(robot, configurations.all, PlantKey.of(options, gains, task))
+    key = PlantKey.of(options, gains, task, model=model)
+    plants = cache.plants(robot, configurations.all, key, model=model)
     screening = screen_plants(robot, gains, task, configurations, options, [(plants, cache)], arm)
     return with_lyapunov(screening, hints, time.perf_counter() - started)
 
@@ -253,9 +262,15 @@ def slowest_mode(loop: FrozenLoop) -> tuple[float, str]:
     return _slowest_mode(loop)
 
 
-def finish(screening: Screening, lyapunov: LyapunovResult) -> LinearCertificate:
-    """The certificate of a screened arm with its Lyapunov outcome."""
+def finish(
+    screening: Screening, lyapunov: LyapunovResult, inner_loop: Mapping[str, Any] | None = None
+) -> LinearCertificate:
+    """The certificate of a screened arm with its Lyapunov outcome; ``inner_loop``: what the loop's inner law is
+    and which controller model it evaluates (:func:`~.text.inner_loop_terms`; default: the gain set's law with
+    the arm as its own model)."""
     s, options = screening, screening.options
+    if inner_loop is None:
+        inner_loop = inner_loop_terms(loop_architecture(options.case, s.gains), s.robot)
     reasons = list(s.reasons)
     if not lyapunov.found:
         if lyapunov.searched:
@@ -284,11 +299,13 @@ def finish(screening: Screening, lyapunov: LyapunovResult) -> LinearCertificate:
                             disk_ok if options.disk_margin is not None else s.stable))  # fmt: skip
     checks.append(Check("Lyapunov decrease", 0, lyapunov.checked if lyapunov.searched else 0, True,
                         lyapunov.found if lyapunov.searched else None))  # fmt: skip
-    text = statement(certified, options.case, s.arm, s.configurations.count, domain, path, reasons, s.stable, checks)
+    text = statement(certified, options.case, s.arm, s.configurations.count, domain, path, reasons, s.stable, checks,
+                     inner_loop)  # fmt: skip
     return LinearCertificate(
         certified, options.case, s.arm, s.configurations, s.radii, s.breaking_points, requirement, options.disk_margin,
-        options.rho_max, lyapunov, s.uniform, s.slowest_mode, s.prediction, tuple(checks), tuple(reasons), text, COVERS,
-        DOES_NOT_COVER, s.period_s,
+        options.rho_max, lyapunov, s.uniform, s.slowest_mode, s.prediction, tuple(checks), tuple(reasons), text,
+        COVERS + tuple(inner_loop["covers"]), DOES_NOT_COVER + tuple(inner_loop["does_not_cover"]), s.period_s,
+        dict(inner_loop),
     )  # fmt: skip
 
 
@@ -296,6 +313,7 @@ def verify_arms(
     arms: Mapping[str, Robot], gains: GainSet, task: Task, domain: Any, options: VerifyOptions | None = None, *,
     configurations: ConfigurationSet | None = None, cache: PlantCache | None = None,
     hints: LyapunovHints | None = None, executor: Any = None, plants: ChunkedPlants | None = None,
+    model: Robot | None = None,
 ) -> ArmVerdicts:  # fmt: skip
     """The certificate on every arm (the first named ``nominal`` by convention), the same configurations on each:
     every arm screened first; the semidefinite program only when every screen passed, on the arms that still
@@ -311,10 +329,19 @@ def verify_arms(
             several workers. The verdicts are the same as in this process: the cheap Lyapunov routes are tried
             here, arm after arm, and a program's result is used only where the Lyapunov functions found on the
             arms before it do not hold, as when the programs run one after the other.
+        model: The controller's nominal model every arm is controlled with when the torque-mode inner loop uses
+            one (``pi+gravity``, ``scheduled``: ĝ(q) and diag(M̂(q)) evaluated at the measured q every frame).
+            Default: the **first** arm, the nominal one by convention, so that the perturbed arms are checked as the
+            plants the nominal model does not match (their residual g − ĝ in the loop), never as their own models.
+            Ignored by ``pi`` and in velocity mode.
     """
     options = options or VerifyOptions()
     if not arms:
         raise InputError("arms", {}, "at least one arm")
+    architecture = loop_architecture(options.case, gains)
+    if model is None and uses_model(architecture):
+        model = next(iter(arms.values()))  # the nominal arm's model on every arm (docstring)
+    inner_loop = inner_loop_terms(architecture, model if uses_model(architecture) else None)
     if options.case == "A" and not gains.inner_gains_known:
         raise InputError("case", "A", "known PI gains for torque mode (the gain file has none): use case B")
     cache = cache if cache is not None else PlantCache()
@@ -329,13 +356,18 @@ def verify_arms(
     screenings: dict[str, Screening] = {}
     if executor is None:
         for name, robot in arms.items():
-            screenings[name] = screen(robot, gains, task, configurations, arm_options[name], cache, hints, name)
+            screenings[name] = screen(robot, gains, task, configurations, arm_options[name], cache, hints, name,
+                                      model=model)  # fmt: skip
             hints.add(screenings[name].lyapunov.P)
     else:
-        key = PlantKey.of(options, gains, task)
-        plants = plants if plants is not None else ChunkedPlants(executor, key)
+        key = PlantKey.of(options, gains, task, model=model)
+        plants = plants if plants is not None else ChunkedPlants(executor, key, model if uses_model(architecture)
+                                                                 else None)  # fmt: skip
         if plants.key != key:
             raise InputError("plants", plants.key, f"frozen plants built for {key}")
+        if key.controller_model is not None and plants.model is None:
+            raise InputError("plants.model", None, f"the controller model {key.controller_model} the plant key names "
+                             "(ChunkedPlants(executor, key, model))")  # fmt: skip
         handles = [executor.submit(screen_chunks, plants.robot(robot), gains, task, configurations, arm_options[name],
                                    plants.chunks(robot, configurations.all), name)
                    for name, robot in arms.items()]  # fmt: skip
@@ -381,14 +413,14 @@ def verify_arms(
                                               options.lyapunov_steps, lyapunov.tried)  # fmt: skip
                 hints.add(lyapunov.P)
                 timings[f"{name}: Lyapunov program"] = time.perf_counter() - started
-        certificates[name] = finish(s, lyapunov)
+        certificates[name] = finish(s, lyapunov, inner_loop)
     return ArmVerdicts(certificates, skipped, timings)
 
 
 def verify(
     robot: Robot, gains: GainSet, task: Task, domain: Any, options: VerifyOptions | None = None, *,
     configurations: ConfigurationSet | None = None, cache: PlantCache | None = None,
-    hints: LyapunovHints | None = None, arm: str = "nominal", executor: Any = None,
+    hints: LyapunovHints | None = None, arm: str = "nominal", executor: Any = None, model: Robot | None = None,
 ) -> LinearCertificate:  # fmt: skip
     """The frozen-configuration sampled-data certificate of a gain set on one arm (:func:`verify_arms`).
 
@@ -396,8 +428,10 @@ def verify(
     configuration (the domain's and the task path's); the common quadratic Lyapunov function over the
     configurations the task visits (its path), checked at all of them (over the whole of D_q none usually exists
     for a redundant arm: the self-motion's slow modes point in different directions across the domain); the
-    uniform gain margin in K at every configuration. With ``executor``, the arm's screen runs there.
+    uniform gain margin in K at every configuration. With ``executor``, the arm's screen runs there. ``model``:
+    the controller's nominal model for ``pi+gravity`` and ``scheduled`` (default: ``robot`` itself; on a perturbed
+    arm, pass the nominal arm).
     """
     verdicts = verify_arms({arm: robot}, gains, task, domain, options, configurations=configurations, cache=cache,
-                           hints=hints, executor=executor)  # fmt: skip
+                           hints=hints, executor=executor, model=model)  # fmt: skip
     return verdicts.certificates[arm]

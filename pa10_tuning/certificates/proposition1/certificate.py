@@ -24,6 +24,10 @@ class Certificate:
     required γ; False otherwise, including when the inner gains are unknown (``assessable`` False). False
     means "not certified", never "unstable". A certified set whose bound allows every physically possible
     error is ``vacuous`` (:mod:`.task_terms`): still certified, and said so in the verdict.
+
+    ``covered`` is False when the set's inner-loop architecture is outside what Proposition 1 speaks about (the
+    ``scheduled`` law, whose gains vary with q: docs/theory.md §16, A4): the certificate is then neither a bound
+    nor a verdict of instability, ``not_covered`` says why, and :attr:`status` is ``not covered``.
     """
 
     certified: bool
@@ -45,6 +49,19 @@ class Certificate:
     requirement: Mapping[str, Any] | None
     provenance: Mapping[str, Any] = field(default_factory=dict)
     task_terms: TaskTerms | None = None
+    architecture: str = "pi"
+    covered: bool = True
+    not_covered: str = ""
+
+    @property
+    def status(self) -> str:
+        """``certified``, ``not certified``, ``not assessable`` (the inner gains unknown) or ``not covered`` (the
+        architecture is outside Proposition 1)."""
+        if not self.covered:
+            return "not covered"
+        if self.certified:
+            return "certified"
+        return "not certified" if self.assessable else "not assessable"
 
     @property
     def gamma_required(self) -> float | None:
@@ -75,6 +92,10 @@ class Certificate:
 
     @property
     def verdict(self) -> str:
+        if not self.covered:
+            return (f"NOT COVERED BY PROPOSITION 1 ({self.architecture} inner loop): {self.not_covered}. Proposition 1 "
+                    "gives no bound for this set; this is not a finding of instability (the frozen-configuration "
+                    "certificate, pa10-tune verify, covers this law)")  # fmt: skip
         if self.certified:
             terms = self.task_terms
             if terms is not None and terms.vacuous:
@@ -114,6 +135,9 @@ class Certificate:
         split = None if self.analysis is None else self.analysis.split
         return {
             "certified": self.certified,
+            "status": self.status,
+            "architecture": self.architecture,
+            "covered_by_proposition1": self.covered,
             "vacuous": self.vacuous,
             "verdict": self.verdict,
             "mode": self.mode,
@@ -136,6 +160,10 @@ class Certificate:
             "schema_version": 1,
             "certified": self.certified,
             "assessable": self.assessable,
+            "status": self.status,
+            "architecture": self.architecture,
+            "covered_by_proposition1": self.covered,
+            "not_covered": self.not_covered or None,
             "verdict": self.verdict,
             "mode": self.mode,
             "settings": self.settings.describe(),

@@ -1,7 +1,19 @@
-"""Certifying a gain set: the options, the verdict with its assumptions, and the three input files."""
+"""Certifying a gain set: the options, the verdict with its assumptions, and the three input files.
+
+**Inner-loop architectures** (the gain set's ``inner_loop.architecture``, docs/theory.md §16, A4):
+
+* ``pi``, the chapter's: Proposition 1 as the chapter states it.
+* ``pi+gravity``: τ = ĝ(q) + K_p ṽ + K_i ξ. With the nominal model exact (ĝ ≡ g, the arm the bounds describe)
+  the closed loop is the chapter's with g replaced by g − ĝ ≡ 0: Proposition 1 holds with k_g = 0 (Eq. (12)),
+  whose only use is the constant term ς0 of the disturbance bound (Eq. (26), docs/theory.md D14). On a
+  perturbed arm the residual g − ĝ is not bounded here: that case is not covered, and the assumptions say so.
+* ``scheduled``: the PI's gains diag(M̂(q)) ω vary with q, which the chapter's proof (constant K_p, K_i) does not
+  allow: the certificate is "not covered by Proposition 1" (:attr:`.Certificate.covered` False), with no bound.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -10,6 +22,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
+from ...architecture import DESCRIPTIONS
 from ...bounds import ModelBounds
 from ...errors import InputError, RobotModelError
 from ...gains import GainSet
@@ -119,8 +132,24 @@ def _assumptions(
                 f"its premise a_N + (b+1) σ = {premise.lhs:.4g} <= V̄ (a required condition) {verdict} "
                 "(docs/theory.md W1)."
             )
+    if gains.architecture == "pi+gravity":
+        lines.append(PI_GRAVITY_ASSUMPTION)
     lines.append("|z| mixes m, rad and rad/s (SI); σ and the ultimate bound depend on that choice (docs/theory.md W9).")
     return tuple(lines)
+
+
+#: What Proposition 1 assumes of the ``pi+gravity`` law (module docstring, docs/theory.md A4).
+PI_GRAVITY_ASSUMPTION = (
+    "Inner loop pi+gravity (tau = g^(q) + Kp v~ + Ki xi): the controller's nominal model is exact (g^ = g, the model "
+    "the bounds describe) and is evaluated at the measured q at every instant, so the closed loop is the chapter's "
+    "with g replaced by g - g^ = 0 and k_g = 0 in the disturbance bound's ς0 (Eqs. (12), (26)); on a perturbed arm "
+    "the residual g - g^ is not bounded here: not covered (docs/theory.md §16, A4)."
+)
+#: Why Proposition 1 does not cover the ``scheduled`` law (module docstring, docs/theory.md A4).
+SCHEDULED_NOT_COVERED = (
+    "the scheduled law's PI gains diag(M^(q)) w and diag(M^(q)) w a vary with q, and the chapter's proof of "
+    "Proposition 1 assumes constant K_p and K_i (Eqs. (14), (27))"
+)
 
 
 def variant_a_premise(
@@ -222,6 +251,7 @@ def certify(
     options = options or CertificateOptions()
     settings = options.analysis_settings()
     constants = bounds if isinstance(bounds, ModelConstants) else ModelConstants.from_bounds(bounds)
+    architecture = gains.architecture if gains.location == "controller" else "pi"  # the drives' PI has no model
     domain = None if isinstance(bounds, ModelConstants) else bounds.domain.describe()
     sampled = None if isinstance(bounds, ModelConstants) else {"samples": bounds.samples, "seed": bounds.seed}
     n = int(task.start_configuration_rad.size)
@@ -232,6 +262,23 @@ def certify(
     if not isinstance(bounds, ModelConstants):
         provenance["bounds_model_hash"] = bounds.model_hash
         provenance["robot"] = bounds.robot.get("name")
+    provenance["inner_loop"] = {"architecture": architecture, "law": DESCRIPTIONS.get(architecture, architecture)}
+
+    if architecture == "scheduled":  # module docstring: outside Proposition 1, no bound
+        return Certificate(
+            certified=False, assessable=False, mode=options.mode, settings=settings, gains_name=gains.name,
+            analysis=None, point=None, optimum=None, gamma_available=None, reaching=None, conditions={},
+            split_search={}, constants=constants, task=task_c,
+            assumptions=_assumptions(settings, task_c, gains, domain, sampled, None, None),
+            cannot_assess=(f"Proposition 1 does not cover the scheduled inner loop: {SCHEDULED_NOT_COVERED}",
+                           *_cannot_assess(gains)),
+            requirement=None, provenance=provenance, architecture=architecture, covered=False,
+            not_covered=SCHEDULED_NOT_COVERED,
+        )  # fmt: skip
+    if architecture == "pi+gravity":  # the nominal model exact: g − ĝ ≡ 0, so k_g = 0 (module docstring)
+        provenance["inner_loop"]["k_g_used_Nm"] = 0.0
+        provenance["inner_loop"]["k_g_of_the_bounds_Nm"] = constants.k_g
+        constants = dataclasses.replace(constants, k_g=0.0)
 
     if not gains.inner_gains_known:
         requirement = drive_requirement(constants, task_c, gains.K, settings, n)
@@ -241,6 +288,7 @@ def certify(
             split_search={}, constants=constants, task=task_c,
             assumptions=_assumptions(settings, task_c, gains, domain, sampled, None, None),
             cannot_assess=_cannot_assess(gains), requirement=requirement, provenance=provenance,
+            architecture=architecture,
         )  # fmt: skip
 
     Kp, Ki = gains.joint_gains(n)
@@ -328,6 +376,7 @@ def certify(
         conditions=conditions, split_search=search, constants=constants, task=task_c,
         assumptions=_assumptions(settings, task_c, gains, domain, sampled, point, analysis),
         cannot_assess=_cannot_assess(gains), requirement=None, provenance=provenance, task_terms=task_terms,
+        architecture=architecture,
     )  # fmt: skip
 
 
