@@ -14,13 +14,18 @@ speed hits them alike), simulated seconds per wall second of:
 * a bare loop that integrates the same Pinocchio dynamics with the same velocity PI and the same RMRC law in
   Python, without frames, cabinet, drives' modes or logging;
 
-and the ratios to the compiled engine. One core: the simulation is single-threaded. The issue's target: the
-compiled engine at >= 200 simulated s per wall s and >= 8x the reference in the same run.
+and the ratios to the compiled engine. Then Case A in the compiled engine for each torque-mode inner-loop
+architecture (:mod:`pa10_tuning.architecture`: ``pi``, ``pi+gravity``, ``scheduled``), with the tests' healthy
+synthesized set (tests/data/gains_case_a_synthesized.yaml; scheduled at ω = 30 rad/s, α = 3 1/s), beside the bare
+loop and the ``pi`` run: what the nominal model's ĝ(q) and diag(M̂(q)) cost per frame. One core: the simulation is
+single-threaded. The issue's target: the compiled engine at >= 200 simulated s per wall s and >= 8x the reference
+in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -31,12 +36,15 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from pa10_tuning.architecture import ARCHITECTURES
 from pa10_tuning.emulator import DriveSettings
-from pa10_tuning.gains import load_gains
+from pa10_tuning.gains import GainSet, load_gains
 from pa10_tuning.model import ArmModel
 from pa10_tuning.robot import load_robot
 from pa10_tuning.simulation import SimulationOptions, simulate
 from pa10_tuning.task import load_task
+
+REPOSITORY = Path(__file__).resolve().parents[1]
 
 
 def bare_loop(duration_s: float) -> float:
@@ -113,6 +121,32 @@ def toolkit(duration_s: float, engine: str) -> tuple[float, str]:
     return rate, f"{result.summary['ended']}, engine {result.summary['engine']}"
 
 
+#: The scheduled law's gains per unit inertia in the bench (as tests/test_architecture_engines.py runs them).
+OMEGA_PER_S, ALPHA_PER_S = 30.0, 3.0
+
+
+def architecture_gains() -> dict[str, GainSet]:
+    """The Case A sets timed per architecture: the tests' synthesized set with each law."""
+    base = load_gains(REPOSITORY / "tests" / "data" / "gains_case_a_synthesized.yaml")
+    omega = np.full(7, OMEGA_PER_S)
+    return {
+        "pi": base,
+        "pi+gravity": dataclasses.replace(base, architecture="pi+gravity"),
+        "scheduled": dataclasses.replace(base, architecture="scheduled", Kp=omega, Ki=ALPHA_PER_S * omega),
+    }
+
+
+def architecture_rate(duration_s: float, gains: GainSet) -> tuple[float, str]:
+    """Simulated seconds per wall second of Case A in the compiled engine with ``gains``, and how the run ended."""
+    robot, task = load_robot("pa10_7ce"), load_task("paper_line")
+    options = SimulationOptions(case="A", duration_s=duration_s, engine="compiled")
+    started = time.perf_counter()
+    result = simulate(robot, gains, task, options)
+    rate = duration_s / (time.perf_counter() - started)
+    summary = result.summary
+    return rate, f"{summary['ended']}, engine {summary['engine']}, RMS {summary['rms_position_error_mm']:.3f} mm"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration-s", type=float, default=20.0)
@@ -121,7 +155,12 @@ def main() -> None:
 
     toolkit(0.1, "compiled")  # compile (or load) the libraries before timing
     toolkit(0.1, "fast")
+    sets = architecture_gains()
+    for gains in sets.values():
+        architecture_rate(0.1, gains)
     compiled, fast, reference, bare = 0.0, 0.0, 0.0, 0.0
+    by_architecture = dict.fromkeys(ARCHITECTURES, 0.0)
+    architecture_ended: dict[str, str] = {}
     parts: dict[str, float] = {}
     parts_frame = math.inf  # the fast frame [µs] timed next to the breakdown of the repeat where it was least
     for _ in range(args.repeat):
@@ -135,6 +174,9 @@ def main() -> None:
         rate, reference_ended = toolkit(args.duration_s, "reference")
         reference = max(reference, rate)
         bare = max(bare, bare_loop(args.duration_s))
+        for name, gains in sets.items():
+            rate, architecture_ended[name] = architecture_rate(args.duration_s, gains)
+            by_architecture[name] = max(by_architecture[name], rate)
     print(f"Case B, {args.duration_s:g} s of the default task, drive tick 400 us, frames every 10 ms,")
     print(f"best of {args.repeat} interleaved runs each, one core")
     print(f"simulate, compiled engine (the whole loop)  : {compiled:8.1f} simulated s per wall s ({compiled_ended})")
@@ -151,6 +193,15 @@ def main() -> None:
         print(f"  {name:45s}: {value:7.1f} us")
     print(f"  {'logging, checks and the session loop (the rest)':45s}: {parts_frame - sum(parts.values()):7.1f} us")
     print(f"  the bare loop's whole frame, for comparison  : {1e6 / (100 * bare):7.1f} us")
+    print(f"Case A, compiled engine, {args.duration_s:g} s of the default task, per inner-loop architecture")
+    print(
+        f"(tests/data/gains_case_a_synthesized.yaml; scheduled at w = {OMEGA_PER_S:g} rad/s,"
+        f" a = {ALPHA_PER_S:g} 1/s; the bare loop is Case B's):"
+    )
+    for name, rate in by_architecture.items():
+        print(f"  {name:11s}: {rate:8.1f} simulated s per wall s, {1e6 / (100 * rate):6.1f} us per frame,"
+              f" x{rate / bare:6.1f} the bare loop, x{rate / by_architecture['pi']:5.2f} pi"
+              f" ({architecture_ended[name]})")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -167,9 +167,12 @@ def simulation_options(spec: CampaignSpec, perturbation: Perturbation, log_every
 
 
 def simulate_perturbed(inputs: CampaignInputs, perturbation: Perturbation) -> SimulationResult:
-    """Simulate the task on the perturbed arm (the controller keeps the nominal model's kinematics)."""
+    """Simulate the task on the perturbed arm; the controller keeps the nominal arm ``inputs.robot`` as its model
+    (the kinematics, which the perturbation leaves unchanged, and the ĝ(q), diag(M̂(q)) of a ``pi+gravity`` or
+    ``scheduled`` inner loop: the gains were tuned for the nominal arm, and the controller knows no other)."""
     robot = perturbation.apply(inputs.robot)
-    return simulate(robot, inputs.gains, inputs.task, simulation_options(inputs.spec, perturbation))
+    options = simulation_options(inputs.spec, perturbation)
+    return simulate(robot, inputs.gains, inputs.task, options, model=inputs.robot)
 
 
 #: Result columns of a run, after the perturbation's, with their Arrow types.

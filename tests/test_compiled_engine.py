@@ -252,7 +252,7 @@ def test_without_a_compiler_the_compiled_engine_falls_back_with_one_notice(
 
 
 def test_when_only_the_twin_cannot_be_had_the_fast_engine_runs(pa10, line_task, monkeypatch, capsys):
-    monkeypatch.setattr(engines, "load_twin_library", lambda robot: (None, "a test's reason 7361"))
+    monkeypatch.setattr(engines, "load_twin_library", lambda robot, model=None: (None, "a test's reason 7361"))
     result = simulate(pa10, load_gains("paper_case_b"), line_task, SimulationOptions(case="B", duration_s=0.3))
     assert result.summary["engine"] == "fast"
     err = capsys.readouterr().err

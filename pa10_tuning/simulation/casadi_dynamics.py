@@ -14,7 +14,11 @@ joint i's frame to its parent's; a link inertia in its joint frame is ``[[m I, -
   Table 7.1) for a fixed base with the armature on the articulated inertia's joint diagonal, the algorithm
   ``pinocchio.aba`` runs; a test compares the two to 1e-12.
 * :func:`joint_inertia_diagonal`: the diagonal of M(q) (composite-rigid-body inertias plus armature), what
-  ``pinocchio.crba`` gives on its diagonal; the plant's Coulomb-friction impulse needs it.
+  ``pinocchio.crba`` gives on its diagonal; the plant's Coulomb-friction impulse needs it, and the ``scheduled``
+  inner loop scales its PI by it (:mod:`pa10_tuning.architecture`);
+* :func:`gravity_torques`: g(q), the recursive Newton-Euler algorithm at q̇ = q̈ = 0, what
+  ``pinocchio.computeGeneralizedGravity`` gives; the ``pi+gravity`` and ``scheduled`` inner loops add the
+  controller's nominal ĝ(q) to their PI (a test compares the two to 1e-10).
 
 Supported joints: one-degree-of-freedom revolute or prismatic joints about or along any fixed axis (the
 joints of serial industrial arms). Others raise :class:`UnsupportedModel`, and the simulator falls back to
@@ -383,3 +387,40 @@ def joint_inertia_diagonal(model: pin.Model, q: cs.SX, inertias: cs.SX, armature
                 composite[k], kin.rotation[k], kin.translation[k]
             )
     return cs.vertcat(*[kin.subspace[k].T @ composite[k] @ kin.subspace[k] + armature[k] for k in range(len(chain))])
+
+
+def gravity_torques(model: pin.Model, q: cs.SX, inertias: cs.SX) -> cs.SX:
+    """Gravity torques g(q) [N m], (n,), chapter Eq. (8): Newton-Euler at q̇ = q̈ = 0 (Featherstone 2008, Table 5.1).
+
+    The base accelerates by -g (the gravity as a fictitious acceleration); per joint ``a_i = ⁱX_λ a_λ``
+    and ``f_i = I_i a_i``; backwards ``τ_i = S_iᵀ f_i`` and the parent receives ``ˡX_i* f_i``. The armature
+    does not enter (it multiplies q̈ = 0).
+
+    Args:
+        model: Pinocchio model of a fixed-base chain (structure and gravity are taken as constants).
+        q: Joint positions [rad], (n,) casadi SX.
+        inertias: Link inertial parameters, (n, 10) SX (see :func:`inertia_parameters`).
+    """
+    chain = chain_structure(model)
+    n = len(chain)
+    kin = _forward_kinematics(chain, q, cs.SX.zeros(n))
+    gravity = model.gravity
+    base_acceleration = -cs.vertcat(cs.DM(gravity.linear), cs.DM(gravity.angular))
+    accelerations: list[Any] = []
+    forces: list[Any] = []
+    for k, joint in enumerate(chain):
+        previous = base_acceleration if joint.parent == 0 else accelerations[joint.parent - 1]
+        acceleration = _motion_to_child(previous, kin.rotation[k], kin.translation[k])
+        accelerations.append(acceleration)
+        forces.append(_inertia_times_motion(inertias[k, :].T, acceleration))
+    torques: list[Any] = [None] * n
+    for k in range(n - 1, -1, -1):
+        torques[k] = kin.subspace[k].T @ forces[k]
+        parent = chain[k].parent
+        if parent > 0:
+            rotation, translation = kin.rotation[k], kin.translation[k]
+            force = rotation @ forces[k][:3]
+            forces[parent - 1] = forces[parent - 1] + cs.vertcat(
+                force, cs.cross(translation, force) + rotation @ forces[k][3:]
+            )
+    return cs.vertcat(*torques)

@@ -75,13 +75,20 @@ class EngineChoice:
     twin: TwinLibrary | None = None
 
 
-def choose_engine(name: str, robot: Robot) -> EngineChoice:
+def choose_engine(name: str, robot: Robot, model: Robot | None = None) -> EngineChoice:
     """The engine to run for ``name``: ``compiled`` falls back to ``fast`` (or ``reference`` when the compiled
     ticks cannot be had either) with one notice line; ``fast`` and ``reference`` are taken as they are (the
-    fast engine's own fallback happens in :func:`make_engine`)."""
+    fast engine's own fallback happens in :func:`make_engine`).
+
+    Args:
+        name: The engine asked for.
+        robot: The plant.
+        model: The controller's nominal model when its law evaluates one (``pi+gravity``, ``scheduled``): the
+            twin is generated for its structure too; None when the law needs none.
+    """
     if check_engine(name) != "compiled":
         return EngineChoice(name)  # type: ignore[arg-type]
-    twin, reason = load_twin_library(robot)
+    twin, reason = load_twin_library(robot, model)
     if twin is not None:
         return EngineChoice("compiled", twin)
     fallback: EngineName = "fast" if load_tick_library(robot.model)[0] is not None else "reference"

@@ -10,6 +10,11 @@
   friction) integrated by scipy's Radau method, the system Proposition 1 speaks about; with a
   certificate, |z(t)| is checked against σ and, after the reaching time T, against the ultimate bound.
 
+In torque mode the inner loop is the gain set's architecture (:mod:`pa10_tuning.architecture`: ``pi``,
+``pi+gravity``, ``scheduled``), whose ĝ(q) and diag(M̂(q)) are the controller's nominal model's (``model=``, by
+default the plant itself): a campaign's perturbed arm is simulated with the nominal arm as that model. The
+summary's ``inner_loop`` says which law ran, with which model.
+
 The plant (:mod:`.plant`) integrates Pinocchio's forward dynamics by semi-implicit Euler at the drive tick.
 Three engines run the sampled cases (:mod:`.engines`): ``compiled`` (the default: the whole session in one
 native call, :mod:`.compiled`), ``fast`` (this module's Python session with the drives and the plant compiled
@@ -30,7 +35,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
+from ..architecture import ControllerModel, inner_torque, uses_model
 from ..certificate import Certificate
+from ..certificates.linear.model_terms import controller_model_id
 from ..emulator import (
     Cabinet,
     CabinetSettings,
@@ -241,6 +248,27 @@ def run_inputs(robot: Robot, gains: GainSet, task: Task) -> dict[str, Any]:
     }
 
 
+def inner_loop(architecture: str, model: ControllerModel | None, case: str, plant: Robot) -> dict[str, Any]:
+    """What the summary says of the inner loop that ran: its law, where it ran, and the nominal model it used.
+
+    ``{"architecture", "runs_in", "controller_model", "controller_model_hash", "controller_model_id",
+    "controller_model_is_plant"}``: ``runs_in`` is ``"controller"`` (torque mode, Case A, and the ideal mode) or
+    ``"drives"`` (velocity mode, Case B: the drives' PI, which has no model). The model's name, its files' hash,
+    its id (:func:`~pa10_tuning.certificates.linear.model_terms.controller_model_id`, as the certificate names it:
+    a perturbed arm keeps its files' hash, the id tells it from the nominal arm) and whether it is the plant
+    (False on a campaign's perturbed arm run with its nominal model) are None when the law uses no model (``pi``).
+    """
+    identity = None if model is None else controller_model_id(model.robot)
+    return {
+        "architecture": architecture,
+        "runs_in": "drives" if case == "B" else "controller",
+        "controller_model": None if model is None else model.robot.name,
+        "controller_model_hash": None if model is None else model.model_hash,
+        "controller_model_id": identity,
+        "controller_model_is_plant": None if identity is None else identity == controller_model_id(plant),
+    }
+
+
 def simulate(
     robot: Robot,
     gains: GainSet,
@@ -248,20 +276,24 @@ def simulate(
     options: SimulationOptions | None = None,
     certificate: Certificate | None = None,
     *,
+    model: Robot | None = None,
     record_wire: bool = False,
 ) -> SimulationResult:
     """Run one case (A, B or ideal) on the task; divergence ends the run with a summary, not an exception.
 
-    The plant is ``robot``'s model (a campaign passes a perturbed copy); the controller uses only its
-    kinematics, which a perturbation of masses, inertias and payload leaves unchanged.
+    The plant is ``robot``'s model (a campaign passes a perturbed copy). The controller takes its kinematics
+    from ``robot`` too (a perturbation of masses, inertias and payload leaves them unchanged), and its nominal
+    ĝ(q), diag(M̂(q)) from ``model`` when the gain set's torque-mode architecture uses them.
 
     Args:
+        model: The controller's nominal model (default: ``robot``): the arm the gains were tuned for, when
+            ``robot`` is a perturbed copy of it. Only the ``pi+gravity`` and ``scheduled`` architectures read it.
         record_wire: Also keep the counts of every 'C' that reached the cabinet and of its reply
             (:attr:`SimulationResult.wire`), whatever the engine (sampled cases only).
     """
     options = options or SimulationOptions()
     if options.case == "ideal":
-        return simulate_ideal(robot, gains, task, options, certificate)
+        return simulate_ideal(robot, gains, task, options, certificate, model=model)
     if robot.n_joints != 7:
         raise InputError(
             "robot", robot.name, "a 7-axis arm for the PA10 cabinet emulator (use case 'ideal' for others)"
@@ -276,12 +308,12 @@ def simulate(
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
     )  # fmt: skip
     drive_settings = DriveSettings()
-    controller = TwoLoopController(robot, gains, task, options.case)  # type: ignore[arg-type]
+    controller = TwoLoopController(robot, gains, task, options.case, model=model)  # type: ignore[arg-type]
     n = robot.n_joints
     period = controller.period_s  # the frame period: the PI's in torque mode, the RMRC's in velocity mode
     drive_ki = np.array(drive_settings.velocity_ki_Nm_per_rad)[:n]
     ki_divisor = np.where(drive_ki > 0, drive_ki, 1.0)
-    choice = choose_engine(options.engine, robot)
+    choice = choose_engine(options.engine, robot, None if controller.model is None else controller.model.robot)
     if choice.twin is not None:
         run = _run_compiled(choice.twin, controller, plant, settings, drive_settings, duration, options, ki_divisor,
                             record_wire)  # fmt: skip
@@ -299,6 +331,7 @@ def simulate(
         "integrator": "semi-implicit Euler at the drive tick",
         "friction": {"viscous_Nm_s_per_rad": plant.viscous.tolist(), "coulomb_Nm": plant.coulomb.tolist()},
         "engine": engine_name,
+        "inner_loop": inner_loop(controller.architecture, controller.model, options.case, robot),
         "disturbances": {
             "angle_quantum_rad": options.angle_quantum_rad,
             "velocity_noise_rad_s": options.velocity_noise_rad_s,
@@ -472,17 +505,22 @@ def simulate_ideal(
     task: Task,
     options: SimulationOptions | None = None,
     certificate: Certificate | None = None,
+    *,
+    model: Robot | None = None,
 ) -> SimulationResult:
     """Integrate the continuous-time closed loop of Eq. (27) with scipy's Radau (stiff) method.
 
     The disturbance of Eq. (25) is not modelled separately: the full dynamics (8) are integrated.
 
     RMRC (13) with the null-space term, PI (14)-(15) with the gain file's K_p, K_i (the emulator's
-    drive PI when the file has none), no friction, no sampling: the system of Proposition 1.
+    drive PI when the file has none), no friction, no sampling: the system of Proposition 1. A gain set with
+    another architecture runs its law (:func:`~pa10_tuning.architecture.inner_torque`) with ``model``'s nominal
+    ĝ and diag(M̂) (default: ``robot``'s).
     """
     options = options or SimulationOptions(case="ideal")
     n, m = robot.n_joints, robot.task_dim
     duration = options.duration_s or task.duration_s
+    architecture = gains.architecture if gains.inner_gains_known else "pi"
     if gains.inner_gains_known:
         Kp, Ki = gains.joint_gains(n)
     else:
@@ -490,12 +528,14 @@ def simulate_ideal(
         Kp = np.array(drive.velocity_kp_Nm_s_per_rad)[:n]
         Ki = np.array(drive.velocity_ki_Nm_per_rad)[:n]
     law = TwoLoopController(robot, gains, task, "B")  # its RMRC law only; the PI is integrated here
+    nominal = ControllerModel(model or robot) if uses_model(architecture) else None
     data = robot.model.createData()
 
     def errors(t: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         q, qdot, xi = state[:n], state[n : 2 * n], state[2 * n :]
         x_error, v_d = law.rmrc(t, q)
-        return x_error, v_d, v_d - qdot, xi, Kp * (v_d - qdot) + Ki * xi  # Eqs. (13)-(15)
+        v_error = v_d - qdot
+        return x_error, v_d, v_error, xi, inner_torque(architecture, nominal, q, v_error, xi, Kp, Ki)  # Eqs. (13)-(15)
 
     def dynamics(t: float, state: np.ndarray) -> np.ndarray:
         q, qdot = state[:n], state[n : 2 * n]
@@ -519,7 +559,10 @@ def simulate_ideal(
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         empty = SessionLog().arrays(n, m)
         ended = f"diverged: {exc}"
-        inputs = {"inputs": run_inputs(robot, gains, task)}
+        inputs = {
+            "inputs": run_inputs(robot, gains, task),
+            "inner_loop": inner_loop(architecture, nominal, "ideal", robot),
+        }
         return SimulationResult(empty, summarise(empty, robot, task, "ideal", ended, certificate, inputs))
     if solution.status == 1:
         ended = f"diverged at t = {solution.t_events[0][0]:.3f} s: a joint reached its limit"
@@ -535,7 +578,8 @@ def simulate_ideal(
     log = session.arrays(n, m)
     extra = {"inputs": run_inputs(robot, gains, task),
              "integrator": "scipy Radau (rtol 1e-7, atol 1e-9)", "function_evaluations": int(solution.nfev),
-             "friction": None, "sampling": "none (continuous time, Eq. (27))"}  # fmt: skip
+             "friction": None, "sampling": "none (continuous time, Eq. (27))",
+             "inner_loop": inner_loop(architecture, nominal, "ideal", robot)}  # fmt: skip
     return SimulationResult(log, summarise(log, robot, task, "ideal", ended, certificate, extra))
 
 
