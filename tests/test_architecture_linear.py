@@ -279,10 +279,12 @@ def test_verify_runs_for_each_architecture_with_the_nominal_model_on_every_arm(
     assert document["inner_loop"]["controller_model_hash"] == pa10.model_hash
     assert document["inner_loop"]["controller_model_id"] == controller_model_id(pa10)
     assert "at the measured q of every frame" in certificate.statement
-    assert f"the nominal model is pa10_7ce ({pa10.model_hash})" in certificate.statement
+    assert f"the nominal model is pa10_7ce ({controller_model_id(pa10)})" in certificate.statement
     assert any("∂ĝ/∂q" in line for line in certificate.covers)
     alone = linear.verify(heavy, gains, line_task, domain, options, configurations=certificate.configurations)
     assert np.max(np.abs(alone.radii - certificate.radii)) > 1e-6  # as its own model: another loop
+    assert alone.inner_loop["controller_model_id"] == controller_model_id(heavy) != controller_model_id(pa10)
+    assert f"the nominal model is pa10_7ce ({controller_model_id(heavy)})" in alone.statement
     # the executor's path builds every chunk with the same nominal model and gives the same verdicts
     remote = linear.verify_arms({"nominal": pa10, "heavy": heavy}, gains, line_task, domain, options,
                                 configurations=verdicts.certificates["nominal"].configurations,

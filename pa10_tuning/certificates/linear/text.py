@@ -46,7 +46,8 @@ def inner_loop_terms(architecture: str, model: Robot | None) -> dict[str, Any]:
                              "assumption": None, "covers": [], "does_not_cover": []}  # fmt: skip
     if not uses_model(architecture):
         return terms
-    name = "each arm's own model" if model is None else f"{model.name} ({model.model_hash})"
+    # the files' hash and the inertial parameters' digest: a perturbed arm keeps its files' name and hash
+    name = "each arm's own model" if model is None else f"{model.name} ({controller_model_id(model)})"
     evaluated = "ĝ(q) and diag(M̂(q))" if scheduled(architecture) else "ĝ(q)"
     terms.update(
         controller_model=None if model is None else model.name,

@@ -207,6 +207,8 @@ class LinearCertificate:
             "lyapunov_route": self.lyapunov.route or None,
             "configurations": self.configurations.count,
             "checked": {c.name: c.domain + c.path for c in self.checks},
+            "architecture": self.inner_loop.get("architecture"),
+            "controller_model_id": self.inner_loop.get("controller_model_id"),
         }  # fmt: skip
 
 
