@@ -270,8 +270,7 @@ def certify(
             analysis=None, point=None, optimum=None, gamma_available=None, reaching=None, conditions={},
             split_search={}, constants=constants, task=task_c,
             assumptions=_assumptions(settings, task_c, gains, domain, sampled, None, None),
-            cannot_assess=(f"Proposition 1 does not cover the scheduled inner loop: {SCHEDULED_NOT_COVERED}",
-                           *_cannot_assess(gains)),
+            cannot_assess=_cannot_assess(gains),
             requirement=None, provenance=provenance, architecture=architecture, covered=False,
             not_covered=SCHEDULED_NOT_COVERED,
         )  # fmt: skip
