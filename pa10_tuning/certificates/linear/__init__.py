@@ -11,6 +11,8 @@ The stages, one module each:
 * :mod:`.configurations`: the sampled configurations (D_q and the task's path), once per robot and task;
 * :mod:`.plant`: a :class:`FrozenPlant` per arm and configuration (what does not depend on the gains), built
   once and kept in a :class:`PlantCache`, or in :mod:`.chunks` of configurations on the workers of a cluster;
+  with the inner loop's model terms (:mod:`.model_terms`: the architecture's law linearised with the
+  controller's nominal model, docs/theory.md §16, A3);
 * :mod:`.loop`: ``FrozenPlant.close(gains)``, the closed loop per RMRC period and its breaking points;
 * :mod:`.frequency` and :mod:`.margins`: the exact loop-at-a-time and disk margins of every breaking point at
   every configuration (:mod:`.scan`, the eigenvalue scan, is their oracle);
@@ -31,11 +33,12 @@ from .frequency import LoopEigen, Sensitivity, sensitivity
 from .loop import BreakingPoint, FrozenLoop, close, close_many
 from .lyapunov import LyapunovHints, LyapunovResult, common_lyapunov, lyapunov_rates, screen_lyapunov, solve_lyapunov
 from .margins import Margins, disk_margins, loop_margins, uniform_gain_margin
+from .model_terms import ModelTerms, controller_model_id, model_terms
 from .options import Case, Integration, VerifyOptions
-from .plant import FrozenPlant, PlantCache, PlantKey, build_plants, frozen_loop
+from .plant import FrozenPlant, PlantCache, PlantKey, build_plants, frozen_loop, loop_architecture
 from .prediction import SETTLING_S, peak_error_bounds, predict, start_state, start_transient_peak
 from .scan import gain_interval, phase_margin_deg, scan_point, spectral_radius
-from .text import COVERS, DOES_NOT_COVER, format_linear_certificate
+from .text import COVERS, DOES_NOT_COVER, format_linear_certificate, inner_loop_terms
 from .verdict import ArmVerdicts, Check, Extreme, LinearCertificate
 from .verify import (
     Screening,
@@ -70,6 +73,7 @@ __all__ = [
     "LyapunovHints",
     "LyapunovResult",
     "Margins",
+    "ModelTerms",
     "PlantCache",
     "PlantChunk",
     "PlantKey",
@@ -83,6 +87,7 @@ __all__ = [
     "close_many",
     "common_lyapunov",
     "configuration_set",
+    "controller_model_id",
     "disk_margins",
     "domain_configurations",
     "finish",
@@ -90,8 +95,11 @@ __all__ = [
     "format_linear_certificate",
     "frozen_loop",
     "gain_interval",
+    "inner_loop_terms",
+    "loop_architecture",
     "loop_margins",
     "lyapunov_rates",
+    "model_terms",
     "peak_error_bounds",
     "phase_margin_deg",
     "predict",
