@@ -36,7 +36,7 @@ from pa10_tuning.campaign import (
 from pa10_tuning.cli import main
 from pa10_tuning.emulator import Cabinet, CabinetSettings, UdpCabinetServer
 from pa10_tuning.gains import load_gains
-from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, simulate
+from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, format_summary, simulate
 from pa10_tuning.simulation.compiled import controller_model_function, controller_model_parameters
 from pa10_tuning.task import load_task
 from pa10_tuning.uncertainty import Perturbation, load_uncertainty
@@ -185,6 +185,12 @@ def test_on_the_heavy_arm_the_controller_runs_the_nominal_model_it_is_given(
     # The files' hash is the same (a perturbation keeps the nominal robot's files); the id tells the two apart.
     assert inner_nominal["controller_model_hash"] == inner_own["controller_model_hash"] == pa10.model_hash
     assert inner_nominal["controller_model_id"] != inner_own["controller_model_id"]
+    inertia = inner_nominal["controller_model_id"].rsplit("+", 1)[1]
+    assert (
+        f"  inner loop: {architecture}, with the nominal model pa10_7ce ({inertia}), not the plant (a perturbed arm)"
+        in format_summary(nominal_model).splitlines()
+    )
+    assert "inner loop: " not in format_summary(run(heavy, gain_sets["pi"], line_task, "compiled", pa10, 0.1))
     assert (
         inner_nominal["controller_model_id"]
         == run(pa10, gains, line_task, "compiled", pa10, 0.1).summary["inner_loop"]["controller_model_id"]

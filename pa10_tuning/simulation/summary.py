@@ -233,6 +233,14 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         head = f"FAILED ({s['ended']}, {s['simulated_s']:.2f} s simulated)"
     lines = [f"Simulation case {s['case']}: {head}"]
     lines += [f"  flag: {flag}" for flag in s.get("flags", [])]
+    inner = s.get("inner_loop") or {}
+    if inner.get("controller_model") is not None:  # a law with a model (pi+gravity, scheduled): which one it ran
+        plant = "the plant itself" if inner.get("controller_model_is_plant") else "not the plant (a perturbed arm)"
+        inertia = str(inner.get("controller_model_id")).rsplit("+", 1)[-1]
+        lines.append(
+            f"  inner loop: {inner['architecture']}, with the nominal model {inner['controller_model']} ({inertia}),"
+            f" {plant}"
+        )
     lines += [
         f"  RMS(p̃) = {s['rms_position_error_mm']:.4g} mm, RMS(φ̃) = {s['rms_orientation_error_rad']:.4g} rad"
         f" ({s['rms_orientation_error_deg']:.4g} deg) over {_window_text(s)};"
