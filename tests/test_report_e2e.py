@@ -70,11 +70,43 @@ def test_pipeline_writes_every_stage(run_folder, results):
     for summary in results["simulations"].values():
         assert (run_folder / summary["log"]).is_file()
     assert results["simulations"]["case_b"]["ended"] == "completed"
-    assert set(results["campaigns"]) <= {"recommended_a", "recommended_b"} and results["campaigns"]
+    labels = {"recommended_a", "recommended_a_pi_gravity", "recommended_a_scheduled", "recommended_b"}
+    assert set(results["campaigns"]) <= labels and results["campaigns"]
     campaign = next(iter(results["campaigns"].values()))  # the runs are shared by the recommended sets
     assert campaign["summary"]["runs"] == CAMPAIGN_RUNS // len(results["campaigns"])
     assert (run_folder / campaign["folder"] / "runs.parquet").is_file()
     assert (run_folder / campaign["folder"] / "worst" / "log.npz").is_file()
+
+
+@pytest.mark.e2e
+def test_run_tunes_every_inner_loop_and_case_b_with_case_as_margin_front(run_folder, results):
+    # issue 17: case A with each architecture, case B, each a synthesis of its own, ranked in the recommendation
+    assert set(results["tracking"]) == {"A", "A:pi+gravity", "A:scheduled", "B"}
+    for key, document in results["tracking"].items():
+        assert document["key"] == key
+        assert document["architecture"] == (key.partition(":")[2] or "pi")
+    ranks = sorted(e["rank"] for e in results["recommendation"]["sets"].values() if e["role"] == "recommended")
+    assert ranks == [1, 2, 3, 4]
+    # the margin front: each architecture at 1.5/20, 2/30 (the run's own) and 2.5/40, in that order
+    fronts = results["margin_fronts"]
+    assert set(fronts) == {"pi", "pi+gravity", "scheduled"}
+    for points in fronts.values():
+        assert [(p["gain_margin"], p["phase_margin_deg"]) for p in points] == [(1.5, 20.0), (2.0, 30.0), (2.5, 40.0)]
+    own = fronts["pi"][1]
+    assert own["recommended"] == bool(results["tracking"]["A"].get("recommended"))
+    soup = BeautifulSoup((run_folder / "report.html").read_text(encoding="utf-8"), "html.parser")
+    frozen = soup.find("section", id="frozen").get_text()
+    assert "The margin front of case A" in frozen and "What each dB of margin costs" in frozen
+    summary = soup.find("section", id="summary").get_text()
+    assert "Case A, pi inner loop: RMS(p̃) ≤ 4.379 mm" in summary
+    assert "Case A, scheduled inner loop: RMS(p̃) ≤ 1 mm (aim 0.5 mm)" in summary
+    assert "no recommended set with the torque at a drive's limit in more than 1 % of frames" in summary
+    # a model-based set's gain files say what ros2_control cannot express
+    for key in ("A:pi+gravity", "A:scheduled"):
+        files = results["tracking"][key].get("gain_files") or []
+        for name in files:
+            if name.endswith(".ros2_control.yaml"):
+                assert "inner_loop_model" in (run_folder / name).read_text()
 
 
 @pytest.mark.e2e
@@ -128,7 +160,11 @@ def test_the_report_opens_with_the_gains_to_load(run_folder, results):
     assert "certified by the frozen-configuration certificate on every arm" in lead
     header = [th.get_text() for th in first.find("thead").find_all("th")]
     assert header[1:] == [entry["title"] for entry in recommendation["sets"].values()]
-    assert header[1:3] == ["case A (tracking): nothing recommended", "recommended case B (tracking), certified"]
+    # the sets in rank order, by certified tracking: the loaded one first, every case A inner loop after it
+    assert header[1] == "recommended case B (tracking), certified"
+    for inner in ("pi", "pi+gravity", "scheduled"):
+        assert any(title.startswith((f"case A, {inner} (tracking)", f"recommended case A, {inner} (tracking)"))
+                   for title in header[2:]), (inner, header)  # fmt: skip
     rows = {tr.find("th").get_text(): tr for tr in first.find("tbody").find_all("tr")}
     for name in (
         "file",
@@ -163,7 +199,7 @@ def test_the_report_opens_with_the_gains_to_load(run_folder, results):
 
 
 #: Decimal numbers a sentence may hold that are not figures of the run: arm names (x0.8) and the chapter's targets.
-_NOT_FIGURES = re.compile(r"[x×]\d+\.\d+|4\.379|2\.5 mm|0\.5 s|1\.5 x")
+_NOT_FIGURES = re.compile(r"[x×]\d+\.\d+|4\.379|2\.5 mm|0\.5 s|1\.5 x|aim 0\.5 mm")
 
 
 @pytest.mark.e2e
@@ -197,7 +233,8 @@ def test_the_console_ends_with_the_file_to_load(run_folder, results):
     assert lines[1] == f"  Why: {load['why']}"
     rms = results["recommendation"]["sets"]["recommended_b"]["simulation"]["rms_position_error_mm"]
     assert f"simulated RMS(p̃) {format_number(rms)} mm" in lines[1]  # the figure the report prints
-    assert lines[2].startswith("  Torque mode (case A): nothing to load")
+    assert any(line.startswith("  Torque mode (case A, pi inner loop): ") for line in lines[2:]), lines
+    assert any(line.startswith("  Torque mode (case A, scheduled inner loop): ") for line in lines[2:]), lines
 
 
 @pytest.mark.e2e
@@ -343,6 +380,10 @@ def test_same_inputs_give_the_same_numbers_and_no_campaign_skips_only_it(tmp_pat
         for tracking in document.get("tracking", {}).values():
             tracking.pop("wall_time_s")
             tracking["statement"] = tracking["statement"].split(" candidates in ")[0]
+        for points in document.get("margin_fronts", {}).values():
+            for point in points:
+                point.pop("wall_time_s")
+                point["statement"] = point["statement"].split(" candidates in ")[0]
         return document
 
     assert numbers(second) == numbers(results)

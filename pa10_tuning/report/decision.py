@@ -325,16 +325,23 @@ def _met(ok: bool) -> str:
 def _targets(results: Mapping[str, Any]) -> list[Phrase]:
     """The targets, met or not (each recommended set's tracking, certificate, payload and saturation; the pi set
     with friction; case B against the chapter's), and each tracking synthesis in a few numbers."""
-    from ..recommendation import verified_envelope
+    from ..recommendation import label_of, verified_envelope
 
     sets = results["sets"]
     targets: list[Phrase] = []
-    for label, row in sets.items():
-        if not label.startswith("recommended_a"):
+    for key, document in (results.get("tracking") or {}).items():
+        if document.get("case", key[:1]) != "A":
             continue
-        architecture = row.get("architecture", "pi")
+        architecture = document.get("architecture", "pi")
         limit, aim = ARCHITECTURE_TARGETS_MM.get(architecture, (None, None))
+        label = label_of(key)
+        row = sets.get(label)
         if limit is None:
+            continue
+        if row is None:
+            targets.append(Phrase((f"Case A, {architecture} inner loop: RMS(p̃) ≤ {limit:g} mm"
+                                   + (f" (aim {aim:g} mm)" if aim is not None else "")
+                                   + ", certified with the 2 kg payload: NOT met (nothing to recommend).",)))  # fmt: skip
             continue
         at = f"sets.{label}"
         rms = row.get("rms_position_error_mm")
@@ -436,7 +443,9 @@ def _tracking_lines(results: Mapping[str, Any], key: str, document: Mapping[str,
     else:
         head.append(".")
     if not document.get("recommended"):
-        head.append(" " + " ".join(document.get("out_of_reach") or []) + " Nothing to recommend.")
+        for i, _ in enumerate(document.get("out_of_reach") or []):  # quoted with their keys: they hold figures
+            head += [" ", num(results, f"{at}.out_of_reach.{i}")]
+        head.append(" Nothing to recommend.")
     lines.append(Phrase(tuple(head)))
     limiting = document.get("limiting") or {}
     tightest = limiting.get("tightest") or []

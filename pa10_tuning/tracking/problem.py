@@ -169,9 +169,10 @@ class SimulationMemo:
 
     @staticmethod
     def key(robot: Robot, gains: GainSet, task: Task, options: TrackingOptions) -> bytes:
-        """The digest of what a run depends on: the arm (its model hash), the task, the case, the engine and the
-        gains."""
-        parts = [robot.model_hash, repr(task.describe()), options.case, options.engine, repr(gains.to_dict())]
+        """The digest of what a run depends on: the arm (its files' hash and inertial parameters: a perturbed arm
+        keeps the nominal files' hash), the task, the case, the engine and the gains (their architecture too)."""
+        parts = [linear.controller_model_id(robot), repr(task.describe()), options.case, options.engine,
+                 repr(gains.to_dict())]  # fmt: skip
         return hashlib.sha1("\x1f".join(parts).encode()).digest()
 
     def summary(self, robot: Robot, gains: GainSet, task: Task, options: TrackingOptions) -> dict[str, Any]:
@@ -216,6 +217,7 @@ class Problem:
                                                   lyapunov=False)  # fmt: skip
         # the perturbed arms are controlled with the nominal model (pi+gravity, scheduled: docs/theory.md A3)
         self.key = linear.PlantKey.of(self.check_options, self.template, task, model=robot)
+        self._keys = {self.key.architecture: self.key}  # another law's plants (the chapter's set, pi) apart
         path, _ = linear.task_path_configurations(robot, self.template, task, options.path_configurations, self.arm)
         domain = linear.domain_configurations(robot, bounds.domain, options.domain_configurations, options.seed,
                                               self.arm)  # fmt: skip
@@ -280,6 +282,15 @@ class Problem:
 
     # --- constraints and objective ------------------------------------------------------------------------------
 
+    def key_for(self, gains: GainSet) -> linear.PlantKey:
+        """The plants' key for ``gains``: the synthesis' own (:attr:`key`), or, for a set of another inner loop
+        (the chapter's set, ``pi``, beside a ``scheduled`` synthesis), that law's plants, built with the same
+        nominal model."""
+        architecture = linear.loop_architecture(self.options.case, gains)
+        if architecture not in self._keys:
+            self._keys[architecture] = linear.PlantKey.of(self.check_options, gains, self.task, model=self.robot)
+        return self._keys[architecture]
+
     def shortfalls(
         self, gains: GainSet, only: Mapping[str, Sequence[np.ndarray] | np.ndarray] | None = None
     ) -> dict[str, Shortfall]:
@@ -298,7 +309,7 @@ class Problem:
                 with_margins = np.array([name == "nominal"] * len(self.configurations) + [True] * len(self.added[name]))
             if not qs:
                 continue
-            plants = self.cache.plants(arm, np.array(qs), self.key, model=self.robot)
+            plants = self.cache.plants(arm, np.array(qs), self.key_for(gains), model=self.robot)
             loops = linear.close_many(plants, gains)
             eigen = linear.LoopEigen.of(np.array([loop.A for loop in loops]))
             radii = eigen.spectral_radius
@@ -459,7 +470,7 @@ class Problem:
     def uniform_margin(self, gains: GainSet) -> float:
         """The uniform gain margin in K along the task (two of its path check configurations, nominal arm)."""
         path = self.configurations[: self.options.path_configurations]
-        plants = self.cache.plants(self.robot, path[:: max(1, len(path) // 2)], self.key, model=self.robot)
+        plants = self.cache.plants(self.robot, path[:: max(1, len(path) // 2)], self.key_for(gains), model=self.robot)
         return linear.uniform_gain_margin([p.close(gains) for p in plants])[0]
 
 
