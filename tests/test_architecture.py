@@ -208,3 +208,14 @@ def test_each_architecture_is_a_synthesis_of_its_own_with_its_key_label_name_and
         TrackingOptions(case="B", architecture="pi+gravity")
     with pytest.raises(Exception, match="architecture"):
         TrackingOptions(case="A", architecture="feedforward")
+
+
+def test_the_report_says_not_covered_for_a_law_proposition1_does_not_speak_about():
+    from pa10_tuning.report.decision import verdict_text
+
+    results = {"certificates": {"recommended_a_scheduled": {"rigorous": {
+        "certified": False, "assessable": False, "covered_by_proposition1": False,
+        "not_covered": "the scheduled inner loop's gains vary with q"}}}}  # fmt: skip
+    text = verdict_text(results, "certificates.recommended_a_scheduled.rigorous")
+    assert text.startswith("not covered by Proposition 1") and "instability" in text
+    assert "not assessable" not in text and "unstable" not in text

@@ -232,6 +232,8 @@ def verdict_text(results: Mapping[str, Any], key: str) -> Cell:
                            num(results, f"{terms}.position_error_allowed_m.ultimate", "m"), " against a workspace ",
                            num(results, f"{terms}.workspace_diameter_m", "m"), " across"))  # fmt: skip
         return "certified"
+    if certificate.get("covered_by_proposition1") is False:  # the scheduled law: gains varying with q
+        return "not covered by Proposition 1 (its inner loop's gains vary with q; not a finding of instability)"
     if not certificate.get("assessable", True):
         return "not assessable (inner gains unknown)"
     conditions = certificate.get("conditions", {})
