@@ -77,7 +77,8 @@ class PipelineOptions:
             searches again with a third of ``tracking_evaluations``).
         architectures: Case A's inner loops tuned side by side (:data:`~pa10_tuning.architecture.ARCHITECTURES`),
             each a set of its own, ranked in the report.
-        parametrisation: Case A's search space (``per-joint``: a bandwidth and an integral ratio per joint).
+        parametrisation: Case A's search space: ``auto`` (the default, :data:`RUN_PARAMETRISATIONS`), ``shared``
+            or ``per-joint`` for every inner loop.
         margin_front: The margin requirements ``(gain margin, phase margin [deg])`` each case A architecture is
             also tuned under, besides the default 2 / 30°: the report's margin front, what each costs.
     """
@@ -100,7 +101,7 @@ class PipelineOptions:
     verify_lyapunov: bool = True
     tracking_refinement_rounds: int = 12
     architectures: tuple[str, ...] = ARCHITECTURES
-    parametrisation: str = "per-joint"
+    parametrisation: str = "auto"
     margin_front: tuple[tuple[float, float], ...] = ((1.5, 20.0), (2.5, 40.0))
 
     def __post_init__(self) -> None:
@@ -108,6 +109,8 @@ class PipelineOptions:
         from .simulation import check_engine
 
         check_workers(self.workers)
+        if self.parametrisation not in ("auto", "shared", "per-joint"):
+            raise InputError("parametrisation", self.parametrisation, "auto, shared or per-joint")
 
         if isinstance(self.campaign_runs, bool) or not isinstance(self.campaign_runs, int) or self.campaign_runs < 0:
             raise InputError("runs", self.campaign_runs, "a whole number of campaign runs >= 0 (0: no campaign)")
@@ -422,12 +425,25 @@ def _summary(result: Any, out: Path) -> dict[str, Any]:
     return summary
 
 
+#: ``run``'s case A search space per inner loop (``parametrisation="auto"``): a bandwidth and an integral ratio
+#: per joint where the fixed PI's loop varies with the joint's own inertia range over D_q (``pi``, ``pi+gravity``);
+#: one bandwidth for the arm's joints and one for the wrist's where the law divides that range out (``scheduled``;
+#: the README compares both on each law).
+RUN_PARAMETRISATIONS = {"pi": "per-joint", "pi+gravity": "per-joint", "scheduled": "shared"}
+
+
+def _parametrisation(choice: str, case: str, architecture: str) -> str:
+    if case != "A":
+        return "shared"
+    return RUN_PARAMETRISATIONS[architecture] if choice == "auto" else choice
+
+
 def _tracking_options(options: PipelineOptions, case: str, architecture: str = "pi") -> Any:
     from .tracking import TrackingOptions
 
     return TrackingOptions(
         case=case,  # type: ignore[arg-type]
-        architecture=architecture, parametrisation=options.parametrisation if case == "A" else "shared",
+        architecture=architecture, parametrisation=_parametrisation(options.parametrisation, case, architecture),
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
         verify_configurations=options.verify_configurations, verify_path_configurations=_path_count(options),
         verify_lyapunov=options.verify_lyapunov,

@@ -358,8 +358,9 @@ def _caveats(entry: Mapping[str, Any]) -> str:
         per_arm = f" ({counts['total']} per arm)" if counts else ""
         parts.append(f"certified at sampled configurations only{per_arm}, linearised at each")
     if entry["role"] != "proposition1" and entry.get("certified") and entry["payload_kg"] < 2.0:
-        parts.append(f"certified with a {format_number(entry['payload_kg'])} kg payload, less than the 2 kg the "
-                     "perturbed run and the campaign carry")  # fmt: skip
+        payload = ("certified without a payload" if entry["payload_kg"] == 0
+                   else f"certified with a {format_number(entry['payload_kg'])} kg payload")  # fmt: skip
+        parts.append(f"{payload}, less than the 2 kg the perturbed run and the campaign carry")
     simulation = entry.get("simulation")
     if simulation and not simulation["success"]:
         parts.append(f"its simulated run {simulation['outcome']}")

@@ -168,3 +168,20 @@ def test_every_inner_loop_is_ranked_by_certified_tracking_and_the_heaviest_certi
     again = recommend(results)
     assert again["load"]["label"] == "recommended_b"
     assert again["sets"]["recommended_a_scheduled"]["rank"] == 4
+
+
+def test_the_load_section_prints_the_scheduled_gains_per_unit_inertia():
+    from pa10_tuning.report.decision import load_section
+
+    results = _results({**CERTIFIED, "rms_mm": 6.5, "payload_kg": 1.0}, {**CERTIFIED, "rms_mm": 0.54})
+    _with_inner_loop(results, "A:scheduled", 0.49, certified=True, payload_kg=2.0)
+    inner = results["tracking"]["A:scheduled"]["recommended_gains"]["inner_loop"]
+    inner.update({"Kp_per_s": [18.25] * 4 + [41.5] * 3, "Ki_per_s2": [215.5] * 4 + [489.0] * 3})
+    results["recommendation"] = recommend(results)
+    section = load_section(results)
+    table = next(b for b in section.blocks if hasattr(b, "rows"))
+    rows = {row[0]: row for row in table.rows}
+    column = 1 + list(results["recommendation"]["sets"]).index("recommended_a_scheduled")
+    assert rows["inner loop"][column] == "scheduled"
+    assert rows["K_p"][column].text == "18.25, 18.25, 18.25, 18.25, 41.5, 41.5, 41.5 1/s per unit inertia"
+    assert rows["K_i"][column].text.endswith("489, 489, 489 1/s² per unit inertia")

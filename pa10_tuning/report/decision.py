@@ -128,7 +128,8 @@ def _gain_rows(entries: Sequence[tuple[str, Mapping[str, Any]]]) -> list[tuple[C
                         for b, e in entries)))  # fmt: skip
     def scheduled(b: str, gains: Mapping[str, Any] | None, key: str, fixed: str, fixed_unit: str, unit: str) -> Cell:
         if gains and gains.get(key) is not None:  # the scheduled law: gains per unit of the nominal joint inertia
-            return Phrase((_values(f"{b}.gains.{key}", gains[key], unit), " per unit inertia"))
+            values = _values(f"{b}.gains.{key}", gains[key], unit)
+            return Phrase((*(values.parts if isinstance(values, Phrase) else (values,)), " per unit inertia"))
         return inner(b, gains, fixed, fixed_unit)
 
     rows.append(("inner loop", *((e.get("inner_loop") or "the drives' PI (velocity mode)") for _, e in entries)))

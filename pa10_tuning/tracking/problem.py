@@ -252,13 +252,17 @@ class Problem:
         return np.log([candidate.parameters[name] for name in self.names])
 
     def start(self) -> np.ndarray:
-        """The search's first point (logarithms): moderate bandwidths, the chapter's K scaled down for Case B."""
+        """The search's first point (logarithms): moderate bandwidths, the chapter's K scaled down for Case B. The
+        scheduled law's bandwidth is the same at every configuration (the fixed PI's is higher at the lighter ones),
+        and its integral carries only what the model gets wrong (g − ĝ), so it starts at one bandwidth for every
+        joint and a lower integral ratio, well inside the one-frame delay's limit."""
         if self.options.case == "B":
             return np.log([15.0, 20.0])
+        arm_omega, wrist_omega, alpha = (20.0, 20.0, 4.0) if self.options.scheduled else (20.0, 32.0, 12.0)
         if self.options.parametrisation == "per-joint":
-            omega = np.where(self.wrist, 32.0, 20.0)
-            return np.log(np.concatenate([omega, np.full(self.robot.n_joints, 12.0), [2.84, 2.84]]))
-        return np.log([20.0, 32.0, 12.0, 2.84, 2.84])
+            omega = np.where(self.wrist, wrist_omega, arm_omega)
+            return np.log(np.concatenate([omega, np.full(self.robot.n_joints, alpha), [2.84, 2.84]]))
+        return np.log([arm_omega, wrist_omega, alpha, 2.84, 2.84])
 
     def gains(self, x: np.ndarray) -> GainSet:
         values = dict(zip(self.names, np.exp(x).tolist(), strict=True))
