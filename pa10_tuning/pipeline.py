@@ -124,8 +124,11 @@ class PipelineOptions:
             raise InputError("architectures", list(self.architectures), "one or more of " + ", ".join(ARCHITECTURES))
         for gain_margin, phase_margin in self.margin_front:
             if (gain_margin, phase_margin) == (2.0, 30.0):
-                raise InputError("margin_front", f"{gain_margin:g}:{phase_margin:g}",
-                                 "requirements other than 2:30, the run's own (its sets are that point of the front)")
+                raise InputError(
+                    "margin_front",
+                    f"{gain_margin:g}:{phase_margin:g}",
+                    "requirements other than 2:30, the run's own (its sets are that point of the front)",
+                )
 
 
 class _Stages:
@@ -317,7 +320,8 @@ def _tracking_stages(
     recommended: dict[str, tuple[GainSet, str]] = {}
     if _is_pa10(robot) and options.tracking_evaluations:
         architectures = ", ".join(options.architectures)
-        front = f", its margin front ({len(options.margin_front)} more per architecture)" if options.margin_front else ""
+        count = len(options.margin_front)
+        front = f", its margin front ({count} more per architecture)" if count else ""
         results["tracking"], chapter_verdicts, results["margin_fronts"] = stages.run(
             f"tune for tracking (case A: {architectures}; case B){front}, and verify them and the chapter's sets on "
             f"every arm, on {describe_executor(executor)}",
@@ -585,7 +589,6 @@ def summary_sets(results: dict[str, Any]) -> list[tuple[str, str, str]]:
     return sets
 
 
-
 def _mm(value: float | None) -> float | None:
     return None if value is None else 1e3 * value
 
@@ -635,8 +638,12 @@ def _set_table(results: dict[str, Any]) -> dict[str, Any]:
             "predicted_peak_position_mm": _mm((verify.get("predicted_peak_error") or {}).get("position_m")),
             "proposition1_certified": proposition1.get("certified"),
             "proposition1_gamma_gap": proposition1.get("gamma_gap"),
-            "viscous": None if viscous is None else {
-                "simulation": f"{run}_viscous", "success": viscous.get("success"), "flags": viscous.get("flags", []),
+            "viscous": None
+            if viscous is None
+            else {
+                "simulation": f"{run}_viscous",
+                "success": viscous.get("success"),
+                "flags": viscous.get("flags", []),
                 "rms_position_error_mm": viscous.get("rms_position_error_mm"),
                 "torque_saturation_share": viscous.get("torque_saturation_share"),
                 "limit_cycle": bool((viscous.get("limit_cycle") or {}).get("detected")),

@@ -10,7 +10,8 @@ returns the ``recommendation`` section of it:
   the configurations they were computed at, the campaign's success rate with its 95 % interval, the perturbed
   run, and one line of caveats. A set that is not certified is never "recommended" without "NOT certified".
 * ``load``: the set written as ``gains/gains.yaml`` — of the certified sets with a healthy simulated run, the one
-  certified with the heaviest payload, and of those the one that tracks best — and why; None when no set is certified (then no ``gains.yaml`` is written, and ``why_none`` says so).
+  certified with the heaviest payload, and of those the one that tracks best — and why; None when no set is
+  certified (then no ``gains.yaml`` is written, and ``why_none`` says so).
 
 Every number here is copied from the section of the results it names (the simulations, the certificates, the
 campaigns); the report and the console print them with :func:`~pa10_tuning.wording.format_number`, so the three
@@ -407,8 +408,12 @@ def _why(chosen: Mapping[str, Any], sets: Mapping[str, Mapping[str, Any]]) -> st
     heavier = [e for e in others if (e.get("payload_kg") or 0.0) < (chosen.get("payload_kg") or 0.0)]
     best = ""
     if others:
-        best = (f" the heaviest certified payload ({format_number(chosen.get('payload_kg'))} kg) and the best tracking"
-                " of the sets certified with it," if heavier else " the best tracking of the certified sets,")
+        best = (
+            f" the heaviest certified payload ({format_number(chosen.get('payload_kg'))} kg) and the best tracking"
+            " of the sets certified with it,"
+            if heavier
+            else " the best tracking of the certified sets,"
+        )
     campaign = chosen.get("campaign")
     campaign_text = ""
     if campaign:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pa10_tuning.model import ArmModel
 from pa10_tuning.robot import Robot, load_robot
+from pa10_tuning.uncertainty import Perturbation
 
 
 def panda_urdf() -> Path:
@@ -34,3 +36,15 @@ def pa10_arm(pa10: Robot) -> ArmModel:
 @pytest.fixture(scope="session")
 def panda() -> Robot:
     return load_robot(panda_urdf(), tip_frame="panda_hand_tcp")
+
+
+@pytest.fixture(scope="session")
+def heavy(pa10: Robot) -> Robot:
+    """The report's heavy arm: masses and inertias ×1.2 and a 2 kg payload 5 cm beyond the flange, no friction."""
+    n = pa10.n_joints
+    return Perturbation(
+        mass_scale=np.full(n, 1.2), com_offset_m=np.zeros((n, 3)), inertia_scale=np.full(n, 1.2), payload_mass_kg=2.0,
+        payload_com_m=np.array([0.0, 0.0, 0.05]), viscous_Nm_s_per_rad=np.zeros(n), coulomb_Nm=np.zeros(n),
+        angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
+        start_offset_rad=np.zeros(n),
+    ).apply(pa10)  # fmt: skip

@@ -24,7 +24,6 @@ from pa10_tuning.runtime import TwoLoopController
 from pa10_tuning.sampled_data import MarginRequirement
 from pa10_tuning.task import load_task
 from pa10_tuning.tracking import TrackingOptions
-from pa10_tuning.uncertainty import Perturbation
 
 DATA = Path(__file__).parent / "data"
 
@@ -32,18 +31,6 @@ DATA = Path(__file__).parent / "data"
 @pytest.fixture(scope="module")
 def robot():
     return load_robot("pa10_7ce")
-
-
-@pytest.fixture(scope="module")
-def heavy(robot):
-    """The report's perturbed arm: masses and inertias x1.2 and a 2 kg payload."""
-    n = robot.n_joints
-    return Perturbation(
-        mass_scale=np.full(n, 1.2), com_offset_m=np.zeros((n, 3)), inertia_scale=np.full(n, 1.2),
-        payload_mass_kg=2.0, payload_com_m=np.array([0.0, 0.0, 0.05]), viscous_Nm_s_per_rad=np.zeros(n),
-        coulomb_Nm=np.zeros(n), angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0,
-        lost_frame_probability=0.0, start_offset_rad=np.zeros(n),
-    ).apply(robot)  # fmt: skip
 
 
 def _document(architecture: str | None, **inner) -> dict:

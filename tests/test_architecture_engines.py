@@ -39,7 +39,7 @@ from pa10_tuning.gains import load_gains
 from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, format_summary, simulate
 from pa10_tuning.simulation.compiled import controller_model_function, controller_model_parameters
 from pa10_tuning.task import load_task
-from pa10_tuning.uncertainty import Perturbation, load_uncertainty
+from pa10_tuning.uncertainty import load_uncertainty
 
 SYNTHESIZED_A = Path(__file__).parent / "data" / "gains_case_a_synthesized.yaml"
 #: The scheduled law's gains per unit inertia: ω = 30 rad/s, α = 3 1/s. Stable on the default task (0.39 mm
@@ -61,18 +61,6 @@ def gain_sets():
         "pi+gravity": dataclasses.replace(base, architecture="pi+gravity"),
         "scheduled": dataclasses.replace(base, architecture="scheduled", Kp=omega, Ki=ALPHA_PER_S * omega),
     }
-
-
-@pytest.fixture(scope="module")
-def heavy(pa10):
-    """The report's heavy arm: masses and inertias ×1.2, 2 kg 5 cm beyond the flange."""
-    n = pa10.n_joints
-    return Perturbation(
-        mass_scale=np.full(n, 1.2), com_offset_m=np.zeros((n, 3)), inertia_scale=np.full(n, 1.2),
-        payload_mass_kg=2.0, payload_com_m=np.array([0.0, 0.0, 0.05]), viscous_Nm_s_per_rad=np.zeros(n),
-        coulomb_Nm=np.zeros(n), angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0,
-        lost_frame_probability=0.0, start_offset_rad=np.zeros(n),
-    ).apply(pa10)  # fmt: skip
 
 
 def same_frames(a, b) -> int:

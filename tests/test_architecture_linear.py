@@ -28,7 +28,6 @@ from pa10_tuning.model import ArmModel
 from pa10_tuning.runtime import TwoLoopController
 from pa10_tuning.simulation import RigidBodyPlant
 from pa10_tuning.task import load_task
-from pa10_tuning.uncertainty import Perturbation
 
 #: The Case A set of the engine-agreement tests (tests/test_linear_certificate.py), PI at 10 ms.
 SYNTHESIZED_A = Path(__file__).parent / "data" / "gains_case_a_synthesized.yaml"
@@ -52,18 +51,6 @@ def line_task():
 @pytest.fixture(scope="module")
 def domain(pa10):
     return ConfigurationDomain.for_robot(pa10)
-
-
-@pytest.fixture(scope="module")
-def heavy(pa10):
-    """The report's heavy arm: masses and inertias ×1.2 and a 2 kg payload 5 cm beyond the flange, no friction."""
-    n = pa10.n_joints
-    return Perturbation(
-        mass_scale=np.full(n, 1.2), com_offset_m=np.zeros((n, 3)), inertia_scale=np.full(n, 1.2), payload_mass_kg=2.0,
-        payload_com_m=np.array([0.0, 0.0, 0.05]), viscous_Nm_s_per_rad=np.zeros(n), coulomb_Nm=np.zeros(n),
-        angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
-        start_offset_rad=np.zeros(n),
-    ).apply(pa10)  # fmt: skip
 
 
 def gains_of(architecture: str, null_space_gain: float = 0.0, inner_period_s: float | None = None):

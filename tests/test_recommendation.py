@@ -157,7 +157,8 @@ def test_every_inner_loop_is_ranked_by_certified_tracking_and_the_heaviest_certi
                                             "recommended_a"]  # fmt: skip
     assert list(sets)[:4] == [e["label"] for e in ranked]  # the columns in rank order
     load = recommendation["load"]
-    assert load["label"] == "recommended_a_scheduled" and load["copy_of"] == "gains/tracking_case_a_scheduled/gains.yaml"
+    assert load["label"] == "recommended_a_scheduled"
+    assert load["copy_of"] == "gains/tracking_case_a_scheduled/gains.yaml"
     assert "(scheduled inner loop)" in load["why"] and "the heaviest certified payload (2 kg)" in load["why"]
     assert sets["recommended_a_scheduled"]["inner_loop"] == "scheduled"
     assert sets["recommended_a_pi_gravity"]["title"] == "recommended case A, pi+gravity (tracking), certified"

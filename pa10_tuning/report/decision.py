@@ -126,6 +126,7 @@ def _gain_rows(entries: Sequence[tuple[str, Mapping[str, Any]]]) -> list[tuple[C
 
     rows.append(("K", *(_values(f"{b}.gains.K_per_s", (e.get("gains") or {}).get("K_per_s"), "1/s")
                         for b, e in entries)))  # fmt: skip
+
     def scheduled(b: str, gains: Mapping[str, Any] | None, key: str, fixed: str, fixed_unit: str, unit: str) -> Cell:
         if gains and gains.get(key) is not None:  # the scheduled law: gains per unit of the nominal joint inertia
             values = _values(f"{b}.gains.{key}", gains[key], unit)
@@ -164,9 +165,9 @@ def load_section(results: Mapping[str, Any]) -> Section:
     entries = [(f"{base}.sets.{label}", entry) for label, entry in recommendation["sets"].items()]
     if not entries:
         return Section("load", "Gains to load", tuple(blocks))
+    ranks = [Num(e["rank"], f"{b}.rank") if e.get("rank") else "–" for b, e in entries]
     rows: list[tuple[Cell, ...]] = [
-        ("rank by certified tracking", *((Num(e["rank"], f"{b}.rank") if e.get("rank") else "–")
-                                         for b, e in entries)),  # fmt: skip
+        ("rank by certified tracking", *ranks),
         ("status", *(_status(e, load) for _, e in entries)),
         ("architecture", *(e["architecture"] for _, e in entries)),
         ("file", *(e.get("file") or "none written" for _, e in entries)),

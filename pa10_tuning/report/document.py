@@ -346,15 +346,13 @@ def _margin_front(results: Mapping[str, Any]) -> list[Block]:
             rms: Cell = num(results, f"{at}.rms_position_mm", "mm") if point.get("recommended") else "—"
             rows.append((architecture, Phrase((num(results, f"{at}.gain_margin"), " / ",
                                                num(results, f"{at}.phase_margin_deg", "°"))), rms, verdict))  # fmt: skip
-    return [
-        Table(("inner loop", "required gain / phase margin", "simulated RMS(p̃)", "verdict"), tuple(rows),
-              "The margin front of case A: the tracking synthesis of each inner loop once per margin requirement, the "
-              "other options the same (the 2 / 30° row is the run's own set). The margins are required at every "
-              "breaking point of every sampled configuration of every arm."),  # fmt: skip
-        _figure(figures.margin_front(results),
-                "What each dB of margin costs: RMS(p̃) of case A's recommended set against the required margins, per "
-                "inner loop.", "margin_front"),  # fmt: skip
-    ]
+    caption = ("The margin front of case A: the tracking synthesis of each inner loop once per margin requirement, "
+               "the other options the same (the 2 / 30° row is the run's own set). The margins are required at every "
+               "breaking point of every sampled configuration of every arm.")  # fmt: skip
+    header = ("inner loop", "required gain / phase margin", "simulated RMS(p̃)", "verdict")
+    figure = _figure(figures.margin_front(results), "What each dB of margin costs: RMS(p̃) of case A's recommended set "
+                     "against the required margins, per inner loop.", "margin_front")  # fmt: skip
+    return [Table(header, tuple(rows), caption), figure]
 
 
 def _simulation(results: Mapping[str, Any], folder: Path) -> Section:

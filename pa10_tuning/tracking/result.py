@@ -165,8 +165,10 @@ def _limit_analysis(problem: Problem, best: Candidate, payload_kg: float) -> str
     worst_radius, where = 0.0, ("nominal", 0)
     loops: dict[str, list[linear.FrozenLoop]] = {}
     for name, arm in problem.arms.items():
-        loops[name] = [p.close(best.gains) for p in problem.cache.plants(arm, problem.configurations, problem.key,
-                                                                        model=problem.robot)]
+        loops[name] = [
+            p.close(best.gains)
+            for p in problem.cache.plants(arm, problem.configurations, problem.key, model=problem.robot)
+        ]
         radii = np.max(np.abs(np.linalg.eigvals(np.array([loop.A for loop in loops[name]]))), axis=1)
         if radii.max() > worst_radius:
             worst_radius, where = float(radii.max()), (name, int(np.argmax(radii)))
