@@ -359,7 +359,10 @@ def _targets(results: Mapping[str, Any]) -> list[Phrase]:
             f"{'' if aim is None or rms is None else ', aim ' + _met(tracks and rms <= aim)}); certified on every arm "
             f"with the {TARGET_PAYLOAD_KG:g} kg payload: {_met(certified)} (",
         ]  # fmt: skip
-        parts.append(f"certified with {payload:g} kg" if row.get("verify_certified") else "not certified")
+        if not row.get("verify_certified"):
+            parts.append("not certified")
+        else:
+            parts.append(f"certified with {payload:g} kg" if payload else "certified without a payload")
         parts.append(").")
         targets.append(Phrase(tuple(parts)))
         viscous = row.get("viscous")
