@@ -351,7 +351,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration-s", type=float, default=None, help="simulated time (default: the task's)")
     run.add_argument(
         "--runs", type=int, default=400,
-        help="campaign runs, shared by the recommended sets (default 400: 100 for each of the four; 0: none)",
+        help="campaign runs, shared equally by the recommended sets (default 400: 100 each when all four are "
+        "recommended; 0: none)",
     )  # fmt: skip
     run.add_argument(
         "--architectures", default=",".join(ARCHITECTURES), metavar="A,B,...",
@@ -583,11 +584,20 @@ def _run_tune(args: argparse.Namespace) -> int:
         _gain_folder(args.out_dir, args.json)
     if args.architecture != "pi" and args.case != "A":  # before any file is read
         raise InputError("--architecture", args.architecture, "pi with --case B (the drives' PI has no model)")
+    if args.architecture != "pi" and args.objective not in (None, "tracking"):
+        raise InputError("--architecture", args.architecture,
+                         f"pi with --objective {args.objective} (Proposition 1's synthesis tunes the chapter's PI; the "
+                         "other inner loops are tuned by --objective tracking)")  # fmt: skip
     bounds = ModelBounds.load(args.bounds)
     if args.objective is None:  # tracking is scored on the emulated 7-axis PA10 cabinet
         n_joints = int(bounds.robot["n_joints"])
         args.objective = "tracking" if n_joints == 7 else "ultimate-bound"
         if n_joints != 7:
+            if args.architecture != "pi":
+                raise InputError("--architecture", args.architecture,
+                                 f"pi for an arm of {n_joints} joints (its tuning is Proposition 1's synthesis: the "
+                                 "tracking synthesis, which tunes the other inner loops, needs the 7-axis PA10 "
+                                 "cabinet)")  # fmt: skip
             print(f"objective: ultimate-bound (tracking needs the 7-axis PA10 cabinet; this arm has {n_joints} joints)")
     if args.objective == "tracking":
         return _run_tune_tracking(args, bounds)
@@ -632,7 +642,7 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     architectures = ARCHITECTURES if args.architecture == "all" else (args.architecture,)
     if args.margin_front is not None and len(architectures) > 1:
         raise InputError("--margin-front", args.margin_front, "one --architecture at a time (not all)")
-    if args.out_dir is not None and len(architectures) > 1 and args.json is not None:
+    if len(architectures) > 1 and args.json is not None:
         raise InputError("--json", str(args.json), "one --architecture at a time (not all): each has its folder")
     base = TrackingOptions(
         case=args.case, orientation_weight_m=args.orientation_weight_m,
@@ -674,7 +684,8 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
             from .tracking.synthesis import FrontPoint, margin_front
 
             here = FrontPoint(args.gain_margin, args.phase_margin_deg, result)
-            front = margin_front(robot, bounds, task, base, front_requirements, executor, print, known=[here])
+            front = margin_front(robot, bounds, task, all_options[0], front_requirements, executor, print,
+                                 known=[here])  # fmt: skip
     written: list[Path] = []
     for each in results:
         print(format_tracking(each))
@@ -687,7 +698,7 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
         print(format_front(front))
         written.append(write_json_atomic(out_dir / "margin_front.json", {
             "schema": "pa10_tuning.margin_front", "case": args.case, "parametrisation": args.parametrisation,
-            "architecture": base.architecture, "points": [point.to_json() for point in front],
+            "architecture": all_options[0].architecture, "points": [point.to_json() for point in front],
         }))  # fmt: skip
     if args.json is not None:
         written.append(write_json_atomic(args.json, result.to_json()))

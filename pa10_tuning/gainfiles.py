@@ -204,6 +204,8 @@ def inner_loop_model(gains: GainSet, model_name: str | None, model_hash: str | N
         + (" or diag(M^(q))" if scheduled(architecture) else "")
         + "; loaded alone, the PID gains below run the chapter's pi law, which these gains were not certified for",
         "pid_gain_units": {"p": f"{kp_key} [{kp_unit}]", "i": f"{ki_key} [{ki_unit}]"},
+        "effort_limit": "the PID's clamps bound its own output u only; the runtime must saturate the torque it sends, "
+        "tau = g^(q) + " + ("M^_jj(q) u_j" if scheduled(architecture) else "u") + ", at each joint's effort limit",
     }
     if scheduled(architecture):
         block["pid_gains_per_unit_inertia"] = True

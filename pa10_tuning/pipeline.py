@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .architecture import ARCHITECTURES
+from .architecture import ARCHITECTURES, check_architecture
 from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_model_bounds
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
@@ -447,7 +447,8 @@ def _tracking_options(options: PipelineOptions, case: str, architecture: str = "
 
     return TrackingOptions(
         case=case,  # type: ignore[arg-type]
-        architecture=architecture, parametrisation=_parametrisation(options.parametrisation, case, architecture),
+        architecture=check_architecture(architecture),
+        parametrisation=_parametrisation(options.parametrisation, case, architecture),
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
         verify_configurations=options.verify_configurations, verify_path_configurations=_path_count(options),
         verify_lyapunov=options.verify_lyapunov,

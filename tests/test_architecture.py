@@ -206,3 +206,57 @@ def test_the_report_says_not_covered_for_a_law_proposition1_does_not_speak_about
     text = verdict_text(results, "certificates.recommended_a_scheduled.rigorous")
     assert text.startswith("not covered by Proposition 1") and "instability" in text
     assert "not assessable" not in text and "unstable" not in text
+
+
+@pytest.fixture(scope="module")
+def pa10_bounds(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("bounds") / "pa10.json"
+    arguments = ["--samples", "400", "--workers", "1", "--refine-starts", "1", "--out", str(out)]
+    assert main(["bounds", "--robot", "pa10_7ce", *arguments]) == 0
+    return out
+
+
+class _Stop(Exception):
+    """Raised by the stand-in of the front's synthesis once it has recorded what it was given."""
+
+
+def test_tune_computes_the_margin_front_of_the_architecture_it_was_asked_for(pa10_bounds, tmp_path, monkeypatch):
+    import types
+
+    from pa10_tuning.tracking import synthesis
+
+    seen = {}
+
+    def cases(robot, bounds, task, options, *args, **kwargs):
+        seen["cases"] = [o.architecture for o in options]
+        return [types.SimpleNamespace(options=o) for o in options]
+
+    def front(robot, bounds, task, options, requirements, *args, **kwargs):
+        seen["front"] = options.architecture
+        raise _Stop
+
+    monkeypatch.setattr(synthesis, "synthesize_cases", cases)
+    monkeypatch.setattr(synthesis, "margin_front", front)
+    argv = ["tune", "--objective", "tracking", "--case", "A", "--architecture", "scheduled", "--bounds",
+            str(pa10_bounds), "--task", "paper_line", "--margin-front", "1.5:20", "--workers", "1",
+            "--out-dir", str(tmp_path / "gains")]  # fmt: skip
+    with pytest.raises(_Stop):
+        main(argv)
+    assert seen == {"cases": ["scheduled"], "front": "scheduled"}
+
+
+@pytest.mark.parametrize(
+    ("extra", "option"),
+    [
+        (["--objective", "ultimate-bound", "--architecture", "pi+gravity"], "--architecture = 'pi+gravity'"),
+        (["--objective", "tracking", "--architecture", "all", "--json", "x.json"], "--json = "),
+    ],
+    ids=["proposition1-synthesis", "all-with-one-json"],
+)
+def test_tune_refuses_an_architecture_it_would_drop(pa10_bounds, tmp_path, capsys, extra, option):
+    argv = ["tune", "--case", "A", "--bounds", str(pa10_bounds), "--task", "paper_line",
+            "--out-dir", str(tmp_path / "gains"), *extra]  # fmt: skip
+    assert main(argv) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and option in error, error
+    assert not (tmp_path / "gains").exists()

@@ -270,7 +270,7 @@ def test_verify_runs_for_each_architecture_with_the_nominal_model_on_every_arm(
     assert any("∂ĝ/∂q" in line for line in certificate.covers)
     alone = linear.verify(heavy, gains, line_task, domain, options, configurations=certificate.configurations)
     assert np.max(np.abs(alone.radii - certificate.radii)) > 1e-6  # as its own model: another loop
-    assert alone.inner_loop["controller_model_id"] == controller_model_id(heavy) != controller_model_id(pa10)
+    assert alone.inner_loop.controller_model_id == controller_model_id(heavy) != controller_model_id(pa10)
     assert f"the nominal model is pa10_7ce ({controller_model_id(heavy)})" in alone.statement
     # the executor's path builds every chunk with the same nominal model and gives the same verdicts
     remote = linear.verify_arms({"nominal": pa10, "heavy": heavy}, gains, line_task, domain, options,
@@ -346,6 +346,7 @@ def test_the_ros2_control_file_says_what_it_cannot_express(pa10):
         assert block["ros2_control_expresses_model_terms"] is False
         assert "g^(q)" in block["runtime_must"] and "measured joint angles" in block["model_evaluated_at"]
         assert all(value is not None for value in block.values())  # ROS parameters hold no null
+        assert "saturate the torque it sends" in block["effort_limit"]  # the clamps bound the PI part only
     scheduled = documents["scheduled"]
     block = scheduled["inner_loop_model"]["ros__parameters"]
     assert block["pid_gains_per_unit_inertia"] is True and "M^_jj(q)" in block["runtime_must"]

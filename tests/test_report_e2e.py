@@ -102,11 +102,12 @@ def test_run_tunes_every_inner_loop_and_case_b_with_case_as_margin_front(run_fol
     assert "Case A, scheduled inner loop: RMS(p̃) ≤ 1 mm (aim 0.5 mm)" in summary
     assert "no recommended set with the torque at a drive's limit in more than 1 % of frames" in summary
     # a model-based set's gain files say what ros2_control cannot express
-    for key in ("A:pi+gravity", "A:scheduled"):
-        files = results["tracking"][key].get("gain_files") or []
-        for name in files:
-            if name.endswith(".ros2_control.yaml"):
-                assert "inner_loop_model" in (run_folder / name).read_text()
+    ros2 = [name for key in ("A:pi+gravity", "A:scheduled") for name in results["tracking"][key].get("gain_files") or []
+            if name.endswith(".ros2_control.yaml")]  # fmt: skip
+    recommended = [key for key in ("A:pi+gravity", "A:scheduled") if results["tracking"][key].get("recommended")]
+    assert len(ros2) == len(recommended)
+    for name in ros2:
+        assert "inner_loop_model" in (run_folder / name).read_text()
 
 
 @pytest.mark.e2e

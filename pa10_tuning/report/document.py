@@ -339,6 +339,8 @@ def _margin_front(results: Mapping[str, Any]) -> list[Block]:
             at = f"margin_fronts.{architecture}.{i}"
             if not point.get("recommended"):
                 verdict: Cell = "nothing to recommend"
+            elif point.get("certified_on_every_arm") and not point.get("payload_kg"):
+                verdict = "certified on every arm, without a payload"
             elif point.get("certified_on_every_arm"):
                 verdict = Phrase(("certified on every arm with ", num(results, f"{at}.payload_kg", "kg")))
             else:

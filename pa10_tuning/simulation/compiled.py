@@ -60,8 +60,8 @@ otherwise); the link inertias of plant and controller model, friction, gains and
 campaign's perturbed arms with their nominal controller reuse it. It is compiled on first use and cached like
 the fast engine's (:mod:`.build`) under a hash of the generated source itself, with ``-ffp-contract=off`` so
 that no fused multiply-add rounds differently from the reference. The controller model's terms cost one
-casadi call per PI frame (about 250 operations for ĝ, 900 with diag(M̂) on the PA10: a fraction of one of the
-frame's 25 ticks; ``bench/bench_sim.py`` times each architecture). Without a working C compiler,
+casadi call per PI frame, a recursion over the chain like one tick's (``bench/bench_sim.py`` times each
+architecture). Without a working C compiler,
 :func:`load_twin_library` returns the reason and the simulator falls back to the fast or the reference engine with
 a one-line notice.
 """

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ..architecture import ARCHITECTURES, DEFAULT_ARCHITECTURE, scheduled
+from ..architecture import ARCHITECTURES, DEFAULT_ARCHITECTURE, Architecture, scheduled
 from ..emulator import DriveSettings
 from ..errors import InputError
 from ..gains import check_pi_period
@@ -82,7 +82,7 @@ class TrackingOptions:
     refinement_evaluations: int | None = None
     parametrisation: str = "shared"
     optimizer: str = "nelder-mead"
-    architecture: str = DEFAULT_ARCHITECTURE
+    architecture: Architecture = DEFAULT_ARCHITECTURE
 
     @property
     def key(self) -> str:

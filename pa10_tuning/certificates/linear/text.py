@@ -5,13 +5,13 @@ report ``pa10-tune verify`` prints (docs/theory.md §15.5). Numbers are printed 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from ...architecture import DESCRIPTIONS, scheduled, uses_model
 from ...wording import format_number
 from .model_terms import controller_model_id
-from .verdict import Check, LinearCertificate
+from .verdict import Check, InnerLoopTerms, LinearCertificate
 
 if TYPE_CHECKING:
     from ...robot import Robot
@@ -36,34 +36,32 @@ DOES_NOT_COVER = (
 )
 
 
-def inner_loop_terms(architecture: str, model: Robot | None) -> dict[str, Any]:
+def inner_loop_terms(architecture: str, model: Robot | None) -> InnerLoopTerms:
     """What the certificate says of the inner loop it linearised (docs/theory.md §16, A3): the law, the
     controller's nominal model it evaluates (name, files' hash and :func:`~.model_terms.controller_model_id`; None
     for ``pi``), the assumption that the model is evaluated at the measured q every frame, and the lines this adds
     to what the certificate covers and does not. ``model`` None with a law that uses one: each arm is its own."""
-    terms: dict[str, Any] = {"architecture": architecture, "law": DESCRIPTIONS.get(architecture, architecture),
-                             "controller_model": None, "controller_model_hash": None, "controller_model_id": None,
-                             "assumption": None, "covers": [], "does_not_cover": []}  # fmt: skip
+    law = DESCRIPTIONS.get(architecture, architecture)
     if not uses_model(architecture):
-        return terms
+        return InnerLoopTerms(architecture, law)
     # the files' hash and the inertial parameters' digest: a perturbed arm keeps its files' name and hash
     name = "each arm's own model" if model is None else f"{model.name} ({controller_model_id(model)})"
     evaluated = "ĝ(q) and diag(M̂(q))" if scheduled(architecture) else "ĝ(q)"
-    terms.update(
+    return InnerLoopTerms(
+        architecture, law,
         controller_model=None if model is None else model.name,
         controller_model_hash=None if model is None else model.model_hash,
         controller_model_id=None if model is None else controller_model_id(model),
         assumption=(f"the controller evaluates its nominal model's {evaluated} at the measured q of every frame (the "
                     f"torque of frame k + 1 from the q measured at frame k, as the runtime controller does); the "
                     f"nominal model is {name}, on every arm checked"),
-        covers=[f"the {architecture} law's model terms linearised at each configuration: the nominal model's gravity "
+        covers=(f"the {architecture} law's model terms linearised at each configuration: the nominal model's gravity "
                 "stiffness ∂ĝ/∂q, the gravity residual g − ĝ of the checked arm (what the PI's integral carries)"
                 + (", the inertia schedule diag(M̂(q*)) and the residual's term r_j/d̂_j ∂d̂_j/∂q"
-                   if scheduled(architecture) else "")],
-        does_not_cover=[f"another controller model than {name}, or the model evaluated at another q than the "
-                        "measured one (a filtered or predicted q)"],
+                   if scheduled(architecture) else ""),),
+        does_not_cover=(f"another controller model than {name}, or the model evaluated at another q than the "
+                        "measured one (a filtered or predicted q)",),
     )  # fmt: skip
-    return terms
 
 
 def checked_text(checks: Sequence[Check]) -> str:
@@ -80,7 +78,7 @@ def checked_text(checks: Sequence[Check]) -> str:
 
 
 def statement(certified: bool, case: str, arm: str, count: int, domain: int, path: int, reasons: Sequence[str],
-              stable: bool, checks: Sequence[Check], inner_loop: Mapping[str, Any] | None = None) -> str:  # fmt: skip
+              stable: bool, checks: Sequence[Check], inner_loop: InnerLoopTerms | None = None) -> str:  # fmt: skip
     """The certificate's verdict in one paragraph: what was checked where, and what failed; with ``inner_loop``
     (:func:`inner_loop_terms`) of a law with a model, which model and where it is evaluated."""
     head = (f"{'CERTIFIED' if certified else 'NOT CERTIFIED'} (frozen-configuration sampled-data certificate, case "
@@ -93,11 +91,8 @@ def statement(certified: bool, case: str, arm: str, count: int, domain: int, pat
         if stable:
             body += " Not certified is not unstable: every sampled frozen loop is stable."
         body += " Checked: " + checked_text(checks) + "."
-    if inner_loop is not None and case == "A" and inner_loop.get("assumption"):
-        body += (
-            f" Inner loop: {inner_loop['architecture']} ({inner_loop['law']}); it assumes that "
-            f"{inner_loop['assumption']}."
-        )
+    if inner_loop is not None and case == "A" and inner_loop.assumption:
+        body += f" Inner loop: {inner_loop.architecture} ({inner_loop.law}); it assumes that {inner_loop.assumption}."
     return head + body
 
 
@@ -135,10 +130,10 @@ def format_linear_certificate(certificate: LinearCertificate) -> str:
             f"  predicted peak error over the task: |p̃| ≤ {_fmt(1e3 * pe['position_m'])} mm, |φ̃| ≤ "
             f"{_fmt(pe['orientation_rad'])} rad (frozen-configuration approximation)"
         )
-    if c.inner_loop.get("architecture"):
-        model = c.inner_loop.get("controller_model")
-        named = f", nominal model {model} ({c.inner_loop['controller_model_hash']})" if model else ""
-        lines.append(f"  inner loop: {c.inner_loop['architecture']} ({c.inner_loop['law']}){named}")
+    if c.inner_loop.law:
+        model = c.inner_loop.controller_model
+        named = f", nominal model {model} ({c.inner_loop.controller_model_hash})" if model else ""
+        lines.append(f"  inner loop: {c.inner_loop.architecture} ({c.inner_loop.law}){named}")
     lines.append("  covers: " + "; ".join(c.covers))
     lines.append("  does not cover: " + "; ".join(c.does_not_cover))
     return "\n".join(lines)

@@ -16,6 +16,37 @@ from .margins import Margins
 
 
 @dataclass(frozen=True)
+class InnerLoopTerms:
+    """What a certificate says of the inner loop it linearised (docs/theory.md §16, A3;
+    :func:`~.text.inner_loop_terms`).
+
+    Attributes:
+        architecture: The law (:data:`~pa10_tuning.architecture.ARCHITECTURES`).
+        law: The law in one line.
+        controller_model, controller_model_hash: The nominal model's name and files' hash (None for ``pi``, or when
+            each arm is its own model).
+        controller_model_id: Its files' hash and inertial digest (:func:`~.model_terms.controller_model_id`).
+        assumption: That the model is evaluated at the measured q every frame, and which model it is ("" for ``pi``).
+        covers, does_not_cover: The lines the law adds to what the certificate covers and does not.
+    """
+
+    architecture: str = "pi"
+    law: str = ""
+    controller_model: str | None = None
+    controller_model_hash: str | None = None
+    controller_model_id: str | None = None
+    assumption: str = ""
+    covers: tuple[str, ...] = ()
+    does_not_cover: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        """The law and its model, for results files (the covers lines are in the certificate's own lists)."""
+        return {"architecture": self.architecture, "law": self.law, "controller_model": self.controller_model,
+                "controller_model_hash": self.controller_model_hash, "controller_model_id": self.controller_model_id,
+                "assumption": self.assumption or None}  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Check:
     """One check and where it was made.
 
@@ -102,7 +133,7 @@ class LinearCertificate:
     covers: tuple[str, ...]
     does_not_cover: tuple[str, ...]
     period_s: float
-    inner_loop: dict[str, Any] = field(default_factory=dict)
+    inner_loop: InnerLoopTerms = field(default_factory=InnerLoopTerms)
 
     def __post_init__(self) -> None:
         radii = np.array(self.radii, dtype=float)
@@ -207,8 +238,8 @@ class LinearCertificate:
             "lyapunov_route": self.lyapunov.route or None,
             "configurations": self.configurations.count,
             "checked": {c.name: c.domain + c.path for c in self.checks},
-            "architecture": self.inner_loop.get("architecture"),
-            "controller_model_id": self.inner_loop.get("controller_model_id"),
+            "architecture": self.inner_loop.architecture,
+            "controller_model_id": self.inner_loop.controller_model_id,
         }  # fmt: skip
 
 
@@ -283,7 +314,7 @@ def certificate_document(certificate: LinearCertificate) -> dict[str, Any]:
             "checked": [c.to_json() for c in certificate.checks],
             "reasons": list(certificate.reasons),
             "statement": certificate.statement,
-            "inner_loop": {k: v for k, v in certificate.inner_loop.items() if k not in ("covers", "does_not_cover")},
+            "inner_loop": certificate.inner_loop.to_json(),
             "covers": list(certificate.covers),
             "does_not_cover": list(certificate.does_not_cover),
             "per_configuration": {

@@ -44,7 +44,7 @@ from .options import VerifyOptions
 from .plant import FrozenPlant, PlantCache, PlantKey, loop_architecture
 from .prediction import predict
 from .text import COVERS, DOES_NOT_COVER, inner_loop_terms, statement
-from .verdict import DRIVE_NOTE, ArmVerdicts, Check, Extreme, LinearCertificate
+from .verdict import DRIVE_NOTE, ArmVerdicts, Check, Extreme, InnerLoopTerms, LinearCertificate
 
 #: Domain configurations of the uniform gain margin in K: those with the smallest velocity-command gain margins
 #: (it is reported, not required; along the path it is computed at every configuration).
@@ -263,7 +263,7 @@ def slowest_mode(loop: FrozenLoop) -> tuple[float, str]:
 
 
 def finish(
-    screening: Screening, lyapunov: LyapunovResult, inner_loop: Mapping[str, Any] | None = None
+    screening: Screening, lyapunov: LyapunovResult, inner_loop: InnerLoopTerms | None = None
 ) -> LinearCertificate:
     """The certificate of a screened arm with its Lyapunov outcome; ``inner_loop``: what the loop's inner law is
     and which controller model it evaluates (:func:`~.text.inner_loop_terms`; default: the gain set's law with
@@ -304,8 +304,7 @@ def finish(
     return LinearCertificate(
         certified, options.case, s.arm, s.configurations, s.radii, s.breaking_points, requirement, options.disk_margin,
         options.rho_max, lyapunov, s.uniform, s.slowest_mode, s.prediction, tuple(checks), tuple(reasons), text,
-        COVERS + tuple(inner_loop["covers"]), DOES_NOT_COVER + tuple(inner_loop["does_not_cover"]), s.period_s,
-        dict(inner_loop),
+        COVERS + inner_loop.covers, DOES_NOT_COVER + inner_loop.does_not_cover, s.period_s, inner_loop,
     )  # fmt: skip
 
 
