@@ -329,12 +329,14 @@ def test_a_control_session_survives_the_emulator_stalling(pa10):
         controller = TwoLoopController(pa10, load_gains("paper_case_b"), load_task("paper_line"), "B")
         period = controller.period_s
         started = time.perf_counter()
+        lateness: list[float] = []  # how late each period's 'C' left [s]: the premise is that it leaves on time
 
         def between(k: int) -> bool:
             if k == 30 and not stalled.is_set():  # 0.3 s into the session, once
                 os.kill(emulator.pid, signal.SIGSTOP)
                 threading.Timer(stall_s, lambda: (os.kill(emulator.pid, signal.SIGCONT), stalled.set())).start()
             delay = started + (k + 1) * period - time.perf_counter()
+            lateness.append(max(0.0, -delay))
             if delay > 0:
                 time.sleep(delay)
             return delay > 0
@@ -345,6 +347,10 @@ def test_a_control_session_survives_the_emulator_stalling(pa10):
     finally:
         os.kill(emulator.pid, signal.SIGCONT)
         last = _stopped(emulator)
+    if session.ended != "completed" and "watchdog" in session.ended and max(lateness) + period >= watchdog_s:
+        # this machine held the controller itself back longer than the watchdog: the trip was earned, and the
+        # test's premise (frames sent on time through the emulator's stall) did not hold
+        pytest.skip(f"the controller sent a frame {1e3 * max(lateness):.0f} ms late on a loaded machine")
     assert session.ended == "completed", session.ended  # no reply after the stall was alarmed
     assert session.lost_replies >= 5  # the stall came in the middle of the session: its replies were late
     assert session.periods >= 60
