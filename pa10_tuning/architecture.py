@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 if TYPE_CHECKING:  # the schema's names load without Pinocchio (the command line's help)
+    from .gains import GainSet
     from .robot import Robot
 
 Architecture = Literal["pi", "pi+gravity", "scheduled"]
@@ -49,6 +50,12 @@ def check_architecture(value: object) -> Architecture:
     if value not in ARCHITECTURES:
         raise ValueError(f"{value!r} is not one of {', '.join(ARCHITECTURES)}")
     return value  # type: ignore[return-value]
+
+
+def loop_architecture(case: str, gains: GainSet) -> str:
+    """The inner-loop architecture a gain set runs in ``case``: its own in torque mode (A), ``pi`` in velocity mode
+    (B: the drives' PI, which has no model)."""
+    return gains.architecture if case == "A" else "pi"
 
 
 def uses_model(architecture: str) -> bool:

@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .architecture import ARCHITECTURES as ARCHITECTURE_NAMES
 from .architecture import DEFAULT_ARCHITECTURE, DESCRIPTIONS
 from .wording import format_interval, format_number, plural
 
@@ -68,8 +69,8 @@ def title(label: str, certified: bool | None, found: bool = True) -> str:
         "prop1_certified": "Proposition 1 synthesis, certified (not implementable)",
     }
     name = names.get(label, label)
-    if label.startswith("recommended_a_"):  # another inner loop of case A
-        inner = label.removeprefix("recommended_a_").replace("pi_gravity", "pi+gravity")
+    inner = next((a for a in ARCHITECTURE_NAMES if label == label_of(f"A:{a}")), None)  # case A's other loops
+    if inner is not None:
         name = f"recommended case A, {inner} (tracking)"
     if not found:
         return name.replace("recommended ", "") + ": nothing recommended"

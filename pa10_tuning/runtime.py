@@ -33,7 +33,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.linalg import lapack
 
-from .architecture import ControllerModel, inner_torque, uses_model
+from .architecture import ControllerModel, inner_torque, loop_architecture, uses_model
 from .emulator import (
     BRAKE,
     POWER_OFF,
@@ -178,7 +178,7 @@ class TwoLoopController:
             gains.joint_gains(n) if gains.inner_gains_known else (np.zeros(n), np.zeros(n))
         )
         self.Kp, self.Ki = gains_pair
-        self.architecture = gains.architecture if case == "A" else "pi"
+        self.architecture = loop_architecture(case, gains)
         self.model: ControllerModel | None = ControllerModel(model or robot) if uses_model(self.architecture) else None
         self.xi = np.zeros(n)
         self.sequence = 0

@@ -7,8 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pa10_tuning.bounds import ConfigurationDomain
 from pa10_tuning.model import ArmModel
 from pa10_tuning.robot import Robot, load_robot
+from pa10_tuning.task import Task, load_task
 from pa10_tuning.uncertainty import Perturbation
 
 
@@ -48,3 +50,36 @@ def heavy(pa10: Robot) -> Robot:
         angle_quantum_rad=0.0, velocity_noise_rad_s=0.0, period_jitter_s=0.0, lost_frame_probability=0.0,
         start_offset_rad=np.zeros(n),
     ).apply(pa10)  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def line_task() -> Task:
+    """The default task, ``paper_line`` (the chapter's line of Eq. (54))."""
+    return load_task("paper_line")
+
+
+@pytest.fixture(scope="session")
+def domain(pa10: Robot) -> ConfigurationDomain:
+    """The PA10's configuration domain D_q with the default limits."""
+    return ConfigurationDomain.for_robot(pa10)
+
+
+def same_frames(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> int:
+    """Leading 'C' exchanges whose counts (command and reply) are identical in the two wire records."""
+    rows = min(a["frame"].size, b["frame"].size)
+    same = np.ones(rows, dtype=bool)
+    for name, values in a.items():
+        other = b[name][:rows]
+        same &= (values[:rows] == other) if values.ndim == 1 else np.all(values[:rows] == other, axis=1)
+    return rows if same.all() else int(np.argmin(same))
+
+
+def assert_logs_close(a: dict[str, np.ndarray], b: dict[str, np.ndarray], rows: int | None = None,
+                      rtol: float = 1e-9) -> None:  # fmt: skip
+    """Two simulation logs with the same entries, equal to ``rtol`` of each entry's largest value (first ``rows``)."""
+    assert set(a) == set(b)
+    for name, values in b.items():
+        expected, got = values[:rows], a[name][:rows]
+        assert got.shape == expected.shape, name
+        scale = max(float(np.max(np.abs(expected))) if expected.size else 0.0, 1e-12)
+        assert np.max(np.abs(got - expected), initial=0.0) <= rtol * scale, name

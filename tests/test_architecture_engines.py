@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
+from conftest import assert_logs_close, same_frames
 
 from pa10_tuning.architecture import ControllerModel
 from pa10_tuning.campaign import (
@@ -38,18 +39,12 @@ from pa10_tuning.emulator import Cabinet, CabinetSettings, UdpCabinetServer
 from pa10_tuning.gains import load_gains
 from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, format_summary, simulate
 from pa10_tuning.simulation.compiled import controller_model_function, controller_model_parameters
-from pa10_tuning.task import load_task
 from pa10_tuning.uncertainty import load_uncertainty
 
 SYNTHESIZED_A = Path(__file__).parent / "data" / "gains_case_a_synthesized.yaml"
 #: The scheduled law's gains per unit inertia: ω = 30 rad/s, α = 3 1/s. Stable on the default task (0.39 mm
 #: nominal); at ω = 40 rad/s the 10 ms frame with its one-frame delay limit-cycles at the drives' torque limit.
 OMEGA_PER_S, ALPHA_PER_S = 30.0, 3.0
-
-
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
 
 
 @pytest.fixture(scope="module")
@@ -61,25 +56,6 @@ def gain_sets():
         "pi+gravity": dataclasses.replace(base, architecture="pi+gravity"),
         "scheduled": dataclasses.replace(base, architecture="scheduled", Kp=omega, Ki=ALPHA_PER_S * omega),
     }
-
-
-def same_frames(a, b) -> int:
-    """Leading 'C' exchanges whose counts (command and reply) are identical in the two wire records."""
-    rows = min(a["frame"].size, b["frame"].size)
-    same = np.ones(rows, dtype=bool)
-    for name, values in a.items():
-        other = b[name][:rows]
-        same &= (values[:rows] == other) if values.ndim == 1 else np.all(values[:rows] == other, axis=1)
-    return rows if same.all() else int(np.argmin(same))
-
-
-def assert_same_logs(a, b, rows=None, rtol=1e-9) -> None:
-    assert set(a) == set(b)
-    for name, values in b.items():
-        expected, got = values[:rows], a[name][:rows]
-        assert got.shape == expected.shape, name
-        scale = max(float(np.max(np.abs(expected))) if expected.size else 0.0, 1e-12)
-        assert np.max(np.abs(got - expected), initial=0.0) <= rtol * scale, name
 
 
 def run(robot, gains, task, engine, model, duration_s=None):
@@ -127,11 +103,11 @@ def test_the_three_engines_agree_for_each_architecture_with_the_nominal_model(
     assert twin.summary["flags"] == []  # healthy: no saturation, no limit cycle, so the comparison means something
     for name, values in twin.wire.items():  # the same ticks: every count of the 20 s
         np.testing.assert_array_equal(values, fast.wire[name], err_msg=name)
-    assert_same_logs(twin.log, fast.log)
+    assert_logs_close(twin.log, fast.log)
     flip = same_frames(twin.wire, reference.wire)
     assert flip > 200  # 2 s at least before round-off flips a count
     assert flip == same_frames(fast.wire, reference.wire)
-    assert_same_logs(twin.log, reference.log, rows=flip)
+    assert_logs_close(twin.log, reference.log, rows=flip)
     rms = [r.summary["rms_position_error_mm"] for r in (twin, fast, reference)]
     assert rms[0] == pytest.approx(rms[1], rel=1e-9)
     assert abs(rms[0] - rms[2]) < 0.05 * rms[2]  # after the flip: the same loop, another noise realisation

@@ -13,8 +13,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from pa10_tuning.architecture import ControllerModel
-from pa10_tuning.bounds import ConfigurationDomain
+from pa10_tuning.architecture import ARCHITECTURES, ControllerModel
 from pa10_tuning.certificates import linear
 from pa10_tuning.certificates.linear.model_terms import controller_model_id, inertia_diagonal_slope
 from pa10_tuning.certificates.proposition1 import CertificateOptions, ModelConstants, certify
@@ -27,7 +26,6 @@ from pa10_tuning.gains import load_gains
 from pa10_tuning.model import ArmModel
 from pa10_tuning.runtime import TwoLoopController
 from pa10_tuning.simulation import RigidBodyPlant
-from pa10_tuning.task import load_task
 
 #: The Case A set of the engine-agreement tests (tests/test_linear_certificate.py), PI at 10 ms.
 SYNTHESIZED_A = Path(__file__).parent / "data" / "gains_case_a_synthesized.yaml"
@@ -35,22 +33,11 @@ SYNTHESIZED_A = Path(__file__).parent / "data" / "gains_case_a_synthesized.yaml"
 EXAMPLE_CONSTANTS = ModelConstants(
     lambda_min_M=0.05, lambda_max_M=3, k_M=3, k_C=0.5, k_g=20, k_J=1.5, k_Jp=3, k_dJp=2, k_dJp_rate=4, k_H=2
 )
-ARCHITECTURES = ("pi", "pi+gravity", "scheduled")
 #: Few configurations: the tests check the machinery (the CLI's defaults are 500 + 100).
 QUICK = {"configurations": 6, "task_configurations": 4, "lyapunov": False}
 #: The scheduled law's ω [rad/s] per joint and α [1/s] (the tracking synthesis's start, docs/theory.md A2).
 OMEGA = np.array([20.0, 20, 20, 20, 32, 32, 32])
 ALPHA = 12.0
-
-
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
-
-
-@pytest.fixture(scope="module")
-def domain(pa10):
-    return ConfigurationDomain.for_robot(pa10)
 
 
 def gains_of(architecture: str, null_space_gain: float = 0.0, inner_period_s: float | None = None):

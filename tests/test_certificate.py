@@ -238,11 +238,6 @@ def _gain_set(Kp, Ki, K=K1, gain=0.0):
     )
 
 
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
-
-
 def test_uniform_diagonal_gains_give_the_scalar_numbers(line_task):
     scalar = certify(EXAMPLE_CONSTANTS, line_task, _gain_set(1e6, 2e5, gain=2.5))
     uniform = certify(EXAMPLE_CONSTANTS, line_task, _gain_set([1e6] * 7, [2e5] * 7, gain=2.5))

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_logs_close, same_frames
 
 from pa10_tuning import cli
 from pa10_tuning.campaign import CampaignInputs, CampaignSpec, run_perturbation, simulation_options
@@ -34,7 +35,6 @@ from pa10_tuning.robot import load_robot
 from pa10_tuning.simulation import SimulationOptions, engines, simulate
 from pa10_tuning.simulation.casadi_kinematics import kinematics_function
 from pa10_tuning.simulation.schedule import frame_schedule, random_streams
-from pa10_tuning.task import load_task
 from pa10_tuning.uncertainty import load_uncertainty
 
 DATA = Path(__file__).parent / "data"
@@ -43,25 +43,10 @@ VISCOUS = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)  # the HuMAnS placeholders, docs
 COULOMB = (3.0, 3.0, 1.4, 1.4, 0.35, 0.35, 0.35)  # the top of the default uncertainty file's range
 
 
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
-
-
 def run(robot, gains, task, options, engine):
     result = simulate(robot, gains, task, dataclasses.replace(options, engine=engine), record_wire=True)
     assert result.summary["engine"] == engine, "this machine has a C compiler: every engine must build here"
     return result
-
-
-def same_frames(a, b) -> int:
-    """Leading 'C' exchanges whose counts (command and reply) are identical in the two wire records."""
-    rows = min(a["frame"].size, b["frame"].size)
-    same = np.ones(rows, dtype=bool)
-    for name, values in a.items():
-        other = b[name][:rows]
-        same &= (values[:rows] == other) if values.ndim == 1 else np.all(values[:rows] == other, axis=1)
-    return rows if same.all() else int(np.argmin(same))
 
 
 def assert_same_wire(a, b) -> None:
@@ -71,12 +56,7 @@ def assert_same_wire(a, b) -> None:
 
 
 def assert_same_logs(a, b, rows=None, rtol=1e-9) -> None:
-    assert set(a) == set(b)
-    for name, values in b.items():
-        expected, got = values[:rows], a[name][:rows]
-        assert got.shape == expected.shape, name
-        scale = max(float(np.max(np.abs(expected))) if expected.size else 0.0, 1e-12)
-        assert np.max(np.abs(got - expected), initial=0.0) <= rtol * scale, name
+    assert_logs_close(a, b, rows, rtol)
     np.testing.assert_array_equal(a["q"][:rows], b["q"][:rows])  # decoded from identical counts: equal
 
 

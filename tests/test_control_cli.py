@@ -323,34 +323,42 @@ def test_a_control_session_survives_the_emulator_stalling(pa10):
     from pa10_tuning.runtime import TwoLoopController, run_session
 
     stall_s, watchdog_s = 0.105, 0.06
-    emulator, port = _emulator("--watchdog-s", str(watchdog_s), "--task", "paper_line")
-    stalled = threading.Event()
-    try:
-        controller = TwoLoopController(pa10, load_gains("paper_case_b"), load_task("paper_line"), "B")
-        period = controller.period_s
-        started = time.perf_counter()
+
+    def stalled_session():
+        """One session through the stall: its outcome, the emulator's last line, the latest 'C' [s]."""
+        emulator, port = _emulator("--watchdog-s", str(watchdog_s), "--task", "paper_line")
+        stalled = threading.Event()
         lateness: list[float] = []  # how late each period's 'C' left [s]: the premise is that it leaves on time
+        try:
+            controller = TwoLoopController(pa10, load_gains("paper_case_b"), load_task("paper_line"), "B")
+            period = controller.period_s
+            started = time.perf_counter()
 
-        def between(k: int) -> bool:
-            if k == 30 and not stalled.is_set():  # 0.3 s into the session, once
-                os.kill(emulator.pid, signal.SIGSTOP)
-                threading.Timer(stall_s, lambda: (os.kill(emulator.pid, signal.SIGCONT), stalled.set())).start()
-            delay = started + (k + 1) * period - time.perf_counter()
-            lateness.append(max(0.0, -delay))
-            if delay > 0:
-                time.sleep(delay)
-            return delay > 0
+            def between(k: int) -> bool:
+                if k == 30 and not stalled.is_set():  # 0.3 s into the session, once
+                    os.kill(emulator.pid, signal.SIGSTOP)
+                    threading.Timer(stall_s, lambda: (os.kill(emulator.pid, signal.SIGCONT), stalled.set())).start()
+                delay = started + (k + 1) * period - time.perf_counter()
+                lateness.append(max(0.0, -delay))
+                if delay > 0:
+                    time.sleep(delay)
+                return delay > 0
 
-        with UdpLink(("127.0.0.1", port), timeout_s=0.6 * period) as link:
-            session = run_session(controller, link, 0.8, between, tolerate_lost_replies=True, start_tolerance_rad=0.01)
-        assert stalled.wait(5.0)
-    finally:
-        os.kill(emulator.pid, signal.SIGCONT)
-        last = _stopped(emulator)
-    if session.ended != "completed" and "watchdog" in session.ended and max(lateness) + period >= watchdog_s:
-        # this machine held the controller itself back longer than the watchdog: the trip was earned, and the
-        # test's premise (frames sent on time through the emulator's stall) did not hold
-        pytest.skip(f"the controller sent a frame {1e3 * max(lateness):.0f} ms late on a loaded machine")
+            with UdpLink(("127.0.0.1", port), timeout_s=0.6 * period) as link:
+                session = run_session(controller, link, 0.8, between, tolerate_lost_replies=True,
+                                      start_tolerance_rad=0.01)  # fmt: skip
+            assert stalled.wait(5.0)
+        finally:
+            os.kill(emulator.pid, signal.SIGCONT)
+            last = _stopped(emulator)
+        return session, last, max(lateness) + period
+
+    # The premise is a controller on time: on a loaded machine that held the controller itself back longer than
+    # the watchdog, the trip is earned, and the session is run again (at most three times in all).
+    for _ in range(3):
+        session, last, longest_gap_s = stalled_session()
+        if longest_gap_s < watchdog_s:
+            break
     assert session.ended == "completed", session.ended  # no reply after the stall was alarmed
     assert session.lost_replies >= 5  # the stall came in the middle of the session: its replies were late
     assert session.periods >= 60

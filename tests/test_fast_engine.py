@@ -28,17 +28,11 @@ from pa10_tuning.gains import load_gains
 from pa10_tuning.robot import load_robot
 from pa10_tuning.simulation import RigidBodyPlant, SimulationOptions, fast, make_engine, simulate
 from pa10_tuning.simulation import casadi_dynamics as cd
-from pa10_tuning.task import load_task
 
 DATA = Path(__file__).parent / "data"
 VISCOUS = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)  # the HuMAnS placeholders, docs/model.md §3.5
 COULOMB = (3.0, 3.0, 1.4, 1.4, 0.35, 0.35, 0.35)  # the top of the default uncertainty file's range
 SYNTHESIZED_A = DATA / "gains_case_a_synthesized.yaml"
-
-
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
 
 
 @pytest.fixture(scope="module")

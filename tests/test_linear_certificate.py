@@ -30,16 +30,6 @@ SYNTHESIZED_A = DATA / "gains_case_a_synthesized.yaml"
 QUICK = {"configurations": 12, "task_configurations": 10, "lyapunov": False}
 
 
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
-
-
-@pytest.fixture(scope="module")
-def domain(pa10):
-    return ConfigurationDomain.for_robot(pa10)
-
-
 def _rmrc_without_null_space(arm: ArmModel, gains, q_star: np.ndarray):
     """The RMRC law of Eq. (13) with the reference frozen at h(q*), ẋ_d = 0 and no secondary task."""
     target = arm.pose(q_star)

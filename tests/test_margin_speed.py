@@ -21,7 +21,6 @@ from pa10_tuning.bounds import ConfigurationDomain
 from pa10_tuning.certificates import linear
 from pa10_tuning.certificates.linear import frequency, margins
 from pa10_tuning.gains import load_gains
-from pa10_tuning.task import load_task
 
 DATA = Path(__file__).parent / "data"
 #: Relative agreement required of the margins and their crossover frequencies [-].
@@ -151,11 +150,6 @@ def _reference_margins(points, eigen=None):
 
 
 # --- the loops ------------------------------------------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
 
 
 def _gains(case: str):

@@ -23,11 +23,6 @@ HUMANS_VISCOUS = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)  # docs/model.md §3.5 pl
 assert HUMANS_VISCOUS == PLACEHOLDER_VISCOUS_NM_S_PER_RAD  # the values the pipeline's damped Case A uses
 
 
-@pytest.fixture(scope="module")
-def line_task():
-    return load_task("paper_line")
-
-
 def test_symplectic_euler_energy_stays_bounded_on_an_undamped_swing(pa10):
     # Free swing under gravity about the hanging pose (q2 = π), no friction, no torque, 400 µs steps for
     # 10 s: the semi-implicit Euler energy error stays a small fraction of the swing energy, no drift.

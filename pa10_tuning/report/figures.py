@@ -30,6 +30,9 @@ from matplotlib import ticker
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ..architecture import ARCHITECTURES
+from ..recommendation import label_of
+
 #: Resolution of the PNG images [dots per inch].
 DPI = 200
 #: Largest figure width [in]: the PDF's text width (A4, 14 mm margins: 182 mm = 7.17 in).
@@ -61,13 +64,12 @@ CASE_LABELS = {
     "case_a_perturbed": "Case A, perturbed arm",
     "case_b_perturbed": "Case B, perturbed arm",
     "recommended_a_viscous": "recommended case A, pi (placeholder viscous friction)",
-    "recommended_a_pi_gravity": "recommended case A, pi+gravity (tracking synthesis, torque mode)",
-    "recommended_a_scheduled": "recommended case A, scheduled (tracking synthesis, torque mode)",
     "recommended_a_perturbed": "recommended case A, pi, perturbed arm",
-    "recommended_a_pi_gravity_perturbed": "recommended case A, pi+gravity, perturbed arm",
-    "recommended_a_scheduled_perturbed": "recommended case A, scheduled, perturbed arm",
     "recommended_b_perturbed": "recommended case B, perturbed arm",
 }
+for _inner in ARCHITECTURES[1:]:  # case A's inner loops with a model
+    CASE_LABELS[label_of(f"A:{_inner}")] = f"recommended case A, {_inner} (tracking synthesis, torque mode)"
+    CASE_LABELS[label_of(f"A:{_inner}") + "_perturbed"] = f"recommended case A, {_inner}, perturbed arm"
 
 P = ParamSpec("P")
 

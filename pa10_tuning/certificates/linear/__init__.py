@@ -27,6 +27,7 @@ drives' real gains. What it covers that Proposition 1 does not: sampling, the co
 dynamics, the coupling through M(q) and J(q), the gravity stiffness.
 """
 
+from ...architecture import loop_architecture
 from .chunks import CHUNK_CONFIGURATIONS, ChunkedPlants, PlantChunk, build_chunk, chunk_bounds
 from .configurations import ConfigurationSet, configuration_set, domain_configurations, task_path_configurations
 from .frequency import LoopEigen, Sensitivity, sensitivity
@@ -35,7 +36,7 @@ from .lyapunov import LyapunovHints, LyapunovResult, common_lyapunov, lyapunov_r
 from .margins import Margins, disk_margins, loop_margins, uniform_gain_margin
 from .model_terms import ModelTerms, controller_model_id, model_terms
 from .options import Case, Integration, VerifyOptions
-from .plant import FrozenPlant, PlantCache, PlantKey, build_plants, frozen_loop, loop_architecture
+from .plant import FrozenPlant, PlantCache, PlantKey, build_plants, frozen_loop
 from .prediction import SETTLING_S, peak_error_bounds, predict, start_state, start_transient_peak
 from .scan import gain_interval, phase_margin_deg, scan_point, spectral_radius
 from .text import COVERS, DOES_NOT_COVER, format_linear_certificate, inner_loop_terms

@@ -36,9 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...architecture import loop_architecture
 from ...errors import InputError
 from ...gains import GainSet
-from .plant import FrozenPlant, loop_architecture, readonly
+from .plant import FrozenPlant, readonly
 
 
 @dataclass(frozen=True, eq=False)

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from ...architecture import uses_model
+from ...architecture import loop_architecture, uses_model
 from ...emulator import DriveSettings
 from ...errors import InputError
 from ...gains import GainSet
@@ -83,12 +83,6 @@ class PlantKey:
             options.case, options.integration, options.friction, options.drives, float(gains.controller_period_s),
             float(gains.inner_period_s) if options.case == "A" else None, ranges, architecture, identity,
         )  # fmt: skip
-
-
-def loop_architecture(case: str, gains: GainSet) -> str:
-    """The inner-loop architecture a gain set runs in ``case``: its own in torque mode (A), ``pi`` in velocity mode
-    (B: the drives' PI, which has no model), as the runtime controller does."""
-    return gains.architecture if case == "A" else "pi"
 
 
 def readonly(array: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ...architecture import uses_model
+from ...architecture import loop_architecture, uses_model
 from ...errors import InputError
 from ...gains import GainSet
 from ...robot import Robot
@@ -41,7 +41,7 @@ from .loop import FrozenLoop, close_many
 from .lyapunov import LyapunovHints, LyapunovResult, screen_lyapunov, solve_lyapunov
 from .margins import Margins, loop_margins, uniform_gain_margin
 from .options import VerifyOptions
-from .plant import FrozenPlant, PlantCache, PlantKey, loop_architecture
+from .plant import FrozenPlant, PlantCache, PlantKey
 from .prediction import predict
 from .text import COVERS, DOES_NOT_COVER, inner_loop_terms, statement
 from .verdict import DRIVE_NOTE, ArmVerdicts, Check, Extreme, InnerLoopTerms, LinearCertificate
