@@ -46,6 +46,7 @@ from .campaign_summary import (  # noqa: F401  (the campaign's summary, re-expor
     worst_runs,
 )
 from .cluster import LOCAL_WORKER_CONFIG, Cluster, local_cluster  # noqa: F401  (re-exported)
+from .drive_model import arm_drives
 from .errors import InputError, ToolkitError
 from .fileio import is_temporary, jsonable, remove_stale_temporaries, write_atomic, write_json_atomic
 from .gains import GainSet
@@ -122,15 +123,14 @@ class CampaignInputs:
     spec: CampaignSpec
 
     def check(self) -> None:
-        """Refuse, before any work, what would fail every run: a robot the cabinet cannot drive, gains or an
+        """Refuse, before any work, what would fail every run: a robot whose drives cannot be built, gains or an
         uncertainty file for another robot, torque mode without PI gains, a perturbation that cannot apply.
 
         Raises:
             InputError: naming the offending input.
         """
         robot = self.robot
-        if robot.n_joints != 7:
-            raise InputError("robot", robot.name, "a 7-axis arm (the campaign simulates the PA10 cabinet)")
+        arm_drives(robot)  # drives the cabinet can run (a bad sidecar drives block fails here, before any run)
         self.uncertainty.check_robot(robot)
         self.gains.check_dimensions(robot.n_joints, robot.task_dim)
         for what, name in (("gains", getattr(self.gains, "robot", None)), ("task", self.task.robot)):

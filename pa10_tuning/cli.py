@@ -200,8 +200,8 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--task", required=True, help="task file (YAML) or shipped task name")
     tune.add_argument(
         "--objective", choices=("tracking", "ultimate-bound", "gamma"), default=None,
-        help="tracking (default for a 7-axis arm: the best simulated tracking under the frozen-configuration "
-        "certificate), or Proposition 1's ultimate bound (default for other arms) or γ",
+        help="tracking (default: the best simulated tracking, on the arm's emulated cabinet, under the "
+        "frozen-configuration certificate), or Proposition 1's ultimate bound or γ",
     )  # fmt: skip
     tune.add_argument("--case", choices=("A", "B"), default="A", help="tracking: A torque mode, B velocity mode")
     tune.add_argument("--evaluations", type=int, default=60, help="tracking: candidates the simplex may try (60)")
@@ -589,16 +589,8 @@ def _run_tune(args: argparse.Namespace) -> int:
                          f"pi with --objective {args.objective} (Proposition 1's synthesis tunes the chapter's PI; the "
                          "other inner loops are tuned by --objective tracking)")  # fmt: skip
     bounds = ModelBounds.load(args.bounds)
-    if args.objective is None:  # tracking is scored on the emulated 7-axis PA10 cabinet
-        n_joints = int(bounds.robot["n_joints"])
-        args.objective = "tracking" if n_joints == 7 else "ultimate-bound"
-        if n_joints != 7:
-            if args.architecture != "pi":
-                raise InputError("--architecture", args.architecture,
-                                 f"pi for an arm of {n_joints} joints (its tuning is Proposition 1's synthesis: the "
-                                 "tracking synthesis, which tunes the other inner loops, needs the 7-axis PA10 "
-                                 "cabinet)")  # fmt: skip
-            print(f"objective: ultimate-bound (tracking needs the 7-axis PA10 cabinet; this arm has {n_joints} joints)")
+    if args.objective is None:  # tracking, scored on the arm's emulated cabinet
+        args.objective = "tracking"
     if args.objective == "tracking":
         return _run_tune_tracking(args, bounds)
     from .certificates.per_axis import MarginRequirement
@@ -889,7 +881,8 @@ def _positive_number(text: str) -> float:
 def _run_emulate(args: argparse.Namespace) -> int:
     import time
 
-    from .emulator import Cabinet, CabinetSettings, UdpCabinetServer
+    from .drive_model import arm_drives
+    from .emulator import Cabinet, CabinetSettings, UdpCabinetServer, codec_for
     from .emulator.transport import is_loopback_host
     from .robot import load_robot
     from .runtime import HOME_TASK, home_configuration
@@ -908,8 +901,7 @@ def _run_emulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     robot = load_robot(args.robot)
-    if robot.n_joints != 7:
-        raise InputError("--robot", args.robot, "a 7-axis arm (the PA10 cabinet has 7 axes)")
+    drives = arm_drives(robot)
     if args.task:
         q0, where = load_task(args.task).start_configuration_rad, f"task {args.task}'s q0"
     else:
@@ -918,7 +910,10 @@ def _run_emulate(args: argparse.Namespace) -> int:
         watchdog_s=args.watchdog_s if args.watchdog_s is not None else CabinetSettings().watchdog_s,
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
     )  # fmt: skip
-    cabinet = Cabinet(RigidBodyPlant(robot, q0), settings, engine=make_engine(args.engine, robot.model))
+    cabinet = Cabinet(
+        RigidBodyPlant(robot, q0), settings, drives.settings, scaling=drives.scaling(),
+        engine=make_engine(args.engine, robot.model), codec=codec_for(drives.transport, robot.n_joints),
+    )  # fmt: skip
     try:
         server = UdpCabinetServer(cabinet, host=args.host, port=args.port)
     except OSError as exc:
@@ -930,7 +925,10 @@ def _run_emulate(args: argparse.Namespace) -> int:
     with server:
         host, port = server.address
         degrees = ", ".join(f"{v:.4g}" for v in np.degrees(q0))
-        print(f"serving the emulated PA10 cabinet ({robot.name}) on udp://{host}:{port}", flush=True)
+        kind = "PA10 cabinet" if drives.transport == "arcnet-pa10" else f"{robot.n_joints}-axis generic cabinet"
+        print(f"serving the emulated {kind} ({robot.name}) on udp://{host}:{port}", flush=True)
+        if drives.assumed:
+            print("  drives: assumed (derived from the model, docs/drives.md), not measured", flush=True)
         print(f"  arm at q = ({degrees}) deg: {where}", flush=True)
         try:
             if args.duration_s is not None:
@@ -951,7 +949,8 @@ def _run_emulate(args: argparse.Namespace) -> int:
 def _run_control(args: argparse.Namespace) -> int:
     import time
 
-    from .emulator import UdpLink
+    from .drive_model import arm_drives
+    from .emulator import UdpLink, codec_for
     from .gains import load_gains
     from .robot import load_robot
     from .runtime import StartPoseError, TwoLoopController, run_session
@@ -967,7 +966,9 @@ def _run_control(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot or task.robot or "pa10_7ce")
     check_fits(robot, task, gains)
     case = _default_case(gains, args.case)
-    controller = TwoLoopController(robot, gains, task, case)  # type: ignore[arg-type]
+    drives = arm_drives(robot)
+    codec = codec_for(drives.transport, robot.n_joints)
+    controller = TwoLoopController(robot, gains, task, case, scaling=drives.scaling(), codec=codec)  # type: ignore[arg-type]
     duration = args.duration_s if args.duration_s is not None else task.duration_s
     period = controller.period_s
     address = f"udp://{args.host}:{args.port}"
@@ -980,7 +981,7 @@ def _run_control(args: argparse.Namespace) -> int:
             time.sleep(delay)
         return delay > 0
 
-    with UdpLink((args.host, args.port), timeout_s=timeout_s) as link:
+    with UdpLink((args.host, args.port), timeout_s=timeout_s, codec=codec) as link:
         try:
             session = run_session(
                 controller, link, duration, between,
@@ -1007,7 +1008,10 @@ def _run_control(args: argparse.Namespace) -> int:
     extra = {"transport": address, "periods": session.periods, "overruns": session.overruns,
              "controller_period_s": period, "wall_time_s": time.perf_counter() - start,
              "start_deviation_rad": session.start_deviation_rad}  # fmt: skip
-    result = SimulationResult(log, summarise(log, robot, task, case, session.ended, None, extra))
+    effort = drives.scaling().effort_limit_Nm  # where the cabinet's drives saturate, as simulate counts it
+    result = SimulationResult(
+        log, summarise(log, robot, task, case, session.ended, None, extra, effort_limit_Nm=effort)
+    )
     print(format_summary(result))
     print(f"  {session.periods} periods at {period:g} s over UDP, {session.overruns} overruns")
     if args.out is not None:

@@ -31,18 +31,21 @@ from .bounds import ConfigurationDomain, ModelBounds, SamplingOptions, compute_m
 from .certificates.per_axis import assess_loops
 from .certificates.proposition1 import CertificateOptions, certify
 from .cluster import Cluster, describe_executor, executor_for
+from .drive_model import arm_drives
 from .errors import InputError
 from .fileio import check_output_folder, jsonable, output_under, package_versions, write_atomic, write_json_atomic
 from .gainfiles import LOAD_FILES, write_gain_files, write_loaded_gain_files
 from .gains import GainSet, load_gains
 from .recommendation import label_of, perturbed_flag, recommend, verified_envelope
 from .robot import Robot, load_robot
-from .simulation import DEFAULT_ENGINE, SimulationCase, SimulationOptions, simulate
+from .simulation import DEFAULT_ENGINE, SimulationOptions, simulate
 from .synthesis import SynthesisOptions, SynthesizedSet, synthesize
 from .task import Task, check_duration, load_task, task_from_dict
 from .taskfit import check_fits, make_task
 
 RESULTS_SCHEMA = "pa10_tuning.run"
+#: The campaign's uncertainty file for an arm without one of its own (ranges relative to the model).
+GENERIC_UNCERTAINTY = "generic_default"
 #: Viscous friction placeholders of HuMAnS (docs/model.md §3.5), for the damped Case A run.
 PLACEHOLDER_VISCOUS_NM_S_PER_RAD = (10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 2.0)
 
@@ -184,7 +187,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     task, written_task = _task_for(robot, options.task, out)
     task_fit = check_fits(robot, task)  # before any work: a task for another arm is refused here
     sampling = SamplingOptions(options.samples, options.seed, workers=options.workers, progress=options.progress)
-    if _is_pa10(robot) and options.tracking_evaluations:
+    if options.tracking_evaluations:
         for architecture in options.architectures:
             _tracking_options(options, "A", architecture)
     uncertainty = _campaign_uncertainty(robot, options) if options.campaign_runs else None
@@ -192,7 +195,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
         import yaml
 
         write_atomic(out / "task.yaml", yaml.safe_dump(written_task, sort_keys=False, allow_unicode=True, width=110))
-    tracking_stages = 3 if (_is_pa10(robot) and options.tracking_evaluations) else 0
+    tracking_stages = 3 if options.tracking_evaluations else 0
     stages = _Stages((8 if options.campaign_runs else 7) + tracking_stages, options.progress)
     results: dict[str, Any] = {
         "schema": RESULTS_SCHEMA,
@@ -209,6 +212,9 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             ("pa10-tuning", "pin", "numpy", "scipy", "casadi", "cvxpy", "clarabel", "control", "matplotlib")
         ),
     }
+
+    drives = arm_drives(robot)  # the arm's cabinet: its drives, limits and wire (docs/drives.md)
+    results["drives"] = drives.as_dict() | {"description": drives.describe()}
 
     bounds: ModelBounds = stages.run(
         "bounds", lambda: compute_model_bounds(robot, ConfigurationDomain.for_robot(robot), sampling)
@@ -276,12 +282,9 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
             runs["case_b"] = (chapter_sets["paper_case_b"], SimulationOptions(case="B", duration_s=duration), None)
             runs = {name: (g, replace(o, engine=options.engine), c) for name, (g, o, c) in runs.items()}
         synthesized = _synthesized(synthesis)
-        if "prop1_implementable" in synthesized:
-            # The emulated cabinet is the PA10's: other arms run the synthesized set in continuous time only.
-            case: SimulationCase = "A" if _is_pa10(robot) else "ideal"
-            name = "prop1_implementable" if case == "A" else "prop1_implementable_ideal"
-            recommended_options = SimulationOptions(case=case, duration_s=duration, engine=options.engine)
-            runs[name] = (synthesized["prop1_implementable"].gains, recommended_options, None)
+        if "prop1_implementable" in synthesized:  # in torque mode on the arm's emulated cabinet
+            recommended_options = SimulationOptions(case="A", duration_s=duration, engine=options.engine)
+            runs["prop1_implementable"] = (synthesized["prop1_implementable"].gains, recommended_options, None)
         if "prop1_certified" in synthesized:
             item = synthesized["prop1_certified"]
             runs["prop1_certified_ideal"] = (
@@ -298,7 +301,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
 
     results["simulations"] = stages.run("simulate", run_simulations)
     # one cluster for the stages that spread (none started when they have nothing to do: another arm, no campaign)
-    spread = (_is_pa10(robot) and options.tracking_evaluations) or (options.campaign_runs and uncertainty is not None)
+    spread = options.tracking_evaluations or (options.campaign_runs and uncertainty is not None)
     with executor_for(options.workers if spread else 1, options.scheduler if spread else None) as executor:
         _tracking_stages(results, stages, robot, bounds, bounds_path, task, chapter_sets, options, out, executor,
                          uncertainty)  # fmt: skip
@@ -318,7 +321,7 @@ def _tracking_stages(
     cases and their verification on every arm, the chapter's sets verified on every arm, the recommended sets'
     Proposition 1 verdicts and runs, and the robustness campaign; their results go into ``results``."""
     recommended: dict[str, tuple[GainSet, str]] = {}
-    if _is_pa10(robot) and options.tracking_evaluations:
+    if options.tracking_evaluations:
         architectures = ", ".join(options.architectures)
         count = len(options.margin_front)
         front = f", its margin front ({count} more per architecture)" if count else ""
@@ -460,11 +463,9 @@ def _campaign_uncertainty(robot: Robot, options: PipelineOptions) -> Any:
     """The campaign's uncertainty model, loaded and checked against the robot (None: no campaign can run)."""
     from .uncertainty import load_uncertainty, shipped_uncertainty_names
 
-    if not _is_pa10(robot):
-        return None
     name = options.uncertainty or f"{robot.name}_default"
     if options.uncertainty is None and name not in shipped_uncertainty_names():
-        name = "pa10_default"
+        name = "pa10_default" if _is_pa10(robot) else GENERIC_UNCERTAINTY
     uncertainty = load_uncertainty(name)
     uncertainty.check_robot(robot)
     return uncertainty
@@ -544,7 +545,7 @@ def _simulate_sets(
     runs: dict[str, tuple[Robot, GainSet, str, tuple[float, ...] | None]] = {}
     for label, (gains, case) in recommended.items():
         runs[label] = (robot, gains, case, None)
-        if label == "recommended_a":
+        if label == "recommended_a" and _is_pa10(robot):  # the HuMAnS placeholder is the PA10's
             runs[f"{label}_viscous"] = (robot, gains, case, PLACEHOLDER_VISCOUS_NM_S_PER_RAD)
         runs[f"{label}_perturbed"] = (perturbed, gains, case, None)
     for name, gains in chapter.items():

@@ -12,6 +12,7 @@ configuration, so the analysed model is the serial chain from the base to the ti
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import os
 import sys
 import tempfile
@@ -29,6 +30,9 @@ from .errors import RobotModelError
 from .names import check_robot_name
 
 SIDECAR_SCHEMA_VERSION = 1
+#: Prefix of a sidecar ``urdf:`` naming a file of the installed example-robot-data distribution.
+EXAMPLE_ROBOT_DATA = "example-robot-data"
+_EXAMPLE_ROBOT_DATA_SHARE = ("share", "example-robot-data")
 SIDECAR_NAME = "robot.yaml"
 TASK_COORDINATES = ("x", "y", "z", "alpha", "beta", "gamma")
 DEFAULT_ROBOT = "pa10_7ce"
@@ -160,7 +164,9 @@ def resolve_robot_files(spec: str | Path) -> tuple[Path, Path | None]:
     Args:
         spec: A shipped robot name (``pa10_7ce``), a folder holding ``robot.yaml`` (or one URDF), a
             sidecar ``.yaml`` file, or a ``.urdf`` file (its sidecar, if any, is ``<stem>.yaml`` or
-            ``robot.yaml`` beside it and must name that URDF).
+            ``robot.yaml`` beside it and must name that URDF). A sidecar's ``urdf:`` is a file name relative
+            to the sidecar, or ``example-robot-data:<path>`` for a file of the installed example-robot-data
+            distribution (``example-robot-data:robots/ur_description/urdf/ur5_robot.urdf``; the ``arms`` extra).
 
     Returns:
         ``(urdf_path, sidecar_path_or_None)``.
@@ -191,7 +197,7 @@ def resolve_robot_files(spec: str | Path) -> tuple[Path, Path | None]:
     for candidate in (path.with_suffix(".yaml"), path.parent / SIDECAR_NAME):
         if candidate.is_file():
             data = _read_sidecar(candidate)
-            if (candidate.parent / str(data.get("urdf", ""))).resolve() == path.resolve():
+            if _sidecar_urdf(candidate, str(data.get("urdf", ""))) == path.resolve():
                 return path, candidate
     return path, None
 
@@ -251,11 +257,72 @@ def names_robot(spec: str, robot: Robot) -> bool:
     return urdf.resolve() == robot.urdf_path and (sidecar is None or sidecar.resolve() == robot.sidecar_path)
 
 
+def example_robot_data_dir() -> Path | None:
+    """The data folder ``share/example-robot-data`` of the installed example-robot-data distribution, or None.
+
+    The wheel installs its data under ``<site-packages>/cmeel.prefix/share/example-robot-data/``; the folder is
+    found from the distribution's own file list (``importlib.metadata``), else by looking for that layout on
+    ``sys.path`` and under ``sys.prefix`` (a conda or ROS install puts it at ``<prefix>/share``).
+    """
+    roots: list[Path] = []
+    try:
+        distribution = importlib.metadata.distribution(EXAMPLE_ROBOT_DATA)
+    except importlib.metadata.PackageNotFoundError:
+        distribution = None
+    if distribution is not None:
+        for file in distribution.files or ():
+            parts = file.parts
+            for i in range(len(parts) - 1):
+                if parts[i : i + 2] == _EXAMPLE_ROBOT_DATA_SHARE:
+                    roots.append(Path(str(distribution.locate_file("/".join(parts[: i + 2])))))
+                    break
+            if roots:
+                break
+    roots += [Path(entry) / "cmeel.prefix" / "share" / EXAMPLE_ROBOT_DATA for entry in sys.path if entry]
+    roots.append(Path(sys.prefix) / "share" / EXAMPLE_ROBOT_DATA)
+    return next((root for root in roots if (root / "robots").is_dir()), None)
+
+
+def _example_robot_data_file(reference: str, where: str) -> Path:
+    """The file named by ``example-robot-data:<path in its data folder>`` (a sidecar's ``urdf:``)."""
+    relative = reference.split(":", 1)[1].strip().lstrip("/")
+    root = example_robot_data_dir()
+    if root is None:
+        raise RobotModelError(
+            "urdf", reference, f"the {EXAMPLE_ROBOT_DATA} package installed (pip install 'pa10-tuning[arms]')"
+        )
+    urdf = (root / relative).resolve()
+    if not relative or ".." in Path(relative).parts or not urdf.is_file():
+        raise RobotModelError(
+            f"{where}: urdf",
+            reference,
+            f"a file of the installed {EXAMPLE_ROBOT_DATA} data, such as "
+            f"{EXAMPLE_ROBOT_DATA}:robots/ur_description/urdf/ur5_robot.urdf (looked in {root})",
+        )
+    return urdf
+
+
+def _sidecar_urdf(sidecar: Path, name: str) -> Path | None:
+    """Where a sidecar's ``urdf:`` points (resolved), or None when it names an example-robot-data file not installed."""
+    if not name.startswith(f"{EXAMPLE_ROBOT_DATA}:"):
+        return (sidecar.parent / name).resolve()
+    try:
+        return _example_robot_data_file(name, str(sidecar))
+    except RobotModelError:
+        return None
+
+
 def _urdf_of_sidecar(sidecar: Path) -> Path:
     data = _read_sidecar(sidecar)
     name = data.get("urdf")
     if not isinstance(name, str) or not name:
-        raise RobotModelError(f"{sidecar}: urdf", name, "the file name of the URDF, relative to the sidecar")
+        raise RobotModelError(
+            f"{sidecar}: urdf",
+            name,
+            f"the file name of the URDF, relative to the sidecar, or {EXAMPLE_ROBOT_DATA}:<path in its data>",
+        )
+    if name.startswith(f"{EXAMPLE_ROBOT_DATA}:"):
+        return _example_robot_data_file(name, str(sidecar))
     urdf = (sidecar.parent / name).resolve()
     if not urdf.is_file():
         raise RobotModelError(f"{sidecar}: urdf", name, "an existing URDF file beside the sidecar")

@@ -1,8 +1,9 @@
 """The runtime controller: RMRC of Eq. (13) and, in torque mode, the joint-velocity PI of Eqs. (14)-(15).
 
-It talks to a PA10 servo cabinet only through ARCNET frames (:mod:`pa10_tuning.emulator`), one 'C'
-exchange per controller period, over any :class:`~pa10_tuning.emulator.Link`: the in-process lockstep
-link of the simulator, or UDP to ``pa10-tune emulate`` (or to a real cabinet bridge).
+It talks to a servo cabinet only through the frames of one wire (:mod:`pa10_tuning.emulator`; the codec:
+the PA10's ARCNET by default, or the generic wire of docs/generic_cabinet.md for an arm of any axis count), one
+'C' exchange per controller period, over any :class:`~pa10_tuning.emulator.Link`: the in-process lockstep link
+of the simulator, or UDP to ``pa10-tune emulate`` (or to a real cabinet bridge).
 
 Per period k, with the state q_k, q̇_k decoded from the cabinet's reply:
 
@@ -35,22 +36,25 @@ from scipy.linalg import lapack
 
 from .architecture import ControllerModel, inner_torque, loop_architecture, uses_model
 from .emulator import (
+    ARCNET_PA10,
     BRAKE,
+    CABINET_NODE,
+    CONTROLLER_NODE,
     POWER_OFF,
     SERVO_COMM_TIMEOUT,
     SERVO_ON,
     TORQUE_MODE,
     UNCONTROLLABLE,
     ClearAlarm,
+    Codec,
     ControlCommand,
     ControlReply,
     EmulatorError,
     Link,
     Packet,
+    Refusal,
     Scaling,
     SimpleCommand,
-    command_packet,
-    decode_reply,
 )
 from .emulator.protocol import ALARM_CODE_MASK, alarm_code
 from .errors import InputError, ToolkitError
@@ -139,15 +143,28 @@ class TwoLoopController:
         gains: The gain set; Case A needs known K_p, K_i.
         task: The task: cycloid of Eq. (54) from h(q0), secondary task of Eq. (55).
         case: ``A`` (torque mode, PI here) or ``B`` (velocity mode, PI in the drives).
-        scaling: Count scaling of the cabinet.
+        scaling: Count scaling of the cabinet, one axis per axis slot of the codec (default: the PA10's, 7).
         model: The controller's nominal model for the ``pi+gravity`` and ``scheduled`` architectures (default:
             ``robot`` itself); a simulation of a perturbed arm passes the nominal arm here.
+        codec: The cabinet's wire (default :data:`~pa10_tuning.emulator.ARCNET_PA10`). ARCNET has 7 axis slots:
+            an arm of fewer joints leaves the last ones unused (as the PA10-6CE does, docs/arcnet.md §2.12);
+            a :class:`~pa10_tuning.emulator.GenericCodec` must have exactly the arm's joint count.
+
+    Raises:
+        InputError: The case, the gains, the codec's or the scaling's axis count do not fit.
     """
 
     def __init__(
         self, robot: Robot, gains: GainSet, task: Task, case: Case, scaling: Scaling | None = None,
-        model: Robot | None = None,
+        model: Robot | None = None, codec: Codec | None = None,
     ) -> None:  # fmt: skip
+        self.codec: Codec = codec if codec is not None else ARCNET_PA10
+        n, slots = robot.n_joints, self.codec.n_axes
+        if n > slots or (n != slots and self.codec is not ARCNET_PA10):
+            raise InputError(
+                "codec", f"{self.codec.name} with {slots} axes",
+                f"a codec for the {n} joints of {robot.name} (the generic codec: exactly {n} axes)",
+            )  # fmt: skip
         if case not in ("A", "B"):
             raise InputError("case", case, "'A' (torque mode) or 'B' (velocity mode)")
         if case == "A" and not gains.inner_gains_known:
@@ -155,6 +172,11 @@ class TwoLoopController:
         self.robot, self.gains, self.task, self.case = robot, gains, task, case
         self.arm = ArmModel(robot)
         self.scaling = scaling or Scaling()
+        if self.scaling.n_axes != slots:
+            raise InputError("scaling", f"{self.scaling.n_axes} axes", f"{slots} axes (the codec's axis slots)")
+        #: Axis blocks per 'C' command: the codec's (7 on ARCNET, the last ones unused for a smaller arm).
+        self.axis_slots = slots
+        self._encode = self.codec.encode
         self.rmrc_period_s = gains.controller_period_s
         if case == "A":  # the PI runs here at its own period, a divisor of the RMRC period: one frame per PI step
             ratio = gains.controller_period_s / gains.inner_period_s
@@ -169,7 +191,6 @@ class TwoLoopController:
             self.period_s, self.frames_per_rmrc = gains.controller_period_s, 1
         self._frame = 0
         self._held: tuple[np.ndarray, np.ndarray] | None = None
-        n = robot.n_joints
         self.start_pose = self.arm.pose(task.start_configuration_rad)
         self.angle_rows = np.array(
             [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")], dtype=int
@@ -184,32 +205,36 @@ class TwoLoopController:
         self.sequence = 0
         self._displacement = task.displacement_vector(robot.task_coordinates)
         self._identity = np.eye(n)
-        self._statuses = [SERVO_ON | (TORQUE_MODE if case == "A" else 0)] * 7
+        self._statuses = [SERVO_ON | (TORQUE_MODE if case == "A" else 0)] * slots
 
     def _next_sequence(self) -> int:
         self.sequence = (self.sequence + 1) % 0x80
         return self.sequence
 
+    def packet(self, message: ControlCommand | SimpleCommand | ClearAlarm) -> Packet:
+        """The packet carrying ``message`` from the controller (0xFF) to the cabinet (0xFE), in the codec's wire."""
+        return Packet(CONTROLLER_NODE, CABINET_NODE, self._encode(message))
+
     def start_packet(self) -> Packet:
         """The 'S' packet that starts control mode."""
-        return command_packet(SimpleCommand(self._next_sequence(), "S"))
+        return self.packet(SimpleCommand(self._next_sequence(), "S"))
 
     def end_packet(self) -> Packet:
         """The 'E' packet that ends control mode (brakes on)."""
-        return command_packet(SimpleCommand(self._next_sequence(), "E"))
+        return self.packet(SimpleCommand(self._next_sequence(), "E"))
 
     def clear_alarm_packets(self) -> list[Packet]:
-        """One 'A' per axis, 1..7 (the production driver's numbering, docs/arcnet.md §2.2)."""
-        return [command_packet(ClearAlarm(self._next_sequence(), axis)) for axis in range(1, 8)]
+        """One 'A' per axis slot, 1..n (the production driver's numbering, docs/arcnet.md §2.2; 1..7 on ARCNET)."""
+        return [self.packet(ClearAlarm(self._next_sequence(), axis)) for axis in range(1, self.axis_slots + 1)]
 
     def brake_command(self) -> ControlCommand:
         """Brakes on, servo off, zero command: a 'C' that moves nothing and reads the state (docs/arcnet.md §2.10)."""
-        return ControlCommand.from_arrays(self._next_sequence(), np.full(7, BRAKE, dtype=np.int64))
+        return ControlCommand.from_arrays(self._next_sequence(), np.full(self.axis_slots, BRAKE, dtype=np.int64))
 
     def hold_command(self) -> ControlCommand:
         """Servo on, brakes released, zero command: the first 'C' before a reply is known."""
         status = SERVO_ON | (TORQUE_MODE if self.case == "A" else 0)
-        return ControlCommand.from_arrays(self._next_sequence(), np.full(7, status, dtype=np.int64))
+        return ControlCommand.from_arrays(self._next_sequence(), np.full(self.axis_slots, status, dtype=np.int64))
 
     def state_from_reply(self, reply: ControlReply) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles [rad] and speeds [rad/s] decoded from a 'C' reply's counts (docs/arcnet.md §2.8)."""
@@ -256,12 +281,13 @@ class TwoLoopController:
         x_error, v_desired = self._held
         v_error = v_desired - qdot
         n = q.size
-        unused = [0] * (7 - n)  # axis slots beyond the arm's joints
+        spare = self.axis_slots - n
+        unused = [0] * spare  # axis slots beyond the arm's joints (ARCNET for an arm of fewer than 7)
         if self.case == "A":
             torque = inner_torque(self.architecture, self.model, q, v_error, self.xi, self.Kp, self.Ki)
             xi = self.xi.copy()
             self.xi = self.xi + self.period_s * v_error
-            counts = self.scaling.joint_torque_counts_list(torque.tolist() + [0.0] * (7 - n))[:n] + unused
+            counts = self.scaling.joint_torque_counts_list(torque.tolist() + [0.0] * spare)[:n] + unused
             command = ControlCommand.from_arrays(self._next_sequence(), self._statuses, torque_counts=counts)
         else:
             torque, xi = None, self.xi.copy()
@@ -270,11 +296,14 @@ class TwoLoopController:
         return command, ControlStep(time_s, q, qdot, x_error, v_desired, v_error, xi, torque)
 
     def exchange(self, link: Link, command: ControlCommand, reply_length: int = 74) -> ControlReply:
-        """Send one 'C' command and decode the cabinet's reply; raise :class:`LinkError` if there is none."""
-        packet = link.exchange(command_packet(command))
+        """Send one 'C' command and decode the cabinet's reply; raise :class:`LinkError` if there is none, or a
+        refusal (the generic wire, docs/generic_cabinet.md §3)."""
+        packet = link.exchange(Packet(CONTROLLER_NODE, CABINET_NODE, self._encode(command)))
         if packet is None:
             raise LostReply(f"no reply to 'C' (seq {command.seq}) from the cabinet")
-        reply = decode_reply(packet.data, reply_length)
+        reply = self.codec.decode_reply(packet.data, reply_length)
+        if isinstance(reply, Refusal):
+            raise LinkError(f"the cabinet refused 'C' seq {command.seq}: {reply.reason} (code {reply.code})")
         if not isinstance(reply, ControlReply) or reply.seq != command.seq:
             raise LinkError(
                 f"unexpected reply {type(reply).__name__} (seq {getattr(reply, 'seq', '?')}) to 'C' seq {command.seq}"
@@ -356,7 +385,7 @@ def run_session(
     clear_alarms: bool = False,
     start_tolerance_rad: float | None = None,
 ) -> SessionLog:
-    """Run [A x 7,] S, [a braked 'C' to read the start,] one 'C' per period for ``duration_s``, then E
+    """Run [A per axis slot,] S, [a braked 'C' to read the start,] one 'C' per period for ``duration_s``, then E
     (docs/arcnet.md §2.10).
 
     Every 'C' reply is checked (:func:`reply_alarm`): an alarm code, an uncontrollable arm or an axis whose servo

@@ -12,11 +12,13 @@ Schema ``pa10_tuning.uncertainty`` version 1 (YAML; JSON with the same keys is a
       com_offset_m: [-0.01, 0.01]      # added to each coordinate of each link's centre of mass, link frame [m]
       inertia_scale: [0.8, 1.2]        # factor on each link's rotational inertia about its centre of mass
     payload:                           # a point mass at the tip frame, rigidly attached to the last link
-      mass_kg: [0.0, 2.0]
+      mass_kg: [0.0, 2.0]              # or, for any arm: mass_fraction_of_arm: [0.0, 0.1] (one of the two)
       com_offset_m: [[-0.02, 0.02], [-0.02, 0.02], [0.0, 0.1]]   # x, y, z in the tip frame [m] (or one range)
     friction:                          # the plant's friction, replacing the robot file's; one range or n ranges
       viscous_Nm_s_per_rad: [0.0, 2.0]
       coulomb_Nm: [0.0, 0.3]
+      # or, for any arm (one of each pair): viscous_fraction_of_effort_at_speed_limit: [0.0, 0.05]
+      #                                     coulomb_fraction_of_effort_limit: [0.0, 0.02]
     sensing:
       angle_quantum_rad: 0.0           # extra quantisation step of the measured q (0: only the wire's counts)
       velocity_noise_rad_s: [0.0, 0.0004]   # standard deviation of white noise on the measured joint speed
@@ -35,6 +37,14 @@ the per-joint entry ``i`` of the messages (``links.mass_scale[3]``) counts from 
 section and key is optional: a missing one carries no uncertainty (scale 1, offsets 0, payload 0,
 noise 0 ...; friction missing means the robot file's friction, zero for the PA10). Unknown keys are
 errors.
+
+``payload.mass_fraction_of_arm`` states the payload relative to the arm: the drawn fraction times the arm's
+moving mass (:func:`arm_moving_mass_kg`, the links' masses of the robot's model, the base excluded), so one
+file fits any arm. It replaces ``payload.mass_kg`` (giving both is an error) and takes its place in the draw
+order, one uniform draw either way. In the same way ``friction.coulomb_fraction_of_effort_limit`` (Coulomb
+friction as a fraction of each joint's effort limit) and ``friction.viscous_fraction_of_effort_at_speed_limit``
+(the viscous torque at the joint's speed limit as a fraction of its effort limit: ``b = f tau_max / qdot_max``)
+replace ``coulomb_Nm`` and ``viscous_Nm_s_per_rad``, read from the robot's URDF limits.
 """
 
 from __future__ import annotations
@@ -98,9 +108,22 @@ _FIELDS = (
     _Field("com_offset_m", "links.com_offset_m", "offset", "m", True),
     _Field("inertia_scale", "links.inertia_scale", "scale", "1", True),
     _Field("payload_mass_kg", "payload.mass_kg", "non_negative", "kg", False),
+    _Field(
+        "payload_mass_fraction", "payload.mass_fraction_of_arm", "non_negative", "1, of the arm's moving mass", False
+    ),
     _Field("payload_com_m", "payload.com_offset_m", "offset", "m", False),
     _Field("viscous_Nm_s_per_rad", "friction.viscous_Nm_s_per_rad", "non_negative", "N m s/rad", True),
     _Field("coulomb_Nm", "friction.coulomb_Nm", "non_negative", "N m", True),
+    _Field(
+        "viscous_fraction",
+        "friction.viscous_fraction_of_effort_at_speed_limit",
+        "non_negative",
+        "1, of the effort limit at the speed limit",
+        True,
+    ),
+    _Field(
+        "coulomb_fraction", "friction.coulomb_fraction_of_effort_limit", "non_negative", "1, of the effort limit", True
+    ),
     _Field("angle_quantum_rad", "sensing.angle_quantum_rad", "non_negative", "rad", False),
     _Field("velocity_noise_rad_s", "sensing.velocity_noise_rad_s", "non_negative", "rad/s", False),
     _Field("period_jitter_s", "timing.period_jitter_s", "non_negative", "s", False),
@@ -123,6 +146,22 @@ _TOP_KEYS = ("schema", "schema_version", "name", "robot", "description", "source
 
 _ONE = UniformRange(1.0, 1.0)
 _ZERO = UniformRange(0.0, 0.0)
+#: Fields that may be None: the robot file's friction, and no relative payload (the absolute one applies).
+_OPTIONAL = ("viscous_Nm_s_per_rad", "coulomb_Nm", "payload_mass_fraction", "viscous_fraction", "coulomb_fraction")
+#: The relative forms of the file (None when absent), each replacing an absolute field: relative -> absolute.
+_RELATIVE = {
+    "payload_mass_fraction": "payload_mass_kg",
+    "viscous_fraction": "viscous_Nm_s_per_rad",
+    "coulomb_fraction": "coulomb_Nm",
+}
+
+
+def arm_moving_mass_kg(robot: Robot) -> float:
+    """The mass the joints move [kg]: the sum of the link masses of ``robot.model`` (the fixed base excluded).
+
+    Links locked into the chain (a gripper's fingers) count with the link they are fixed to.
+    """
+    return float(sum(robot.model.inertias[j].mass for j in range(1, robot.model.njoints)))
 
 
 def _check_range(value: UniformRange, where: str, kind: Kind, unit: str) -> None:
@@ -153,9 +192,15 @@ class UncertaintyModel:
         com_offset_m: Added to each coordinate of each link's centre of mass, link frame [m].
         inertia_scale: Factor on each link's rotational inertia about its centre of mass [1].
         payload_mass_kg: Point mass at the tip frame [kg].
+        payload_mass_fraction: The payload as a fraction of the arm's moving mass [1]
+            (``payload.mass_fraction_of_arm``), or None: then ``payload_mass_kg`` applies. Not both.
         payload_com_m: Its position in the tip frame, x, y, z [m].
         viscous_Nm_s_per_rad, coulomb_Nm: The plant's friction per joint, or None for the robot
             file's friction.
+        viscous_fraction: Viscous torque at each joint's speed limit as a fraction of its effort limit [1]
+            (``friction.viscous_fraction_of_effort_at_speed_limit``), or None; replaces viscous_Nm_s_per_rad.
+        coulomb_fraction: Coulomb friction as a fraction of each joint's effort limit [1]
+            (``friction.coulomb_fraction_of_effort_limit``), or None; replaces coulomb_Nm.
         angle_quantum_rad: Extra quantisation step of the measured joint angles [rad].
         velocity_noise_rad_s: Standard deviation of white noise on the measured joint speeds [rad/s].
         period_jitter_s: Standard deviation of the controller period's jitter [s].
@@ -173,9 +218,12 @@ class UncertaintyModel:
     com_offset_m: tuple[UniformRange, ...] = (_ZERO,)
     inertia_scale: tuple[UniformRange, ...] = (_ONE,)
     payload_mass_kg: UniformRange = _ZERO
+    payload_mass_fraction: UniformRange | None = None
     payload_com_m: tuple[UniformRange, UniformRange, UniformRange] = (_ZERO, _ZERO, _ZERO)
     viscous_Nm_s_per_rad: tuple[UniformRange, ...] | None = None
     coulomb_Nm: tuple[UniformRange, ...] | None = None
+    viscous_fraction: tuple[UniformRange, ...] | None = None
+    coulomb_fraction: tuple[UniformRange, ...] | None = None
     angle_quantum_rad: UniformRange = _ZERO
     velocity_noise_rad_s: UniformRange = _ZERO
     period_jitter_s: UniformRange = _ZERO
@@ -185,8 +233,8 @@ class UncertaintyModel:
     def __post_init__(self) -> None:
         for spec in _FIELDS:
             value = getattr(self, spec.attribute)
-            if value is None and spec.attribute in ("viscous_Nm_s_per_rad", "coulomb_Nm"):
-                continue  # the robot file's friction
+            if value is None and spec.attribute in _OPTIONAL:
+                continue  # the robot file's friction, or no relative payload
             where = f"{self._where}{spec.path}"
             several = spec.per_joint or spec.attribute == "payload_com_m"
             try:
@@ -208,6 +256,16 @@ class UncertaintyModel:
                 for i, item in enumerate(ranges):
                     _check_range(item, f"{where}[{i}]" if len(ranges) > 1 else where, spec.kind, spec.unit)
             object.__setattr__(self, spec.attribute, ranges)
+        paths = {spec.attribute: spec.path for spec in _FIELDS}
+        for relative, absolute in _RELATIVE.items():
+            value, other = getattr(self, relative), getattr(self, absolute)
+            if value is not None and other is not None and other != _ZERO:
+                shown = value.to_json() if isinstance(value, UniformRange) else [r.to_json() for r in value]
+                raise SchemaError(
+                    f"{self._where}{paths[relative]}",
+                    shown,
+                    f"absent when {paths[absolute]} is given: one of the two (an absolute or a relative range)",
+                )
 
     @property
     def _where(self) -> str:
@@ -231,6 +289,23 @@ class UncertaintyModel:
 
     def _bounds(self, attribute: str, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
         """``(low, high)`` of a per-joint field as (n,) arrays; None friction is the robot file's."""
+        relative = {"viscous_Nm_s_per_rad": "viscous_fraction", "coulomb_Nm": "coulomb_fraction"}.get(attribute)
+        if relative is not None and getattr(self, relative) is not None:
+            low, high = self._bounds(relative, robot)
+            effort = np.asarray(robot.effort_limit_Nm, dtype=float)
+            scale = (
+                effort / np.asarray(robot.velocity_limit_rad_s, dtype=float)
+                if relative == "viscous_fraction"
+                else effort
+            )
+            if not (np.all(np.isfinite(scale)) and np.all(scale > 0)):
+                path = next(spec.path for spec in _FIELDS if spec.attribute == relative)
+                raise SchemaError(
+                    f"{self._where}{path}",
+                    f"robot '{robot.name}'",
+                    "a robot with positive finite effort and velocity limits in its URDF (or absolute friction ranges)",
+                )
+            return low * scale, high * scale
         ranges = getattr(self, attribute)
         if ranges is None:
             friction = {
@@ -265,7 +340,12 @@ class UncertaintyModel:
         mass_scale = per_joint("mass_scale")
         com_offset = per_joint("com_offset_m", columns=3)
         inertia_scale = per_joint("inertia_scale")
-        payload_mass = scalar(self.payload_mass_kg)
+        if self.payload_mass_fraction is None:
+            payload_mass = scalar(self.payload_mass_kg)
+        else:  # the same single draw, on the range scaled to this arm
+            moving = arm_moving_mass_kg(robot)
+            fraction = self.payload_mass_fraction
+            payload_mass = scalar(UniformRange(fraction.low * moving, fraction.high * moving))
         payload_com = np.array([scalar(r) for r in self.payload_com_m])
         viscous = per_joint("viscous_Nm_s_per_rad")
         coulomb = per_joint("coulomb_Nm")
@@ -322,6 +402,10 @@ class UncertaintyModel:
         for spec in _FIELDS:
             section, key = spec.path.split(".")
             value = getattr(self, spec.attribute)
+            if value is None and spec.attribute in _RELATIVE:
+                continue  # files without the relative forms read and write as before
+            if any(getattr(self, r) is not None for r, a in _RELATIVE.items() if a == spec.attribute):
+                continue  # the relative form replaces this absolute one
             entry: list[float] | list[list[float]] | None
             if value is None or isinstance(value, UniformRange):
                 entry = None if value is None else value.to_json()
@@ -572,6 +656,7 @@ def uncertainty_from_dict(data: Mapping[str, Any], source: str | Path | None = N
             )
     values: dict[str, Any] = {}
     paths = {spec.path: spec for spec in _FIELDS}
+    paths_of = {spec.attribute: spec.path for spec in _FIELDS}
     for section, keys in _SECTIONS.items():
         block = data.get(section)
         if block is None:
@@ -595,6 +680,14 @@ def uncertainty_from_dict(data: Mapping[str, Any], source: str | Path | None = N
                 values[spec.attribute] = _ranges(value, path)
             else:
                 values[spec.attribute] = _range(value, path)
+    for relative, absolute in _RELATIVE.items():
+        if relative in values and absolute in values:
+            section, key = paths_of[relative].split(".")
+            raise SchemaError(
+                f"{where}{paths_of[relative]}",
+                data[section][key],
+                f"absent when {paths_of[absolute]} is given: one of the two (an absolute or a relative range)",
+            )
     robot = data.get("robot")
     if robot is not None and not isinstance(robot, str):
         raise SchemaError(f"{where}robot", robot, "a robot name (a string) or no robot key")

@@ -243,7 +243,7 @@ def test_margins_no_pi_loop_can_meet_are_named_without_a_python_repr(planar_boun
     # in 10 s of python-control; here the tabulation is told so at once).
     monkeypatch.setattr("pa10_tuning.synthesis.pi_ratio_interval", lambda *args: None)
     argv = ["tune", "--bounds", str(planar_bounds), "--task", str(PLANAR / "task.yaml"),
-            "--out-dir", str(tmp_path / "g"), "--phase-margin-deg", "89"]  # fmt: skip
+            "--out-dir", str(tmp_path / "g"), "--phase-margin-deg", "89", "--objective", "ultimate-bound"]  # fmt: skip
     error = _refused(capsys, argv, "--gain-margin/--phase-margin-deg")
     assert "'gain margin 2, phase margin 89 deg'" in error and "a PI loop at 0.01 s" in error
     assert "MarginRequirement" not in error and not (tmp_path / "g").exists()

@@ -331,7 +331,7 @@ def test_settings_are_validated() -> None:
     with pytest.raises(errors.SettingsError, match=r"reply_length = 72"):
         CabinetSettings(reply_length=72)
     with pytest.raises(errors.SettingsError, match=r"joint_lower_rad = \(1.0,\): expected None or 7 finite"):
-        CabinetSettings(joint_lower_rad=(1.0,))
+        Cabinet(InertiaPlant(INERTIA), CabinetSettings(joint_lower_rad=(1.0,)))  # limits of any length, checked here
     with pytest.raises(errors.SettingsError, match=r"alarm_axis_base = 2"):
         CabinetSettings(alarm_axis_base=2)
     with pytest.raises(errors.SettingsError, match=r"plant.n_axes = 6: expected 7 axes"):

@@ -375,9 +375,17 @@ def test_protocol_error_carries_field_and_value() -> None:
         (lambda: SimpleCommand(256, "S"), "seq = 256: expected an integer in 0..255"),
         (lambda: SimpleCommand(0, "C"), "kind = 'C': expected one of S, E, T"),
         (lambda: ClearAlarm(0, -1), "axis = -1: expected an integer in 0..65535"),
-        (lambda: ControlCommand(0, (AxisCommand(0),) * 6), "axes = '6 blocks': expected 7 AxisCommand blocks"),
+        (lambda: ControlCommand(0, (AxisCommand(0),) * 33), "axes = '33 blocks': expected 1..32 AxisCommand blocks"),
+        (lambda: encode(ControlCommand(0, (AxisCommand(0),) * 6)), "axes = '6 blocks': expected 7 (the PA10 ARCNET"),
         (lambda: ControlCommand(0, (AxisReply(0, 0),) * 7), "axes[0] = AxisReply("),
-        (lambda: ControlCommand.from_arrays(0, [BRAKE] * 6), "statuses = [1, 1, 1, 1, 1, 1]: expected a scalar or 7"),
+        (
+            lambda: ControlCommand.from_arrays(0, [BRAKE] * 6, n_axes=7),
+            "statuses = [1, 1, 1, 1, 1, 1]: expected a scalar or 7",
+        ),
+        (
+            lambda: ControlCommand.from_arrays(0, [BRAKE] * 6, [0] * 7),
+            "torque_counts = [0, 0, 0, 0, 0, 0, 0]: expected a scalar or 6",
+        ),
         (lambda: ControlCommand.from_arrays(0, 0.5), "status = 0.5: expected an integer"),
         (lambda: Packet(0x100, 0xFE, b""), "sid = 256: expected an integer in 0..255"),
         (lambda: encode("S"), "message = 'str': expected a PA10 message"),  # type: ignore[arg-type]

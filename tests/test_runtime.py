@@ -294,3 +294,40 @@ def test_home_configuration_is_inside_the_limits_and_regular(pa10, task):
     assert np.all((pa10.lower_limit_rad < home) & (home < pa10.upper_limit_rad))
     assert np.linalg.svd(ArmModel(pa10).analytic_jacobian(home), compute_uv=False)[-1] > 0.1
     assert np.linalg.svd(ArmModel(pa10).analytic_jacobian(np.zeros(7)), compute_uv=False)[-1] < 1e-9
+
+
+def test_the_generic_wire_runs_the_same_session_as_arcnet(pa10, task):
+    """Both wires carry the same counts (docs/generic_cabinet.md §4): the sessions agree to the last bit."""
+    from pa10_tuning.emulator import GenericCodec
+
+    logs, stats = [], []
+    for codec in (None, GenericCodec(7)):
+        cabinet = Cabinet(RigidBodyPlant(pa10, task.start_configuration_rad), codec=codec)
+        link = LockstepLink(cabinet)
+        controller = TwoLoopController(pa10, load_gains("paper_case_b"), task, "B", codec=codec)
+
+        def between(_: int, link: LockstepLink = link, period_s: float = controller.period_s) -> bool:
+            link.advance(period_s)
+            return True
+
+        session = run_session(controller, link, 0.2, between, clear_alarms=True, start_tolerance_rad=0.01)
+        assert session.ended == "completed" and session.periods == 21
+        logs.append(session.arrays(7, 6))
+        stats.append(cabinet.stats_snapshot())
+    assert stats[1].commands == stats[0].commands and stats[1].refused_total == 0
+    for key in ("q", "qdot", "x_error", "v_error"):
+        np.testing.assert_array_equal(logs[1][key], logs[0][key])
+
+
+def test_the_codec_must_fit_the_arm(pa10, task):
+    from pa10_tuning.emulator import GenericCodec, Scaling
+    from pa10_tuning.errors import InputError
+
+    gains = load_gains("paper_case_b")
+    with pytest.raises(InputError, match=r"codec = 'generic with 6 axes': expected a codec for the 7 joints"):
+        TwoLoopController(pa10, gains, task, "B", codec=GenericCodec(6))
+    with pytest.raises(InputError, match=r"scaling = '6 axes': expected 7 axes"):
+        TwoLoopController(pa10, gains, task, "B", scaling=Scaling(rated_motor_torque_Nm=(1.0,) * 6))
+    controller = TwoLoopController(pa10, gains, task, "B", codec=GenericCodec(7))
+    assert [decode_command(p.data[:2]).kind for p in [controller.start_packet()]] == ["S"]
+    assert len(controller.clear_alarm_packets()) == 7 and len(controller.hold_command().axes) == 7

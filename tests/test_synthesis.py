@@ -184,6 +184,8 @@ def test_cli_tune_writes_files_and_exits_0(planar_setup, tmp_path, capsys):
             str(out),
             "--json",
             str(tmp_path / "s.json"),
+            "--objective",
+            "ultimate-bound",  # Proposition 1's synthesis (the default objective is tracking, for any arm)
         ]
     )
     printed = capsys.readouterr().out
@@ -209,7 +211,8 @@ def test_cli_tune_without_an_implementable_set_exits_1(planar_setup, tmp_path, c
         .replace("robot: .", f"robot: {PLANAR}")
     )
     out = tmp_path / "gains"
-    assert main(["tune", "--bounds", str(path), "--task", str(task), "--out-dir", str(out)]) == 1
+    argv = ["tune", "--bounds", str(path), "--task", str(task), "--out-dir", str(out), "--objective", "ultimate-bound"]
+    assert main(argv) == 1
     assert "There is no recommended set" in capsys.readouterr().out
     assert not out.exists() or not any(out.iterdir())
 
@@ -226,7 +229,20 @@ def test_cli_tune_bad_input_exits_2(planar_setup, tmp_path, capsys, arguments, m
     _, path, _ = planar_setup
     out = tmp_path / "gains"
     assert (
-        main(["tune", "--bounds", str(path), "--task", str(PLANAR / "task.yaml"), "--out-dir", str(out), *arguments])
+        main(
+            [
+                "tune",
+                "--bounds",
+                str(path),
+                "--task",
+                str(PLANAR / "task.yaml"),
+                "--out-dir",
+                str(out),
+                "--objective",
+                "ultimate-bound",
+                *arguments,
+            ]
+        )
         == 2
     )
     error = capsys.readouterr().err

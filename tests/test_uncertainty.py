@@ -527,7 +527,8 @@ def test_file_errors_are_one_line(tmp_path, content, message):
 def test_missing_files_and_unknown_names(tmp_path):
     with pytest.raises(
         SchemaError,
-        match=r"^uncertainty = 'no_such_model': expected an existing uncertainty file or a shipped name \(pa10_default",
+        match=r"^uncertainty = 'no_such_model': expected an existing uncertainty file or a shipped name "
+        r"\(generic_default, pa10_default",
     ):
         load_uncertainty("no_such_model")
     with pytest.raises(SchemaError, match=r"^uncertainty = '.*missing\.yaml': expected an existing uncertainty file"):

@@ -1,11 +1,14 @@
-"""Emulator of the Mitsubishi PA10 servo-driver cabinet on its ARCNET link (docs/arcnet.md §5).
+"""Emulator of the Mitsubishi PA10 servo-driver cabinet on its ARCNET link (docs/arcnet.md §5), and of the same
+cabinet for an arm of any number of axes on a generic UDP wire (docs/generic_cabinet.md).
 
 Self-contained: it imports only the standard library and numpy, and knows nothing about gain tuning, so a
 runtime controller can use it alone.
 
 * :mod:`.protocol`: packets, their byte forms (COM20020 page, Linux raw ``archdr``, compact), the S/C/E/T/A
   messages, status bits, alarm codes and the SI <-> counts :class:`Scaling`;
-* :mod:`.drives`: the seven servo drives (velocity PI, torque mode, current lag, brakes, alarms);
+* :mod:`.generic`: the generic wire for n axes (:class:`GenericCodec`, refusals);
+* :mod:`.codec`: the :class:`Codec` protocol both wires implement, :data:`ARCNET_PA10`, :func:`codec_for`;
+* :mod:`.drives`: the n servo drives (velocity PI, torque mode, current lag, brakes, alarms);
 * :mod:`.plant`: the :class:`Plant` protocol the cabinet drives, and :class:`InertiaPlant`;
 * :mod:`.cabinet`: the cabinet's state machine, watchdog and replies;
 * :mod:`.transport`: :class:`LockstepLink` (in-process, deterministic), :class:`UdpCabinetServer` and
@@ -21,6 +24,9 @@ A lockstep session::
         command = ControlCommand.from_arrays(k % 128, SERVO_ON, speed_counts=500)
         reply = decode_reply(link.exchange(command_packet(command)).data)
         link.advance(0.01)
+
+The same for a 6-axis arm on the generic wire: ``Cabinet(plant, drive_settings=..., scaling=...,
+codec=GenericCodec(6))``, whose messages go through ``link.codec.encode`` / ``decode_reply``.
 """
 
 from .cabinet import (
@@ -32,24 +38,28 @@ from .cabinet import (
     CabinetState,
     CabinetStats,
 )
+from .codec import ARCNET_PA10, TRANSPORTS, ArcnetCodec, Codec, codec_for
 from .drives import DriveBank, DriveSettings
 from .errors import (
     BadCount,
     EmulatorError,
     InvalidField,
     ProtocolError,
+    RefusedFrame,
     SettingsError,
     TruncatedPage,
     UnknownType,
     WrongLength,
     WrongNode,
 )
+from .generic import GenericCodec, Refusal, RefusalCode
 from .plant import InertiaPlant, Plant
 from .protocol import (
     BRAKE,
     CABINET_NODE,
     CONTROLLER_NODE,
     MASTER_COMM_TIMEOUT,
+    MAX_AXES,
     NEGATIVE_LIMIT,
     POSITIVE_LIMIT,
     POWER_OFF,
@@ -84,11 +94,13 @@ from .protocol import (
 from .transport import Link, LockstepLink, UdpCabinetServer, UdpLink
 
 __all__ = [
+    "ARCNET_PA10",
     "BRAKE",
     "CABINET_NODE",
     "CONTROLLER_NODE",
     "DEFAULT_WATCHDOG_S",
     "MASTER_COMM_TIMEOUT",
+    "MAX_AXES",
     "NEGATIVE_LIMIT",
     "POSITIVE_LIMIT",
     "POWER_OFF",
@@ -96,7 +108,9 @@ __all__ = [
     "SERVO_COMM_TIMEOUT",
     "SERVO_ON",
     "TORQUE_MODE",
+    "TRANSPORTS",
     "UNCONTROLLABLE",
+    "ArcnetCodec",
     "AxisCommand",
     "AxisReply",
     "BadCount",
@@ -106,11 +120,13 @@ __all__ = [
     "CabinetState",
     "CabinetStats",
     "ClearAlarm",
+    "Codec",
     "ControlCommand",
     "ControlReply",
     "DriveBank",
     "DriveSettings",
     "EmulatorError",
+    "GenericCodec",
     "InertiaPlant",
     "InvalidField",
     "Link",
@@ -118,6 +134,9 @@ __all__ = [
     "Packet",
     "Plant",
     "ProtocolError",
+    "Refusal",
+    "RefusalCode",
+    "RefusedFrame",
     "Scaling",
     "SettingsError",
     "SimpleCommand",
@@ -130,6 +149,7 @@ __all__ = [
     "WrongLength",
     "WrongNode",
     "alarm_code",
+    "codec_for",
     "command_packet",
     "decode_command",
     "decode_compact",

@@ -1,7 +1,8 @@
 """The PA10 servo-driver cabinet: the state machine, the watchdog, the replies (docs/arcnet.md §2, §5).
 
-A :class:`Cabinet` owns a simulation clock, seven drives (:class:`~.drives.DriveBank`) and a plant
-(:class:`~.plant.Plant`). Two calls move it:
+A :class:`Cabinet` owns a simulation clock, n drives (:class:`~.drives.DriveBank`; seven on the PA10), a plant
+(:class:`~.plant.Plant`) of n axes and the codec of its wire (:mod:`.codec`: the PA10's ARCNET, or the generic
+wire of docs/generic_cabinet.md). Two calls move it:
 
 * :meth:`Cabinet.handle` (or :meth:`Cabinet.handle_frame` for byte images) processes one packet at the
   current time and returns the reply, or None when the packet is dropped;
@@ -13,8 +14,9 @@ States (§2.2, §2.11, §5.8)::
     STOP ──T──▶ BRAKE_RELEASE ──E──▶ STOP
     ALARM ──'A' for every alarmed axis──▶ STOP (then 'S' again)
 
-Packets that do not fit (wrong DID, undecodable) are dropped, counted by reason and logged; the cabinet never
-raises on input. Commands that are valid but mean nothing in the current state (an 'S' in ALARM, a 'C' in
+Packets that do not fit (wrong DID, undecodable) are dropped, counted by reason and logged, or, on a wire whose
+codec answers them (the generic wire), answered with a refusal and counted as refused; the cabinet never raises
+on input. Commands that are valid but mean nothing in the current state (an 'S' in ALARM, a 'C' in
 STOP) are answered and counted as ignored. A transport that knows where a packet came from passes it as
 ``source``: the source whose 'S' started CONTROL then holds the cabinet, and packets from any other source are
 dropped (``other_session``) until 'E', a watchdog trip or another alarm ends CONTROL (§5.8).
@@ -26,14 +28,15 @@ import enum
 import math
 from collections import Counter, deque
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from .codec import ARCNET_PA10, Codec
 from .drives import DriveBank, DriveSettings
-from .errors import ProtocolError, SettingsError, WrongNode
+from .errors import ProtocolError, RefusedFrame, SettingsError, WrongNode
 from .plant import Plant
 from .protocol import (
     ALARM_CODE_SHIFT,
@@ -45,7 +48,6 @@ from .protocol import (
     CONTROL,
     END,
     MASTER_COMM_TIMEOUT,
-    N_AXES,
     NEGATIVE_LIMIT,
     POSITIVE_LIMIT,
     SERVO_COMM_TIMEOUT,
@@ -63,12 +65,7 @@ from .protocol import (
     SimpleCommand,
     SimpleReply,
     UnsupportedCommand,
-    check_form,
     check_reply_length,
-    decode_command,
-    decode_form,
-    encode_form,
-    reply_packet,
 )
 from .ticks import PythonTicks, TickEngine
 
@@ -111,10 +108,10 @@ class CabinetSettings:
         reply_length: Data length N of the 'C' reply: 74, 82 or 84 (§2.6).
         reply_latency_s: Delay from reception of a command to its reply [s] (§2.12); stored here and applied
             by the real-time server (:class:`~.transport.UdpCabinetServer`), not by the lockstep link.
-        joint_lower_rad, joint_upper_rad: Joint limits [rad], (7,), for the reply limit bits 0x0002 / 0x0001
-            (§2.7); None leaves the bit clear.
-        alarm_axis_base: Number of the first axis in 'A' packets: 1 (axes 1..7, the orca production driver;
-            an axis 0 is then accepted and logged with no effect) or 0 (axes 0..6, its test program), §2.2.
+        joint_lower_rad, joint_upper_rad: Joint limits [rad], (n,), for the reply limit bits 0x0002 / 0x0001
+            (§2.7); None leaves the bit clear. The cabinet checks that n is its axis count.
+        alarm_axis_base: Number of the first axis in 'A' packets: 1 (axes 1..n, the orca production driver;
+            an axis 0 is then accepted and logged with no effect) or 0 (axes 0..n-1, its test program), §2.2.
         event_log_limit: Most recent events kept in :attr:`Cabinet.events`.
     """
 
@@ -137,10 +134,12 @@ class CabinetSettings:
         for name in ("joint_lower_rad", "joint_upper_rad"):
             object.__setattr__(self, name, _limit_tuple(name, getattr(self, name)))
         lower, upper = self.joint_lower_rad, self.joint_upper_rad
+        if lower is not None and upper is not None and len(lower) != len(upper):
+            raise SettingsError("joint limits", (lower, upper), "joint_lower_rad and joint_upper_rad of one length")
         if lower is not None and upper is not None and not all(lo < up for lo, up in zip(lower, upper, strict=True)):
             raise SettingsError("joint limits", (lower, upper), "joint_lower_rad < joint_upper_rad on every axis")
         if self.alarm_axis_base not in (0, 1) or isinstance(self.alarm_axis_base, bool):
-            raise SettingsError("alarm_axis_base", self.alarm_axis_base, "0 (axes 0..6) or 1 (axes 1..7)")
+            raise SettingsError("alarm_axis_base", self.alarm_axis_base, "0 (axes 0..n-1) or 1 (axes 1..n)")
         if (
             isinstance(self.event_log_limit, bool)
             or not isinstance(self.event_log_limit, int)
@@ -157,6 +156,8 @@ class CabinetStats:
         frames_received: Packets and frames handed to :meth:`Cabinet.handle` / :meth:`Cabinet.handle_frame`.
         replies_sent: Replies returned.
         commands: Decoded commands addressed to the cabinet, by type letter.
+        refused: Input answered with a refusal instead of being executed, by reason (the same names as
+            ``rejected``; only on a wire whose codec refuses, the generic one, docs/generic_cabinet.md §3).
         rejected: Dropped input by reason (the :attr:`ProtocolError.reason` names: ``"wrong_node"``,
             ``"broadcast"``, ``"wrong_length"``, ``"unknown_type"``, ``"truncated"``, ``"long_packet"``, ...;
             ``"other_session"`` for packets from another source while a session holds CONTROL, §5.8).
@@ -175,22 +176,34 @@ class CabinetStats:
     watchdog_trips: int
     watchdog_trip_times_s: tuple[float, ...]
     state_changes: int
+    refused: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}))
 
     @property
     def rejected_total(self) -> int:
         """All dropped input."""
         return sum(self.rejected.values())
 
+    @property
+    def refused_total(self) -> int:
+        """All refused input: ``frames_received = replies_sent + refused_total + rejected_total``."""
+        return sum(self.refused.values())
+
 
 class Cabinet:
-    """The emulated servo-driver cabinet (node 0xFE).
+    """The emulated servo-driver cabinet (node 0xFE) of n axes, n = ``plant.n_axes``.
 
     Args:
-        plant: The mechanics, with ``n_axes == 7``.
-        settings: Cabinet settings.
-        drive_settings: Drive settings; ``velocity_period_s`` is the simulation tick.
-        scaling: Unit scaling for commands and replies.
+        plant: The mechanics.
+        settings: Cabinet settings (joint limits, if any, of n axes).
+        drive_settings: Drive settings of n axes; ``velocity_period_s`` is the simulation tick. Default: the
+            PA10's (n = 7 only).
+        scaling: Unit scaling for commands and replies, of n axes. Default: the PA10's (n = 7 only).
         engine: What runs the drives and the plant between events (:class:`~.ticks.PythonTicks` by default).
+        codec: The wire (:mod:`.codec`) with n axes: :data:`~.codec.ARCNET_PA10` (default; n = 7) or a
+            :class:`~.generic.GenericCodec`.
+
+    Raises:
+        SettingsError: The plant, drive settings, scaling, codec or joint limits disagree on n.
 
     Not thread-safe: one thread at a time (the UDP server serialises its access).
     """
@@ -202,12 +215,17 @@ class Cabinet:
         drive_settings: DriveSettings | None = None,
         scaling: Scaling | None = None,
         engine: TickEngine | None = None,
+        codec: Codec | None = None,
     ) -> None:
-        if getattr(plant, "n_axes", None) != N_AXES:
-            raise SettingsError("plant.n_axes", getattr(plant, "n_axes", None), f"{N_AXES} axes")
+        self._codec: Codec = codec if codec is not None else ARCNET_PA10
+        n = getattr(plant, "n_axes", None)
+        if n != self._codec.n_axes:
+            raise SettingsError("plant.n_axes", n, f"{self._codec.n_axes} axes (the {self._codec.name} codec's)")
+        self._n: int = self._codec.n_axes
         self._plant = plant
         self._settings = settings if settings is not None else CabinetSettings()
-        self._scaling = scaling if scaling is not None else Scaling()
+        self._scaling = _with_axes("scaling", scaling, self._n, Scaling)
+        drive_settings = _with_axes("drive_settings", drive_settings, self._n, DriveSettings)
         self._drives = DriveBank(drive_settings, self._scaling)
         self._engine: TickEngine = engine if engine is not None else PythonTicks()
         period = self._drives.settings.velocity_period_s
@@ -219,6 +237,11 @@ class Cabinet:
         self._watchdog_ticks = math.floor(self._settings.watchdog_s / period + 1e-9)
         self._lower_list = self._settings.joint_lower_rad
         self._upper_list = self._settings.joint_upper_rad
+        for name, limits in (("joint_lower_rad", self._lower_list), ("joint_upper_rad", self._upper_list)):
+            if limits is not None and len(limits) != self._n:
+                raise SettingsError(name, limits, f"None or {self._n} finite angles [rad] (one per axis)")
+        self._encode = self._codec.encode
+        self._decode_command = self._codec.decode_command
 
         self._tick = 0
         self._requested_ns = 0
@@ -232,6 +255,7 @@ class Cabinet:
         self._replies = 0
         self._commands: Counter[str] = Counter()
         self._rejected: Counter[str] = Counter()
+        self._refused: Counter[str] = Counter()
         self._ignored: Counter[str] = Counter()
         self._trip_times: list[float] = []
         self._state_changes = 0
@@ -250,6 +274,16 @@ class Cabinet:
     def scaling(self) -> Scaling:
         """The unit scaling."""
         return self._scaling
+
+    @property
+    def codec(self) -> Codec:
+        """The codec of the cabinet's wire."""
+        return self._codec
+
+    @property
+    def n_axes(self) -> int:
+        """Number of axes n."""
+        return self._n
 
     @property
     def plant(self) -> Plant:
@@ -317,6 +351,7 @@ class Cabinet:
             watchdog_trips=len(self._trip_times),
             watchdog_trip_times_s=tuple(self._trip_times),
             state_changes=self._state_changes,
+            refused=MappingProxyType(dict(self._refused)),
         )
 
     # --- Input ----------------------------------------------------------------------------------------------------
@@ -325,8 +360,9 @@ class Cabinet:
         """Process one packet at the current time; the reply (0xFE to ``packet.sid``) or None when dropped.
 
         Packets whose DID is not 0xFE are dropped (§5.2); undecodable data blocks are dropped. Both are counted
-        in ``stats.rejected`` by reason and logged. Never raises on input (an error of the plant itself, when
-        it reports its state for a reply, propagates).
+        in ``stats.rejected`` by reason and logged; on a wire whose codec refuses them (the generic one), the
+        reply is the codec's refusal instead, counted in ``stats.refused``. Never raises on input (an error of the plant
+        itself, when it reports its state for a reply, propagates).
 
         Args:
             packet: The packet.
@@ -341,13 +377,21 @@ class Cabinet:
             return None
         return self._dispatch(packet, source)
 
-    def handle_frame(self, frame: bytes, form: str = "compact", source: object = None) -> bytes | None:
-        """Process one byte image (``"compact"``, ``"page"`` or ``"raw"``, see :mod:`.protocol`); the reply image
-        in the same form, or None when dropped. ``source`` as in :meth:`handle`.
+    def handle_frame(self, frame: bytes, form: str | None = None, source: object = None) -> bytes | None:
+        """Process one frame of the cabinet's wire; the reply frame in the same form (a refusal on the generic
+        wire), or None when dropped. ``source`` as in :meth:`handle`.
+
+        Args:
+            frame: The bytes.
+            form: The byte form, one of the codec's ``forms``: ``"compact"``, ``"page"`` or ``"raw"`` on ARCNET
+                (see :mod:`.protocol`), ``"datagram"`` on the generic wire; None: the codec's default
+                (compact, datagram).
+            source: Where the frame came from.
 
         Never raises on input; only an unknown ``form`` name (a caller's error) raises :class:`SettingsError`.
         """
-        check_form(form)
+        codec = self._codec
+        form = codec.check_form(form)
         self._frames += 1
         if self._owner is not None and source != self._owner:
             self._reject_other_session(source)
@@ -356,15 +400,18 @@ class Cabinet:
             self._reject("not_bytes", f"frame of type {type(frame).__name__} dropped")
             return None
         try:
-            packet = decode_form(frame, form)
+            packet = codec.unframe(frame, form)
+        except RefusedFrame as error:
+            reply = self._refuse(error, error.packet, form)
         except ProtocolError as error:
             self._reject(error.reason, f"{form} frame dropped: {error}")
             return None
-        reply = self._dispatch(packet, source)
-        return None if reply is None else encode_form(reply, form)
+        else:
+            reply = self._dispatch(packet, source)
+        return None if reply is None else codec.frame(reply, form)
 
     def raise_alarm(self, servo_code: int, axes: tuple[int, ...] | None = None, master_code: int = 0) -> None:
-        """Inject an alarm (§2.7): ``servo_code`` (1..255) on the axis indices ``axes`` (0..6; default all) and
+        """Inject an alarm (§2.7): ``servo_code`` (1..255) on the axis indices ``axes`` (0..n-1; default all) and
         ``master_code`` (0..255) in the master word. The cabinet goes to ALARM: brakes on, servo off.
         """
         if isinstance(master_code, bool) or not isinstance(master_code, int) or not 0 <= master_code <= U8_MAX:
@@ -435,14 +482,24 @@ class Cabinet:
             if packet.did != CABINET_NODE:
                 reason = "broadcast" if packet.did == BROADCAST_NODE else "wrong_node"
                 raise WrongNode("did", packet.did, "0xFE (the cabinet, §5.2)", reason=reason)
-            command = decode_command(packet.data)
+            command = self._decode_command(packet.data)
         except ProtocolError as error:
-            self._reject(error.reason, f"packet from 0x{packet.sid:02X} dropped: {error}")
-            return None
+            return self._refuse(error, packet, None)
         self._commands[_kind(command)] += 1
         reply = self._execute(command, source)
         self._replies += 1
-        return reply_packet(reply, did=packet.sid)
+        return Packet(CABINET_NODE, packet.sid, self._encode(reply))
+
+    def _refuse(self, error: ProtocolError, packet: Packet, form: str | None) -> Packet | None:
+        """The codec's refusal of a packet it cannot execute (counted as refused), or None: dropped (counted)."""
+        refusal = self._codec.refusal(error, packet)
+        if refusal is None:
+            what = f"{form} frame" if form is not None else f"packet from 0x{packet.sid:02X}"
+            self._reject(error.reason, f"{what} dropped: {error}")
+            return None
+        self._refused[error.reason] += 1
+        self._log(f"refused ({error.reason}): datagram from 0x{packet.sid:02X}: {error}")
+        return refusal
 
     def _execute(self, command: Command, source: object) -> Reply:
         if isinstance(command, ControlCommand):
@@ -487,7 +544,7 @@ class Cabinet:
         elif kind == END and state is CabinetState.STOP:
             pass  # 'E' in STOP is a no-op (§5.8).
         elif kind == BRAKE_RELEASE and state is CabinetState.STOP:
-            zeros = np.zeros(N_AXES, dtype=np.int64)
+            zeros = np.zeros(self._n, dtype=np.int64)
             self._drives.set_command(zeros, zeros, zeros)
             self._enter(CabinetState.BRAKE_RELEASE, "'T'")
         else:
@@ -496,11 +553,12 @@ class Cabinet:
     def _on_clear_alarm(self, number: int) -> None:
         base = self._settings.alarm_axis_base
         index = number - base
-        if not 0 <= index < N_AXES:
+        n = self._n
+        if not 0 <= index < n:
             if base == 1 and number == 0:
-                self._ignore("axis_0", "'A' for axis 0 accepted with no effect (axes are 1..7; a 0-based client?)")
+                self._ignore("axis_0", f"'A' for axis 0 accepted with no effect (axes are 1..{n}; a 0-based client?)")
             else:
-                self._ignore("axis_out_of_range", f"'A' for axis {number} ignored (axes are {base}..{base + 6})")
+                self._ignore("axis_out_of_range", f"'A' for axis {number} ignored (axes are {base}..{base + n - 1})")
             return
         code = int(self._drives.alarm_codes[index])
         self._drives.clear_alarm(index)
@@ -512,7 +570,7 @@ class Cabinet:
 
     def _control_reply(self, seq: int) -> ControlReply:
         """The 'C' reply from the plant's state and the drives' (§2.6, §2.7), per axis in plain Python numbers
-        (seven axes: cheaper than numpy here)."""
+        (a few axes: cheaper than numpy here)."""
         positions = self._plant.positions()
         q = positions.tolist() if isinstance(positions, np.ndarray) else [float(v) for v in positions]
         velocities = self._plant.velocities()
@@ -524,7 +582,7 @@ class Cabinet:
         uncontrollable = UNCONTROLLABLE if self._state is CabinetState.ALARM else 0
         status = [bits | uncontrollable for bits in self._drives.reply_status_bits]
         lower, upper = self._lower_list, self._upper_list
-        for i in range(N_AXES):
+        for i in range(self._n):
             if lower is not None and q[i] <= lower[i]:
                 status[i] |= NEGATIVE_LIMIT
             if upper is not None and q[i] >= upper[i]:
@@ -537,9 +595,8 @@ class Cabinet:
 
     def _hold(self) -> None:
         """Brakes on, servo off on every axis (status 0x0001), integrators reset."""
-        self._drives.set_command(
-            np.full(N_AXES, BRAKE, dtype=np.int64), np.zeros(N_AXES, np.int64), np.zeros(N_AXES, np.int64)
-        )
+        n = self._n
+        self._drives.set_command(np.full(n, BRAKE, dtype=np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64))
         self._drives.reset_integrators()
 
     def _enter(self, state: CabinetState, why: str) -> None:
@@ -591,7 +648,20 @@ def _limit_tuple(name: str, value: object) -> tuple[float, ...] | None:
     try:
         limits = tuple(float(v) for v in value)  # type: ignore[attr-defined]
     except (TypeError, ValueError):
-        raise SettingsError(name, value, f"None or {N_AXES} angles [rad]") from None
-    if len(limits) != N_AXES or not all(math.isfinite(v) for v in limits):
-        raise SettingsError(name, value, f"None or {N_AXES} finite angles [rad]")
+        raise SettingsError(name, value, "None or finite angles [rad], one per axis") from None
+    if not limits or not all(math.isfinite(v) for v in limits):
+        raise SettingsError(name, value, "None or finite angles [rad], one per axis")
     return limits
+
+
+def _with_axes(name: str, value: Any, n: int, default: Any) -> Any:
+    """``value`` (a :class:`Scaling` or :class:`DriveSettings`) if it has ``n`` axes; the PA10 default for None
+    when n = 7; else :class:`SettingsError`."""
+    if value is None:
+        value = default()
+        if value.n_axes != n:
+            raise SettingsError(name, None, f"{default.__name__} for {n} axes (the default is the PA10's 7)")
+        return value
+    if getattr(value, "n_axes", None) != n:
+        raise SettingsError(f"{name}.n_axes", getattr(value, "n_axes", None), f"{n} axes (plant.n_axes)")
+    return value

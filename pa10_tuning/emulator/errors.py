@@ -78,6 +78,24 @@ class InvalidField(ProtocolError, ValueError):
     default_reason = "invalid_field"
 
 
+class RefusedFrame(ProtocolError):
+    """A generic-wire datagram that carries the magic but whose header cannot be accepted (truncated, another
+    format version, another axis count; docs/generic_cabinet.md §3): the cabinet answers it with a refusal.
+
+    Attributes:
+        reason: ``"truncated"``, ``"bad_version"`` or ``"wrong_axes"``.
+        packet: What the header gave of the packet, for the refusal's address and echo: source and destination
+            node (0xFF / 0xFE when the datagram ended before them) and the data bytes present of
+            ``[seq][type letter]``.
+    """
+
+    default_reason = "refused"
+
+    def __init__(self, field: str, value: Any, expected: str, *, reason: str, packet: Any) -> None:
+        super().__init__(field, value, expected, reason=reason)
+        self.packet = packet
+
+
 class SettingsError(EmulatorError, ValueError):
     """A setting (of the cabinet, the drives, the scaling, a plant or a transport) is invalid.
 

@@ -21,7 +21,7 @@ class Plant(Protocol):
     """Joint-space mechanics advanced by the cabinet.
 
     Attributes:
-        n_axes: Number of joints (the cabinet needs 7).
+        n_axes: Number of joints n; the cabinet's drives, scaling and codec have as many axes.
     """
 
     n_axes: int

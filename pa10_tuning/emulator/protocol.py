@@ -46,8 +46,10 @@ CONTROLLER_NODE = 0xFF
 CABINET_NODE = 0xFE
 #: ARCNET broadcast destination; the cabinet ignores broadcasts (§5.2).
 BROADCAST_NODE = 0x00
-#: Number of servo axes in every 'C' command and reply; a 6CE keeps 7 slots (§2.12).
+#: Number of servo axes in every ARCNET 'C' command and reply; a 6CE keeps 7 slots (§2.12).
 N_AXES = 7
+#: Most axis blocks a message may carry (the generic wire, docs/generic_cabinet.md; ARCNET takes exactly 7).
+MAX_AXES = 32
 
 #: Size of one COM20020 page [bytes] (§1.1).
 PAGE_SIZE = 256
@@ -309,7 +311,7 @@ class _AxisCommandFields(NamedTuple):
 class AxisCommand(_AxisCommandFields):
     """One axis block of a 'C' command (§2.3): big-endian u16 status, s16 torque, s16 speed.
 
-    An immutable named tuple (seven per frame: cheaper to build than a dataclass), validated on construction.
+    An immutable named tuple (one per axis and frame: cheaper to build than a dataclass), validated on construction.
 
     Attributes:
         status: Command status bits (§2.4): :data:`BRAKE`, :data:`SERVO_ON`, :data:`TORQUE_MODE`. 0..0xFFFF.
@@ -336,11 +338,13 @@ class AxisCommand(_AxisCommandFields):
 
 @dataclass(frozen=True)
 class ControlCommand:
-    """The 'C' command, N = 46 (§2.3, §5.4): seq, 'C', 7 axis blocks at data[2 + 6i], general word at data[44].
+    """The 'C' command: n axis blocks and the general word (§2.3). On the ARCNET wire n = 7 and N = 46 (§5.4): seq,
+    'C', 7 axis blocks at data[2 + 6i], general word at data[44]; the generic wire carries any n
+    (docs/generic_cabinet.md).
 
     Attributes:
         seq: Sequence byte (0..255), echoed by the cabinet (§2.1).
-        axes: The 7 :class:`AxisCommand` blocks, axis 1 first.
+        axes: The n :class:`AxisCommand` blocks (1..32; 7 on the ARCNET wire), axis 1 first.
         general: The general word (0..0xFFFF): digital outputs for one driver, comm-CPU flags for another
             (§2.3); the cabinet stores it and logs changes.
     """
@@ -356,30 +360,57 @@ class ControlCommand:
 
     @classmethod
     def from_arrays(
-        cls, seq: int, statuses: ArrayLike, torque_counts: ArrayLike = 0, speed_counts: ArrayLike = 0, general: int = 0
+        cls,
+        seq: int,
+        statuses: ArrayLike,
+        torque_counts: ArrayLike = 0,
+        speed_counts: ArrayLike = 0,
+        general: int = 0,
+        *,
+        n_axes: int | None = None,
     ) -> ControlCommand:
-        """Build from per-axis integer arrays (7,) or scalars broadcast to all 7 axes."""
+        """Build from per-axis integer arrays (n,) or scalars broadcast to all n axes.
+
+        Args:
+            n_axes: The number of axes n (1..32); default: the length of the array arguments (they must agree),
+                or 7 (the PA10) when every argument is a scalar.
+        """
+        n = n_axes
+        if n is None:
+            for name, value in (
+                ("statuses", statuses),
+                ("torque_counts", torque_counts),
+                ("speed_counts", speed_counts),
+            ):
+                length = _column_length(name, value)
+                if length is not None:
+                    n = length
+                    break
+            else:
+                n = N_AXES
+        elif isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_AXES:
+            raise InvalidField("n_axes", n, f"an integer in 1..{MAX_AXES}")
         columns = [
-            _integer_column("statuses", statuses),
-            _integer_column("torque_counts", torque_counts),
-            _integer_column("speed_counts", speed_counts),
+            _integer_column("statuses", statuses, n),
+            _integer_column("torque_counts", torque_counts, n),
+            _integer_column("speed_counts", speed_counts, n),
         ]
         axes = tuple(AxisCommand(s, t, v) for s, t, v in zip(*columns, strict=True))
         return cls(seq, axes, general)
 
     @property
     def statuses(self) -> np.ndarray:
-        """Status words, (7,) int64."""
+        """Status words, (n,) int64."""
         return np.array([axis.status for axis in self.axes], dtype=np.int64)
 
     @property
     def torque_counts(self) -> np.ndarray:
-        """Torque commands [counts], (7,) int64."""
+        """Torque commands [counts], (n,) int64."""
         return np.array([axis.torque_counts for axis in self.axes], dtype=np.int64)
 
     @property
     def speed_counts(self) -> np.ndarray:
-        """Speed commands [counts], (7,) int64."""
+        """Speed commands [counts], (n,) int64."""
         return np.array([axis.speed_counts for axis in self.axes], dtype=np.int64)
 
 
@@ -424,13 +455,15 @@ class AxisReply(_AxisReplyFields):
 
 @dataclass(frozen=True)
 class ControlReply:
-    """The cabinet's answer to 'C' (§2.6, §5.5): seq, 'C', 7 axis blocks at data[2 + 10i], master word at data[72].
+    """The cabinet's answer to 'C' (§2.6): n axis blocks and the master word. On the ARCNET wire n = 7 (§5.5): seq,
+    'C', 7 axis blocks at data[2 + 10i], master word at data[72]; the generic wire carries any n.
 
     Attributes:
         seq: The echoed sequence byte (0..255).
-        axes: The 7 :class:`AxisReply` blocks, axis 1 first.
+        axes: The n :class:`AxisReply` blocks (1..32; 7 on the ARCNET wire), axis 1 first.
         master_status: Master / comm-CPU status word (§2.7): bits plus an alarm code in bits 4..11.
-        length: Data length N: 74 (default), or 82 / 84 with the extra bytes zero (§2.6).
+        length: ARCNET data length N: 74 (default), or 82 / 84 with the extra bytes zero (§2.6); the generic
+            wire has one reply length and ignores this field.
     """
 
     seq: int
@@ -446,22 +479,22 @@ class ControlReply:
 
     @property
     def statuses(self) -> np.ndarray:
-        """Status words, (7,) int64."""
+        """Status words, (n,) int64."""
         return np.array([axis.status for axis in self.axes], dtype=np.int64)
 
     @property
     def angle_counts(self) -> np.ndarray:
-        """Joint angles [counts], (7,) int64."""
+        """Joint angles [counts], (n,) int64."""
         return np.array([axis.angle_counts for axis in self.axes], dtype=np.int64)
 
     @property
     def speed_counts(self) -> np.ndarray:
-        """Joint speeds [counts], (7,) int64."""
+        """Joint speeds [counts], (n,) int64."""
         return np.array([axis.speed_counts for axis in self.axes], dtype=np.int64)
 
     @property
     def torque_counts(self) -> np.ndarray:
-        """Torques [counts], (7,) int64."""
+        """Torques [counts], (n,) int64."""
         return np.array([axis.torque_counts for axis in self.axes], dtype=np.int64)
 
 
@@ -536,13 +569,14 @@ Message = Command | Reply
 
 
 def encode(message: Message) -> bytes:
-    """The data block of a message: ``[seq][type letter][payload]``, big-endian (§2.1, §2.3, §2.6).
+    """The ARCNET data block of a message: ``[seq][type letter][payload]``, big-endian (§2.1, §2.3, §2.6).
 
     The message's fields were validated when it was built; a field that still does not fit its wire range
     (an object altered after construction) raises :class:`InvalidField` too.
 
     Raises:
-        InvalidField: ``message`` is not one of the message classes, or a field does not fit the wire.
+        InvalidField: ``message`` is not one of the message classes, a field does not fit the wire, or a 'C'
+            message does not have exactly 7 axis blocks.
     """
     try:
         return _encode(message)
@@ -551,6 +585,12 @@ def encode(message: Message) -> bytes:
 
 
 def _encode(message: Message) -> bytes:
+    if isinstance(message, ControlCommand | ControlReply) and len(message.axes) != N_AXES:
+        raise InvalidField(
+            "axes",
+            f"{len(message.axes)} blocks",
+            f"{N_AXES} (the PA10 ARCNET layout, §2.3, §2.6; other arms: the generic codec)",
+        )
     if isinstance(message, ControlCommand):
         fields = [v for a in message.axes for v in (a.status, a.torque_counts, a.speed_counts)]
         return _HEAD.pack(message.seq, ord(CONTROL)) + _COMMAND_BODY.pack(*fields, message.general)
@@ -667,35 +707,53 @@ SPEED_COUNTS_PER_RAD_S = 5000
 TORQUE_COUNTS_AT_RATED = 4096
 
 
+#: Rated motor torques of the PA10-7CE's axes [N m] (orca driver's ``maxRatedMotorTorque``, §2.5).
+PA10_RATED_MOTOR_TORQUE_NM = (4.64, 4.64, 2.0, 2.0, 0.29, 0.29, 0.29)
+#: Gear ratio of every axis when none is given [-] (the QNX driver's 50, §2.5).
+DEFAULT_GEAR_RATIO = 50.0
+
+
 @dataclass(frozen=True)
 class Scaling:
-    """Conversions between SI joint quantities and protocol counts (§2.5, §2.8, §5.6).
+    """Conversions between SI joint quantities and protocol counts (§2.5, §2.8, §5.6), for n axes.
 
-    All conversions are vectorised: torque conversions broadcast over a last axis of length 7; angle and speed
+    The count scales are the PA10's for every arm and both wires (docs/generic_cabinet.md §4): 819200 angle
+    counts per revolution, 5000 speed counts per rad/s (int16), ±4096 torque counts = the effort limit. Only the
+    effort limit (rated motor torque x gear ratio) is per axis.
+
+    All conversions are vectorised: torque conversions broadcast over a last axis of length n; angle and speed
     conversions accept any shape. SI to counts rounds to nearest (ties to even, :func:`numpy.rint`) and
     saturates to the field's range.
 
     Attributes:
-        rated_motor_torque_Nm: Rated motor torque per axis [N m], the torque at 4096 counts (orca driver's
-            ``maxRatedMotorTorque``, §2.5).
-        gear_ratio: Gear ratio per axis [-]: joint torque = motor torque x gear ratio (50 in the QNX driver).
+        rated_motor_torque_Nm: Rated motor torque per axis [N m], (n,), the torque at 4096 counts (orca driver's
+            ``maxRatedMotorTorque``, §2.5); its length is the number of axes n (1..32). Default: the PA10-7CE.
+        gear_ratio: Gear ratio per axis [-], (n,): joint torque = motor torque x gear ratio; None (the default)
+            means 50 on every axis (the QNX driver's figure).
     """
 
-    rated_motor_torque_Nm: tuple[float, ...] = (4.64, 4.64, 2.0, 2.0, 0.29, 0.29, 0.29)
-    gear_ratio: tuple[float, ...] = (50.0,) * N_AXES
+    rated_motor_torque_Nm: tuple[float, ...] = PA10_RATED_MOTOR_TORQUE_NM
+    gear_ratio: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("rated_motor_torque_Nm", "gear_ratio"):
-            object.__setattr__(self, name, _positive_tuple(name, getattr(self, name), N_AXES))
+        rated = _positive_tuple("rated_motor_torque_Nm", self.rated_motor_torque_Nm, None)
+        object.__setattr__(self, "rated_motor_torque_Nm", rated)
+        gear = (DEFAULT_GEAR_RATIO,) * len(rated) if self.gear_ratio is None else self.gear_ratio
+        object.__setattr__(self, "gear_ratio", _positive_tuple("gear_ratio", gear, len(rated)))
+
+    @property
+    def n_axes(self) -> int:
+        """Number of axes n."""
+        return len(self.rated_motor_torque_Nm)
 
     @functools.cached_property
     def effort_limit_Nm(self) -> np.ndarray:
-        """Joint torque at 4096 counts [N m], (7,): rated motor torque x gear ratio (read-only)."""
-        return _read_only(np.multiply(self.rated_motor_torque_Nm, self.gear_ratio))
+        """Joint torque at 4096 counts [N m], (n,): rated motor torque x gear ratio (read-only)."""
+        return _read_only(np.multiply(self.rated_motor_torque_Nm, self.gear_ratio or ()))  # a tuple by now
 
     @functools.cached_property
     def torque_per_count_Nm(self) -> np.ndarray:
-        """Joint torque of one count [N m], (7,): effort limit / 4096 (read-only)."""
+        """Joint torque of one count [N m], (n,): effort limit / 4096 (read-only)."""
         return _read_only(self.effort_limit_Nm / TORQUE_COUNTS_AT_RATED)
 
     @functools.cached_property
@@ -719,11 +777,11 @@ class Scaling:
         return np.asarray(counts, dtype=float) / SPEED_COUNTS_PER_RAD_S
 
     def joint_torque_to_counts(self, torque_Nm: ArrayLike) -> np.ndarray:
-        """Joint torque [N m], (..., 7), to counts (int64) clamped to ±4096 (the effort limit, §2.5)."""
+        """Joint torque [N m], (..., n), to counts (int64) clamped to ±4096 (the effort limit, §2.5)."""
         limit = TORQUE_COUNTS_AT_RATED
         return _to_counts("torque_Nm", torque_Nm, self._counts_per_joint_torque, -limit, limit)
 
-    # The same conversions on lists of Python floats, for the per-frame hot paths (seven numbers cost less in
+    # The same conversions on lists of Python floats, for the per-frame hot paths (a few numbers cost less in
     # plain Python than in numpy); equal to the array versions, ties to even included (a test checks).
 
     def angle_counts_list(self, angle_rad: Sequence[float]) -> list[int]:
@@ -735,7 +793,7 @@ class Scaling:
         return _count_list("speed_rad_s", speed_rad_s, SPEED_COUNTS_PER_RAD_S, S16_MIN, S16_MAX)
 
     def joint_torque_counts_list(self, torque_Nm: Sequence[float]) -> list[int]:
-        """:meth:`joint_torque_to_counts` of a list of 7 torques [N m]; :class:`InvalidField` on a non-finite value."""
+        """:meth:`joint_torque_to_counts` of a list of n torques [N m]; :class:`InvalidField` on a non-finite value."""
         limit = TORQUE_COUNTS_AT_RATED
         scales = self._counts_per_joint_torque_list
         try:
@@ -749,7 +807,7 @@ class Scaling:
         return self._counts_per_joint_torque.tolist()  # type: ignore[no-any-return]
 
     def counts_to_joint_torque(self, counts: ArrayLike) -> np.ndarray:
-        """Torque counts, (..., 7), to joint torque [N m]: ``counts / 4096 x rated x gear`` (not clamped)."""
+        """Torque counts, (..., n), to joint torque [N m]: ``counts / 4096 x rated x gear`` (not clamped)."""
         return np.asarray(counts, dtype=float) * self.torque_per_count_Nm
 
 
@@ -775,34 +833,48 @@ def _set_integer(obj: Any, name: str, low: int, high: int) -> None:
 
 def _set_axes(obj: Any, cls: type) -> None:
     axes = obj.axes
-    if type(axes) is tuple and len(axes) == N_AXES:
+    if type(axes) is tuple and 1 <= len(axes) <= MAX_AXES:
         for axis in axes:
             if type(axis) is not cls:
                 break
         else:
             return  # the common case: a tuple of exactly this class
     if isinstance(axes, str | bytes) or not isinstance(axes, Sequence):
-        raise InvalidField("axes", axes, f"a sequence of {N_AXES} {cls.__name__}")
+        raise InvalidField("axes", axes, f"a sequence of 1..{MAX_AXES} {cls.__name__}")
     axes = tuple(axes)
-    if len(axes) != N_AXES:
-        raise InvalidField("axes", f"{len(axes)} blocks", f"{N_AXES} {cls.__name__} blocks (§2.3, §2.6)")
+    if not 1 <= len(axes) <= MAX_AXES:
+        raise InvalidField("axes", f"{len(axes)} blocks", f"1..{MAX_AXES} {cls.__name__} blocks (§2.3, §2.6)")
     for i, axis in enumerate(axes):
         if not isinstance(axis, cls):
             raise InvalidField(f"axes[{i}]", axis, f"an {cls.__name__}")
     object.__setattr__(obj, "axes", axes)
 
 
-def _integer_column(name: str, value: ArrayLike) -> list[Any]:
-    if type(value) is np.ndarray and value.shape == (N_AXES,):
+def _column_length(name: str, value: ArrayLike) -> int | None:
+    """The number of axes a per-axis column gives (None for a scalar)."""
+    if type(value) is int:
+        return None
+    if type(value) is list or type(value) is tuple:
+        return len(value)
+    array = np.asarray(value)
+    if array.ndim == 0:
+        return None
+    if array.ndim > 1:
+        raise InvalidField(name, array.tolist(), "a scalar or one integer per axis")
+    return int(array.shape[0])
+
+
+def _integer_column(name: str, value: ArrayLike, n: int) -> list[Any]:
+    if type(value) is np.ndarray and value.shape == (n,):
         return value.tolist()  # type: ignore[no-any-return]
     if type(value) is int:
-        return [value] * N_AXES
-    if type(value) is list and len(value) == N_AXES:
+        return [value] * n
+    if type(value) is list and len(value) == n:
         return value
     array = np.asarray(value)
-    if array.ndim > 1 or (array.ndim == 1 and array.shape[0] != N_AXES):
-        raise InvalidField(name, array.tolist(), f"a scalar or {N_AXES} integers")
-    return np.broadcast_to(array, (N_AXES,)).tolist()
+    if array.ndim > 1 or (array.ndim == 1 and array.shape[0] != n):
+        raise InvalidField(name, array.tolist(), f"a scalar or {n} integers")
+    return np.broadcast_to(array, (n,)).tolist()
 
 
 def _trusted(cls: type, **fields: Any) -> Any:
@@ -872,13 +944,16 @@ def _to_counts(name: str, value: ArrayLike, scale: Any, low: int, high: int) -> 
     return np.minimum(np.maximum(np.rint(array * scale), float(low)), float(high)).astype(np.int64)
 
 
-def _positive_tuple(name: str, value: Any, length: int) -> tuple[float, ...]:
+def _positive_tuple(name: str, value: Any, length: int | None) -> tuple[float, ...]:
+    """``value`` as a tuple of positive finite floats: ``length`` of them, or 1..MAX_AXES when None."""
+    count = f"1..{MAX_AXES}" if length is None else f"{length}"
     try:
         numbers = tuple(float(v) for v in value)
     except (TypeError, ValueError):
-        raise SettingsError(name, value, f"{length} positive numbers") from None
-    if len(numbers) != length or not all(math.isfinite(v) and v > 0 for v in numbers):
-        raise SettingsError(name, value, f"{length} positive finite numbers")
+        raise SettingsError(name, value, f"{count} positive numbers") from None
+    right_length = 1 <= len(numbers) <= MAX_AXES if length is None else len(numbers) == length
+    if not right_length or not all(math.isfinite(v) and v > 0 for v in numbers):
+        raise SettingsError(name, value, f"{count} positive finite numbers")
     return numbers
 
 

@@ -3,14 +3,17 @@
 Both sides see one interface, :class:`Link`: ``exchange(packet) -> reply or None``, one request and at most one
 reply, as on the real link (docs/arcnet.md §2.10).
 
-* :class:`LockstepLink`: deterministic and in-process. The packet is encoded to bytes (compact, page or raw
-  form, §1), handed to :meth:`Cabinet.handle_frame`, and the reply decoded. Simulated time moves only with
+Both work with either wire: they take the codec (:mod:`.codec`) from the cabinet (the UDP client is given it).
+
+* :class:`LockstepLink`: deterministic and in-process. The packet is framed by the cabinet's codec (ARCNET:
+  compact, page or raw form, §1; generic: the datagram), handed to :meth:`Cabinet.handle_frame`, and the
+  reply unframed. Simulated time moves only with
   :meth:`LockstepLink.advance`: a simulation calls ``exchange`` once per controller period and
   ``advance(period)`` between exchanges.
-* :class:`UdpCabinetServer` and :class:`UdpLink`: the cabinet served over UDP (compact datagrams
-  ``[SID][DID] + data``), paced by the wall clock, for controllers that run as separate programs. The server
-  binds the loopback interface unless told otherwise (:func:`is_loopback_host`): anyone who can send it a
-  datagram can command the arm.
+* :class:`UdpCabinetServer` and :class:`UdpLink`: the cabinet served over UDP (ARCNET: compact datagrams
+  ``[SID][DID] + data``; generic: docs/generic_cabinet.md §2), paced by the wall clock, for controllers that run as
+  separate programs. The server binds the loopback interface unless told otherwise (:func:`is_loopback_host`): anyone
+  who can send it a datagram can command the arm.
 """
 
 from __future__ import annotations
@@ -31,8 +34,9 @@ from types import TracebackType
 from typing import Protocol
 
 from .cabinet import Cabinet, CabinetStats
+from .codec import ARCNET_PA10, Codec
 from .errors import SettingsError
-from .protocol import Packet, check_form, decode_compact, decode_form, encode_compact, encode_form
+from .protocol import Packet
 
 Address = tuple[str, int]
 _MAX_DATAGRAM = 65535
@@ -67,16 +71,18 @@ class Link(Protocol):
 
 
 class LockstepLink:
-    """In-process, deterministic link to a cabinet through one of the byte forms.
+    """In-process, deterministic link to a cabinet through one of its codec's byte forms.
 
     Args:
         cabinet: The cabinet.
-        form: Byte form used on the way: ``"compact"`` (default), ``"page"`` or ``"raw"`` (§1).
+        form: Byte form used on the way: on ARCNET ``"compact"`` (the default), ``"page"`` or ``"raw"`` (§1); on
+            the generic wire ``"datagram"`` (the default and only one). None: the codec's default.
     """
 
-    def __init__(self, cabinet: Cabinet, form: str = "compact") -> None:
+    def __init__(self, cabinet: Cabinet, form: str | None = None) -> None:
         self._cabinet = cabinet
-        self._form = check_form(form)
+        self._codec = cabinet.codec
+        self._form = self._codec.check_form(form)
 
     @property
     def cabinet(self) -> Cabinet:
@@ -89,18 +95,24 @@ class LockstepLink:
         return self._form
 
     @property
+    def codec(self) -> Codec:
+        """The cabinet's codec."""
+        return self._codec
+
+    @property
     def time_s(self) -> float:
         """The cabinet clock [s]."""
         return self._cabinet.time_s
 
     def exchange(self, packet: Packet) -> Packet | None:
-        """Encode ``packet``, let the cabinet handle it at its current time, decode the reply (None if dropped).
+        """Frame ``packet``, let the cabinet handle it at its current time, unframe the reply (None if dropped).
 
         Raises:
             ProtocolError: ``packet`` cannot be put in the byte form (for example no data byte).
         """
-        reply = self._cabinet.handle_frame(encode_form(packet, self._form), self._form)
-        return None if reply is None else decode_form(reply, self._form)
+        codec, form = self._codec, self._form
+        reply = self._cabinet.handle_frame(codec.frame(packet, form), form)
+        return None if reply is None else codec.unframe(reply, form)
 
     def advance(self, duration_s: float) -> None:
         """Advance the cabinet's simulated time by ``duration_s`` [s] (:meth:`Cabinet.advance`)."""
@@ -115,14 +127,14 @@ class UdpCabinetServer:
     """Serves a cabinet over UDP, paced by the wall clock.
 
     While serving, a loop (a background thread after :meth:`start`, or the caller's thread in
-    :meth:`serve_for`) receives compact datagrams, advances the cabinet in whole drive ticks to the time each
-    one *arrived* (the kernel's receive timestamp where the platform gives one, :attr:`kernel_timestamps`; else
-    the time it was read), lets the cabinet handle it there, and sends the reply to the address it came from
-    after ``cabinet.settings.reply_latency_s``. The cabinet's clock advances to "now" only once the socket has
-    been found empty, so a stall of the server itself (a paused or late-scheduled process) does not look like a
-    silent controller to the watchdog: the 'C' datagrams queued meanwhile are judged on their arrival times
-    (docs/arcnet.md §2.11, §6.4). Each datagram is handled with its sender's address as ``source``, so the
-    client whose 'S' started CONTROL holds the cabinet until its 'E' or a watchdog trip (§5.8).
+    :meth:`serve_for`) receives datagrams of the cabinet's wire (ARCNET compact datagrams, or generic ones),
+    advances the cabinet in whole drive ticks to the time each one *arrived* (the kernel's receive timestamp where the
+    platform gives one, :attr:`kernel_timestamps`; else the time it was read), lets the cabinet handle it there, and
+    sends the reply to the address it came from after ``cabinet.settings.reply_latency_s``. The cabinet's clock advances
+    to "now" only once the socket has been found empty, so a stall of the server itself (a paused or late-scheduled
+    process) does not look like a silent controller to the watchdog: the 'C' datagrams queued meanwhile are judged on
+    their arrival times (docs/arcnet.md §2.11, §6.4). Each datagram is handled with its sender's address as ``source``,
+    so the client whose 'S' started CONTROL holds the cabinet until its 'E' or a watchdog trip (§5.8).
 
     The cabinet must not be used by anyone else while it is served; read its counters through
     :meth:`stats_snapshot`, or directly after :meth:`stop`.
@@ -307,7 +319,7 @@ class UdpCabinetServer:
             self._datagrams += 1
             catch_up(arrival)
             with self._lock:
-                reply = self._cabinet.handle_frame(frame, "compact", sender)
+                reply = self._cabinet.handle_frame(frame, None, sender)
             if reply is None:
                 continue
             if latency_s > 0:
@@ -355,19 +367,23 @@ def _enable_timestamps(sock: socket.socket) -> bool:
 
 
 class UdpLink:
-    """The controller's end of :class:`UdpCabinetServer`: one compact datagram out, at most one back.
+    """The controller's end of :class:`UdpCabinetServer`: one datagram out, at most one back.
 
     Args:
         address: The server's (host, port).
         timeout_s: How long :meth:`exchange` waits for the reply [s].
+        codec: The server's wire: :data:`~.codec.ARCNET_PA10` (default, compact datagrams) or a
+            :class:`~.generic.GenericCodec` of the cabinet's axis count.
 
-    Replies pair with requests by the echoed sequence byte and type letter (§2.10): a reply that arrives after
-    its exchange timed out, or whose seq and type differ from the request's, is discarded (counted in
+    Replies pair with requests by the codec's :meth:`~.codec.Codec.matches`: the echoed sequence byte and type
+    letter (§2.10; on the generic wire a refusal of that sequence byte also answers). A reply that arrives after
+    its exchange timed out, or that does not answer the request, is discarded (counted in
     :attr:`stale_replies`). An exchange the host refused (ICMP port unreachable: nothing listens at the address)
     counts as a timeout and in :attr:`refusals`.
     """
 
-    def __init__(self, address: Address, timeout_s: float = 0.05) -> None:
+    def __init__(self, address: Address, timeout_s: float = 0.05, codec: Codec = ARCNET_PA10) -> None:
+        self._codec = codec
         if not (isinstance(timeout_s, int | float) and math.isfinite(timeout_s) and timeout_s > 0):
             raise SettingsError("timeout_s", timeout_s, "a positive time [s]")
         self._timeout_s = float(timeout_s)
@@ -388,6 +404,11 @@ class UdpLink:
         return self._timeout_s
 
     @property
+    def codec(self) -> Codec:
+        """The wire's codec."""
+        return self._codec
+
+    @property
     def stale_replies(self) -> int:
         """Late replies discarded before an exchange."""
         return self._stale
@@ -403,7 +424,7 @@ class UdpLink:
         return self._refusals
 
     def exchange(self, packet: Packet, timeout_s: float | None = None) -> Packet | None:
-        """Send ``packet`` as a compact datagram; the decoded reply, or None after the timeout.
+        """Send ``packet`` as one datagram of the codec's wire; the unframed reply, or None after the timeout.
 
         Args:
             packet: The request.
@@ -415,7 +436,7 @@ class UdpLink:
         wait_s = self._timeout_s if timeout_s is None else timeout_s
         if not (isinstance(wait_s, int | float) and math.isfinite(wait_s) and wait_s > 0):
             raise SettingsError("timeout_s", wait_s, "a positive time [s]")
-        frame = encode_compact(packet)
+        frame = self._codec.frame(packet)
         self._discard_stale()
         try:
             self._socket.send(frame)
@@ -435,8 +456,8 @@ class UdpLink:
                 continue
             except ConnectionRefusedError:
                 return self._refused()
-            reply = decode_compact(frame)
-            if reply.data[:2] != packet.data[:2]:
+            reply = self._codec.unframe(frame)
+            if not self._codec.matches(packet, reply):
                 self._stale += 1  # A late answer to an earlier request: its seq or type differs (§2.10).
                 continue
             return reply

@@ -63,7 +63,25 @@ def _model(results: Mapping[str, Any]) -> Section:
         blocks += [Paragraph("Assumptions of the model:"), Items(assumptions)]
     if task_assumptions:
         blocks += [Paragraph("Assumptions of the task:"), Items(task_assumptions)]
+    drives = results.get("drives")  # a run folder written before the drives were the arm's has none
+    if drives:
+        blocks.append(Paragraph(("Drives and cabinet (ASSUMED, not measured): " if drives["assumed"] else
+                                 "Drives and cabinet: ") + drives["description"]))  # fmt: skip
     return Section("model", "Model and provenance", tuple(blocks))
+
+
+def _torque_caption(results: Mapping[str, Any]) -> str:
+    """The torque figure's caption: where this arm's emulated drives saturate."""
+    drives = results.get("drives") or {"transport": "arcnet-pa10"}
+    if drives["transport"] == "arcnet-pa10":
+        return ("Joint torques over the robot file's effort limits. The emulated drives saturate at their own rated torque "
+                "(4096 counts, 4.64/2.0/0.29 N m motor-side times the gear ratio 50), which can exceed the robot file's "
+                "limits.")  # fmt: skip
+    limits = "/".join(f"{v:g}" for v in drives["torque_limit_Nm"])
+    return (
+        f"Joint torques over the robot file's effort limits. The emulated drives saturate at their torque limits, "
+        f"{limits} N m ({drives['provenance']['torque_limit']}), 4096 counts of the generic wire."
+    )
 
 
 def _bounds(results: Mapping[str, Any]) -> Section:
@@ -394,15 +412,13 @@ def _simulation(results: Mapping[str, Any], folder: Path) -> Section:
     if emulated:
         blocks.append(_figure(
             figures.torques(results, folder),
-            "Joint torques over the robot file's effort limits. The emulated drives saturate at their own rated torque "
-            "(4096 counts, 4.64/2.0/0.29 N m motor-side times the gear ratio 50), which can exceed the robot file's limits.",
+            _torque_caption(results),
             "torques",
         ))  # fmt: skip
     else:
         blocks.append(Paragraph(
-            "Every run here is in continuous time (case 'ideal'): the emulated servo cabinet is the PA10's (7 axes, its "
-            f"drives and counts), so for {results['inputs']['robot']['name']} there are no drive torques at a cabinet's "
-            "limits and no emulator statistics to show."
+            "Every run here is in continuous time (case 'ideal'): this run simulated nothing on the emulated cabinet, so "
+            "there are no drive torques at a cabinet's limits and no emulator statistics to show."
         ))  # fmt: skip
     certified = results["simulations"].get("prop1_certified_ideal", {}).get("certificate")
     if certified and certified.get("sigma") is not None:

@@ -98,18 +98,28 @@ from .fast import parameter_count, tick_function
 from .schedule import FrameSchedule
 
 _HERE = Path(__file__).resolve().parent
-_AXES = protocol.N_AXES
 #: Why a twin's session ended (``END_*`` in twin.c).
 END_CODES = ("COMPLETED", "ALARM", "NOT_CONTROL", "NOT_FINITE", "LIMIT", "SINGULAR", "REPLY_NOT_FINITE",
              "COMMAND_NOT_FINITE")  # fmt: skip
 #: The columns of one received 'C' in a wire record, after the frame index: the command, then the reply.
 WIRE_FIELDS = ("command_status", "command_torque_counts", "command_speed_counts", "reply_status", "angle_counts",
                "speed_counts", "torque_counts")  # fmt: skip
-_WIRE_COLUMNS = 1 + len(WIRE_FIELDS) * _AXES + 1
+
+
+def _wire_columns(n: int) -> int:
+    """Columns of a wire record's row for n axes: the frame index, the fields per axis, the master word."""
+    return 1 + len(WIRE_FIELDS) * n + 1
+
+
 #: The cabinet's states as twin.c numbers them (CABINET_STOP, CABINET_CONTROL, CABINET_ALARM).
 _CABINET_STATES = ("stop", "control", "alarm")
-#: Length of the controller model's parameters: the link inertias (column-major, as casadi reads them), armature.
-_MODEL_PARAMETERS = (INERTIA_PARAMETERS_PER_LINK + 1) * _AXES
+
+
+def _model_parameter_count(n: int) -> int:
+    """Length of the controller model's parameters: the link inertias (column-major, as casadi reads them), armature."""
+    return (INERTIA_PARAMETERS_PER_LINK + 1) * n
+
+
 #: The protocol's constants the C code uses, from :mod:`pa10_tuning.emulator.protocol` (one source of truth).
 _PROTOCOL_CONSTANTS = ("BRAKE", "SERVO_ON", "TORQUE_MODE", "POSITIVE_LIMIT", "NEGATIVE_LIMIT", "UNCONTROLLABLE",
                        "POWER_OFF", "ALARM_CODE_MASK", "ALARM_CODE_SHIFT", "SERVO_COMM_TIMEOUT",
@@ -133,7 +143,8 @@ class _Layout:
         return "".join(f"#define {self.prefix}_{name} {offset}\n" for name, offset in self.offsets.items())
 
 
-def _layouts(m: int) -> tuple[_Layout, _Layout, _Layout, _Layout]:
+def _layouts(m: int, n: int) -> tuple[_Layout, _Layout, _Layout, _Layout]:
+    """The flat arrays shared with twin.c for m task rows and n axes."""
     scalars = lambda *names: [(name, 1) for name in names]  # noqa: E731
     integers = _Layout("IC", [
         *scalars("CASE_A", "ARCHITECTURE", "FRAMES_PER_RMRC", "STEPS", "LOG_EVERY", "LOG_CAPACITY", "WATCHDOG_TICKS",
@@ -143,31 +154,31 @@ def _layouts(m: int) -> tuple[_Layout, _Layout, _Layout, _Layout]:
     reals = _Layout("DC", [
         *scalars("PERIOD", "TASK_DURATION", "LOSS_PROBABILITY", "QUANTUM", "LAMBDA", "ANGLE_COUNTS_PER_RAD",
                  "ANGLE_PER_COUNT"),
-        ("START_POSE", m), ("DISPLACEMENT", m), ("K", m * m), ("KP", _AXES), ("KI", _AXES), ("CENTER", _AXES),
-        ("RANGE", _AXES), ("COUNTS_PER_NM", _AXES), ("NM_PER_COUNT", _AXES), ("LOWER", _AXES), ("UPPER", _AXES),
-        ("KI_DIVISOR", _AXES), ("MODEL_PARAMETERS", _MODEL_PARAMETERS),
+        ("START_POSE", m), ("DISPLACEMENT", m), ("K", m * m), ("KP", n), ("KI", n), ("CENTER", n),
+        ("RANGE", n), ("COUNTS_PER_NM", n), ("NM_PER_COUNT", n), ("LOWER", n), ("UPPER", n),
+        ("KI_DIVISOR", n), ("SPEED_LIMIT", n), ("MODEL_PARAMETERS", _model_parameter_count(n)),
     ])  # fmt: skip
     outputs = _Layout("OUT", [
         *scalars("END", "FRAME", "ROWS", "FRAMES_RECEIVED", "REPLIES", "C_RECEIVED", "TRIPS", "LOST", "PERIODS",
                  "WIRE_ROWS", "TICKS", "JOINT", "MASTER", "STATE"),
-        ("STATUS", _AXES),
+        ("STATUS", n),
     ])  # fmt: skip
-    info = _Layout("INFO", [("MEASURED_Q", _AXES), ("COMMAND", _AXES), ("STATE", 4 * _AXES)])
+    info = _Layout("INFO", [("MEASURED_Q", n), ("COMMAND", n), ("STATE", 4 * n)])
     return integers, reals, outputs, info
 
 
-def _prelude(m: int) -> str:
+def _prelude(m: int, n: int) -> str:
     lines = [f"#define {name} {getattr(protocol, name)}\n" for name in _PROTOCOL_CONSTANTS]
     lines += [
         f"#define SPEED_COUNTS_PER_RAD_S {float(protocol.SPEED_COUNTS_PER_RAD_S)!r}\n",
         f"#define S16_MIN ({float(protocol.S16_MIN)!r})\n#define S16_MAX {float(protocol.S16_MAX)!r}\n",
         f"#define S32_MIN ({float(protocol.S32_MIN)!r})\n#define S32_MAX {float(protocol.S32_MAX)!r}\n",
-        f"#define TASK_ROWS {m}\n#define WIRE_COLUMNS {_WIRE_COLUMNS}\n",
+        f"#define AXES {n}\n#define TASK_ROWS {m}\n#define WIRE_COLUMNS {_wire_columns(n)}\n",
         "#ifndef M_PI\n#define M_PI 3.14159265358979323846\n#endif\n",
     ]
     lines += [f"#define END_{name} {code}\n" for code, name in enumerate(END_CODES)]
     lines += [f"#define {_architecture_macro(name)} {code}\n" for code, name in enumerate(ARCHITECTURES)]
-    return "".join(lines) + "".join(layout.defines() for layout in _layouts(m))
+    return "".join(lines) + "".join(layout.defines() for layout in _layouts(m, n))
 
 
 def _architecture_macro(name: str) -> str:
@@ -220,7 +231,7 @@ def generate_source(
     generator.add(controller_model_function(nominal, inertia=False))
     generator.add(controller_model_function(nominal, inertia=True))
     source: str = generator.dump()
-    return source + "\n" + _prelude(len(task_rows)) + _source("twin.c")
+    return source + "\n" + _prelude(len(task_rows), model.nv) + _source("twin.c")
 
 
 def _structure(model: pin.Model) -> tuple[Any, ...]:
@@ -282,12 +293,14 @@ class TwinLibrary:
         path: The shared library.
         key: :func:`twin_key` of the plant and controller model it was generated for.
         m: Number of task coordinates it was generated for.
+        n: Number of axes (joints) it was generated for.
         work_int, work_real: Sizes of casadi's integer and real work arrays (shared by its five functions).
     """
 
     path: Path
     key: str
     m: int
+    n: int
     work_int: int
     work_real: int
     function: ctypes._CFuncPtr  # type: ignore[name-defined]
@@ -298,14 +311,14 @@ _FUNCTIONS = ("pa10_tick", "pa10_tick_coulomb", "pa10_kinematics", "pa10_gravity
 
 
 @functools.lru_cache(maxsize=16)
-def _load(library_path: str, key: str, m: int) -> TwinLibrary:
+def _load(library_path: str, key: str, m: int, n: int) -> TwinLibrary:
     library = ctypes.CDLL(library_path)
     sizes = [work_sizes(library, name) for name in _FUNCTIONS]
     function = library.pa10_twin_run
     function.argtypes = [ctypes.c_void_p] * 13
     function.restype = ctypes.c_int
     work_int, work_real = max(1, *(s[2] for s in sizes)), max(1, *(s[3] for s in sizes))
-    return TwinLibrary(Path(library_path), key, m, work_int, work_real, function)
+    return TwinLibrary(Path(library_path), key, m, n, work_int, work_real, function)
 
 
 def load_twin_library(robot: Robot, model: Robot | None = None) -> tuple[TwinLibrary | None, str]:
@@ -320,9 +333,8 @@ def load_twin_library(robot: Robot, model: Robot | None = None) -> tuple[TwinLib
         ``(library, "")``, or ``(None, reason)``: a robot the cabinet cannot drive, an unsupported joint, no C
         compiler, a failed compilation. Never raises for these.
     """
-    for arm in (robot, model or robot):
-        if arm.n_joints != _AXES:
-            return None, f"the twin runs {_AXES}-axis arms (the PA10 cabinet); {arm.name} has {arm.n_joints}"
+    if model is not None and model.n_joints != robot.n_joints:
+        return None, f"the controller model {model.name} has {model.n_joints} joints, the plant {robot.n_joints}"
     try:
         key, source = _generated(robot, model)
     except UnsupportedModel as exc:
@@ -331,7 +343,7 @@ def load_twin_library(robot: Robot, model: Robot | None = None) -> tuple[TwinLib
     if path is None:
         return None, reason
     try:
-        return _load(str(path), key, len(robot.task_rows)), ""
+        return _load(str(path), key, len(robot.task_rows), robot.n_joints), ""
     except (OSError, AttributeError) as exc:
         return None, f"the compiled library could not be loaded ({exc})"
 
@@ -346,7 +358,7 @@ class TwinRun:
         frames: The cabinet's frame counters, as ``simulate``'s summary reports them (``frames``).
         ticks: Drive ticks run.
         wire: With ``record_wire``, the counts of every 'C' that reached the cabinet and of its reply:
-            ``frame`` (K,) and, per :data:`WIRE_FIELDS` and ``master_status``, (K, 7) and (K,) int64.
+            ``frame`` (K,) and, per :data:`WIRE_FIELDS` and ``master_status``, (K, n) and (K,) int64.
     """
 
     log: Mapping[str, np.ndarray]
@@ -375,6 +387,7 @@ def run_twin(
     ki_divisor: np.ndarray,
     scaling: Scaling,
     record_wire: bool = False,
+    speed_limit_rad_s: Sequence[float] | None = None,
 ) -> TwinRun:
     """Run one session in the twin.
 
@@ -390,7 +403,9 @@ def run_twin(
         log_every: Log every k-th RMRC period.
         angle_quantum_rad: Extra quantisation of the measured angles [rad] (0: none).
         lost_frame_probability: Probability that a 'C' is lost (the draws are the schedule's).
-        ki_divisor: The drives' K_i where positive, else 1, (7,): Case B logs ξ = I / K_i.
+        ki_divisor: The drives' K_i where positive, else 1, (n,): Case B logs ξ = I / K_i.
+        speed_limit_rad_s: The drives' clamp of the velocity-mode speed target [rad/s], (n,) (None: none, as the
+            PA10's drives: only the speed field's range limits it).
         scaling: The cabinet's count scaling.
         record_wire: Also return the counts on the wire (:attr:`TwinRun.wire`).
     """
@@ -404,7 +419,10 @@ def run_twin(
             f"the twin library was not generated for the controller model {nominal.robot.name}: load it with"
             " load_twin_library(robot, model)"
         )
-    integers_layout, reals_layout, outputs_layout, info_layout = _layouts(m)
+    n = library.n
+    if robot.n_joints != n:
+        raise ValueError(f"the twin library was generated for {n} axes, the robot has {robot.n_joints}")
+    integers_layout, reals_layout, outputs_layout, info_layout = _layouts(m, n)
     period = controller.period_s
     steps = round(duration_s / period)
     every = log_every * controller.frames_per_rmrc
@@ -437,12 +455,15 @@ def run_twin(
         "ANGLE_PER_COUNT": 2.0 * math.pi / protocol.ANGLE_COUNTS_PER_REV,  # Scaling.counts_to_angle
         "START_POSE": controller.start_pose, "DISPLACEMENT": task.displacement_vector(robot.task_coordinates),
         "K": np.asarray(gains.K, float).reshape(-1), "KP": controller.Kp, "KI": controller.Ki,
-        "CENTER": secondary.joint_center_rad if secondary is not None else np.zeros(_AXES),
-        "RANGE": secondary.joint_range_rad if secondary is not None else np.ones(_AXES),
+        "CENTER": secondary.joint_center_rad if secondary is not None else np.zeros(n),
+        "RANGE": secondary.joint_range_rad if secondary is not None else np.ones(n),
         "COUNTS_PER_NM": counts_per_nm, "NM_PER_COUNT": scaling.torque_per_count_Nm,
         "LOWER": lower, "UPPER": upper, "KI_DIVISOR": ki_divisor,
+        "SPEED_LIMIT": np.full(n, np.inf) if speed_limit_rad_s is None else np.asarray(speed_limit_rad_s, float),
         "MODEL_PARAMETERS": (
-            controller_model_parameters(nominal.robot.model) if nominal is not None else np.zeros(_MODEL_PARAMETERS)
+            controller_model_parameters(nominal.robot.model)
+            if nominal is not None
+            else np.zeros(_model_parameter_count(n))
         ),
     }  # fmt: skip
     for name, value in vectors.items():
@@ -450,18 +471,18 @@ def run_twin(
         reals[reals_layout[name] : reals_layout[name] + values.size] = values
 
     parameters = np.ascontiguousarray(tick_parameters, dtype=float)
-    if parameters.size != parameter_count(_AXES):
-        raise ValueError(f"tick parameters: {parameters.size} values, expected {parameter_count(_AXES)}")
+    if parameters.size != parameter_count(n):
+        raise ValueError(f"tick parameters: {parameters.size} values, expected {parameter_count(n)}")
     ticks_after = np.ascontiguousarray(schedule.ticks_after, dtype=np.int64)
     loss = np.ascontiguousarray(schedule.loss_draws, dtype=float)
     noise = np.ascontiguousarray(schedule.noise_draws, dtype=float)
     if ticks_after.size < steps + 1 or (lost_frame_probability > 0 and loss.size < steps + 1):
         raise ValueError(f"the schedule covers {ticks_after.size} frames, the run has {steps + 1}")
-    state = np.concatenate([plant.q, plant.qdot, np.zeros(2 * _AXES)]).astype(float)
-    log = np.zeros(capacity * (2 + m + 5 * _AXES))
+    state = np.concatenate([plant.q, plant.qdot, np.zeros(2 * n)]).astype(float)
+    log = np.zeros(capacity * (2 + m + 5 * n))
     out = np.zeros(outputs_layout.size, dtype=np.int64)
     info = np.zeros(info_layout.size)
-    wire = np.zeros((steps + 1, _WIRE_COLUMNS), dtype=np.int64) if record_wire else None
+    wire = np.zeros((steps + 1, _wire_columns(n)), dtype=np.int64) if record_wire else None
     iw = np.zeros(library.work_int, dtype=np.int64)
     w = np.zeros(library.work_real)
     arrays = (integers, reals, parameters, ticks_after, loss, noise, state, log, out, info)
@@ -472,15 +493,14 @@ def run_twin(
         raise RuntimeError(f"the twin's generated casadi function returned {status}")
 
     rows = int(out[outputs_layout["ROWS"]])
-    blocks = {"t": 1, "x_error": m, "xi": _AXES, "v_error": _AXES, "z_norm": 1, "tau": _AXES, "q": _AXES,
-              "qdot": _AXES}  # fmt: skip
+    blocks = {"t": 1, "x_error": m, "xi": n, "v_error": n, "z_norm": 1, "tau": n, "q": n, "qdot": n}
     arrays_out: dict[str, np.ndarray] = {}
     offset = 0
     for name, width in blocks.items():
         block = log[offset : offset + capacity * width]
         arrays_out[name] = block[: rows * width].copy() if width == 1 else block.reshape(capacity, width)[:rows].copy()
         offset += capacity * width
-    ended = _ended(out, info, outputs_layout, info_layout, period, scaling, controller.case)
+    ended = _ended(out, info, outputs_layout, info_layout, period, scaling, controller.case, n)
     c_received = int(out[outputs_layout["C_RECEIVED"]])
     commands = {"S": 1, **({"C": c_received} if c_received else {}), "E": 1}
     frames = {
@@ -492,31 +512,38 @@ def run_twin(
         "commands": commands,
         "lost": int(out[outputs_layout["LOST"]]),
     }
-    return TwinRun(arrays_out, ended, frames, int(out[outputs_layout["TICKS"]]), _wire(wire, out, outputs_layout))
+    return TwinRun(arrays_out, ended, frames, int(out[outputs_layout["TICKS"]]), _wire(wire, out, outputs_layout, n))
 
 
-def _wire(wire: np.ndarray | None, out: np.ndarray, layout: _Layout) -> dict[str, np.ndarray] | None:
+def _wire(wire: np.ndarray | None, out: np.ndarray, layout: _Layout, n: int) -> dict[str, np.ndarray] | None:
     if wire is None:
         return None
     table = wire[: int(out[layout["WIRE_ROWS"]])]
     record = {"frame": table[:, 0].copy()}
     for i, name in enumerate(WIRE_FIELDS):
-        record[name] = table[:, 1 + i * _AXES : 1 + (i + 1) * _AXES].copy()
+        record[name] = table[:, 1 + i * n : 1 + (i + 1) * n].copy()
     record["master_status"] = table[:, -1].copy()
     return record
 
 
 def _ended(
-    out: np.ndarray, info: np.ndarray, outputs: _Layout, layout: _Layout, period: float, scaling: Scaling, case: str
+    out: np.ndarray,
+    info: np.ndarray,
+    outputs: _Layout,
+    layout: _Layout,
+    period: float,
+    scaling: Scaling,
+    case: str,
+    n: int,
 ) -> str:
     """``ended`` as :func:`pa10_tuning.runtime.run_session` words it, from the twin's end code."""
     end = END_CODES[int(out[outputs["END"]])]
     if end == "COMPLETED":
         return "completed"
     time_s = int(out[outputs["FRAME"]]) * period
-    state = info[layout["STATE"] : layout["STATE"] + 4 * _AXES]
+    state = info[layout["STATE"] : layout["STATE"] + 4 * n]
     if end == "ALARM":  # the reply's words, checked by the runtime's own function
-        statuses = out[outputs["STATUS"] : outputs["STATUS"] + _AXES].tolist()
+        statuses = out[outputs["STATUS"] : outputs["STATUS"] + n].tolist()
         axes = tuple(AxisReply(int(s), 0, 0, 0) for s in statuses)
         reason = reply_alarm(ControlReply(0, axes, int(out[outputs["MASTER"]])))
         return f"stopped at t = {time_s:.3f} s: {reason}"
@@ -528,19 +555,19 @@ def _ended(
     if end == "LIMIT":
         return f"stopped at t = {time_s:.3f} s: diverged: joint {int(out[outputs['JOINT']]) + 1} beyond its limit"
     if end == "SINGULAR":  # the words of TwoLoopController.rmrc's LinAlgError
-        q = info[layout["MEASURED_Q"] : layout["MEASURED_Q"] + _AXES]
+        q = info[layout["MEASURED_Q"] : layout["MEASURED_Q"] + n]
         reason = f"J Jᵀ is not positive definite at q = {np.round(q, 4).tolist()} (singular)"
         return f"stopped at t = {time_s:.3f} s: singular configuration, no RMRC reference: {reason}"
     if end == "REPLY_NOT_FINITE":  # the cabinet's reply raised InvalidField: the codec's own message
         try:
-            scaling.angle_counts_list(state[:_AXES].tolist())
-            scaling.speed_counts_list(state[_AXES : 2 * _AXES].tolist())
-            scaling.joint_torque_counts_list(state[3 * _AXES :].tolist())
+            scaling.angle_counts_list(state[:n].tolist())
+            scaling.speed_counts_list(state[n : 2 * n].tolist())
+            scaling.joint_torque_counts_list(state[3 * n :].tolist())
         except EmulatorError as exc:
             return f"link error at t = {time_s:.3f} s: {exc}"
         return f"link error at t = {time_s:.3f} s: the cabinet's reply could not be encoded"
     # COMMAND_NOT_FINITE: the reference raises the codec's InvalidField out of the session; so does the twin.
-    command = info[layout["COMMAND"] : layout["COMMAND"] + _AXES].tolist()
+    command = info[layout["COMMAND"] : layout["COMMAND"] + n].tolist()
     if case == "A":
         scaling.joint_torque_counts_list(command)
     else:

@@ -38,6 +38,7 @@ from scipy.integrate import solve_ivp
 from ..architecture import ControllerModel, inner_torque, uses_model
 from ..certificate import Certificate
 from ..certificates.linear.model_terms import controller_model_id
+from ..drive_model import ArmDrives, arm_drives
 from ..emulator import (
     Cabinet,
     CabinetSettings,
@@ -45,11 +46,9 @@ from ..emulator import (
     ControlCommand,
     ControlReply,
     DriveBank,
-    DriveSettings,
+    EmulatorError,
     LockstepLink,
-    Scaling,
-    decode_command,
-    decode_reply,
+    codec_for,
 )
 from ..errors import InputError, SchemaError
 from ..fileio import jsonable, write_atomic, write_json_atomic
@@ -278,6 +277,7 @@ def simulate(
     *,
     model: Robot | None = None,
     record_wire: bool = False,
+    drives: ArmDrives | None = None,
 ) -> SimulationResult:
     """Run one case (A, B or ideal) on the task; divergence ends the run with a summary, not an exception.
 
@@ -290,14 +290,15 @@ def simulate(
             ``robot`` is a perturbed copy of it. Only the ``pi+gravity`` and ``scheduled`` architectures read it.
         record_wire: Also keep the counts of every 'C' that reached the cabinet and of its reply
             (:attr:`SimulationResult.wire`), whatever the engine (sampled cases only).
+        drives: The arm's drives and cabinet (default: :func:`~pa10_tuning.drive_model.arm_drives` of ``model``,
+            else of ``robot``: a perturbed copy keeps the nominal arm's drives, which are hardware).
     """
     options = options or SimulationOptions()
+    drives = drives if drives is not None else arm_drives(model or robot)
+    if drives.n_axes != robot.n_joints:
+        raise InputError("drives", f"{drives.n_axes} axes", f"drives for the {robot.n_joints} joints of {robot.name}")
     if options.case == "ideal":
-        return simulate_ideal(robot, gains, task, options, certificate, model=model)
-    if robot.n_joints != 7:
-        raise InputError(
-            "robot", robot.name, "a 7-axis arm for the PA10 cabinet emulator (use case 'ideal' for others)"
-        )
+        return simulate_ideal(robot, gains, task, options, certificate, model=model, drives=drives)
     duration = options.duration_s or task.duration_s
     q0 = task.start_configuration_rad + (np.array(options.initial_offset_rad) if options.initial_offset_rad else 0.0)
     viscous = None if options.viscous_Nm_s_per_rad is None else np.array(options.viscous_Nm_s_per_rad)
@@ -307,20 +308,29 @@ def simulate(
         watchdog_s=options.watchdog_s or CabinetSettings().watchdog_s,
         joint_lower_rad=tuple(robot.lower_limit_rad), joint_upper_rad=tuple(robot.upper_limit_rad),
     )  # fmt: skip
-    drive_settings = DriveSettings()
-    controller = TwoLoopController(robot, gains, task, options.case, model=model)  # type: ignore[arg-type]
+    drive_settings, scaling = drives.settings, drives.scaling()
+    codec = codec_for(drives.transport, robot.n_joints)
+    controller = TwoLoopController(
+        robot,
+        gains,
+        task,
+        options.case,
+        scaling=scaling,
+        model=model,
+        codec=codec,  # type: ignore[arg-type]
+    )
     n = robot.n_joints
     period = controller.period_s  # the frame period: the PI's in torque mode, the RMRC's in velocity mode
     drive_ki = np.array(drive_settings.velocity_ki_Nm_per_rad)[:n]
     ki_divisor = np.where(drive_ki > 0, drive_ki, 1.0)
     choice = choose_engine(options.engine, robot, None if controller.model is None else controller.model.robot)
     if choice.twin is not None:
-        run = _run_compiled(choice.twin, controller, plant, settings, drive_settings, duration, options, ki_divisor,
+        run = _run_compiled(choice.twin, controller, plant, settings, drives, duration, options, ki_divisor,
                             record_wire)  # fmt: skip
         log, ended, frames, wire, engine_name = run.log, run.ended, run.frames, run.wire, "compiled"
     else:
         log, ended, frames, wire, engine_name = _run_python(
-            choice.name, controller, plant, settings, drive_settings, duration, options, ki_divisor, record_wire
+            choice.name, controller, plant, settings, drives, duration, options, ki_divisor, record_wire
         )
     extra = {
         "inputs": run_inputs(robot, gains, task),
@@ -328,6 +338,7 @@ def simulate(
         "controller_period_s": gains.controller_period_s,
         "frame_period_s": period,
         "drive_tick_s": drive_settings.velocity_period_s,
+        "drives": drives.as_dict(),
         "integrator": "semi-implicit Euler at the drive tick",
         "friction": {"viscous_Nm_s_per_rad": plant.viscous.tolist(), "coulomb_Nm": plant.coulomb.tolist()},
         "engine": engine_name,
@@ -341,7 +352,7 @@ def simulate(
             "start_offset_rad": list(options.initial_offset_rad) if options.initial_offset_rad else None,
         },
     }
-    effort = Scaling().effort_limit_Nm[:n]  # the cabinet's: its drives saturate there
+    effort = scaling.effort_limit_Nm[:n]  # the cabinet's: its drives saturate there
     summary = summarise(
         log, robot, task, options.case, ended, certificate, extra, effort_limit_Nm=effort, frame_period_s=period
     )
@@ -353,13 +364,14 @@ def _run_compiled(
     controller: TwoLoopController,
     plant: RigidBodyPlant,
     settings: CabinetSettings,
-    drive_settings: DriveSettings,
+    drives: ArmDrives,
     duration: float,
     options: SimulationOptions,
     ki_divisor: np.ndarray,
     record_wire: bool,
 ) -> TwinRun:
     """The session in the compiled twin, with the draws of the Python path's streams (:mod:`.schedule`)."""
+    drive_settings, scaling = drives.settings, drives.scaling()
     period, tick = controller.period_s, drive_settings.velocity_period_s
     schedule = frame_schedule(
         frames=round(duration / period) + 1, period_s=period, tick_s=tick, jitter_s=options.period_jitter_s,
@@ -367,11 +379,11 @@ def _run_compiled(
         n=controller.robot.n_joints, noise_seed=options.noise_seed,
     )  # fmt: skip
     return run_twin(
-        twin, controller, plant, tick_parameters(DriveBank(drive_settings), plant, tick), duration_s=duration,
+        twin, controller, plant, tick_parameters(DriveBank(drive_settings, scaling), plant, tick), duration_s=duration,
         schedule=schedule, watchdog_ticks=math.floor(settings.watchdog_s / tick + 1e-9),  # as Cabinet counts them
         log_every=options.log_every, angle_quantum_rad=options.angle_quantum_rad,
-        lost_frame_probability=options.lost_frame_probability, ki_divisor=ki_divisor, scaling=Scaling(),
-        record_wire=record_wire,
+        lost_frame_probability=options.lost_frame_probability, ki_divisor=ki_divisor, scaling=scaling,
+        record_wire=record_wire, speed_limit_rad_s=drive_settings.speed_limit_rad_s,
     )  # fmt: skip
 
 
@@ -380,7 +392,7 @@ def _run_python(
     controller: TwoLoopController,
     plant: RigidBodyPlant,
     settings: CabinetSettings,
-    drive_settings: DriveSettings,
+    drives: ArmDrives,
     duration: float,
     options: SimulationOptions,
     ki_divisor: np.ndarray,
@@ -392,10 +404,10 @@ def _run_python(
     robot = controller.robot
     n, m = robot.n_joints, robot.task_dim
     engine = make_engine(engine_name, plant.model)
-    cabinet = Cabinet(plant, settings, drive_settings, engine=engine)
+    cabinet = Cabinet(plant, settings, drives.settings, scaling=drives.scaling(), engine=engine, codec=controller.codec)
     noise_rng, jitter_rng, loss_rng = random_streams(options.noise_seed)
     lockstep = LockstepLink(cabinet)
-    recorder = WireRecorder(lockstep, settings.reply_length) if record_wire else None
+    recorder = WireRecorder(lockstep, settings.reply_length, controller.codec) if record_wire else None
     inner: Any = recorder if recorder is not None else lockstep
     lossy = options.lost_frame_probability > 0
     link: Any = LossyLink(inner, options.lost_frame_probability, loss_rng) if lossy else inner
@@ -466,20 +478,27 @@ class WireRecorder:
     """A link that records the counts of every 'C' that reaches the cabinet and of its reply.
 
     The record is what :attr:`SimulationResult.wire` holds: ``frame`` (the session's frame index k) and, per
-    :data:`~.compiled.WIRE_FIELDS`, the seven axes' counts and status words, and ``master_status``.
+    :data:`~.compiled.WIRE_FIELDS`, the axes' counts and status words, and ``master_status``.
 
     Args:
         link: The lockstep link to the cabinet.
         reply_length: The 'C' reply's data length.
+        codec: The wire the controller and the cabinet speak.
     """
 
-    def __init__(self, link: LockstepLink, reply_length: int) -> None:
+    def __init__(self, link: LockstepLink, reply_length: int, codec: Any) -> None:
         self.link, self.reply_length, self.frame, self.rows = link, reply_length, 0, []  # type: ignore[var-annotated]
+        self.codec, self.n = codec, codec.n_axes
 
     def exchange(self, packet: Any) -> Any:
         reply = self.link.exchange(packet)
-        if packet.data[1:2] == b"C" and reply is not None:
-            command, answer = decode_command(packet.data), decode_reply(reply.data, self.reply_length)
+        if reply is not None:
+            try:
+                command = self.codec.decode_command(packet.data)
+                control = isinstance(command, ControlCommand)
+                answer = self.codec.decode_reply(reply.data, self.reply_length) if control else None
+            except EmulatorError:
+                return reply
             if isinstance(command, ControlCommand) and isinstance(answer, ControlReply):
                 self.rows.append([self.frame, *command.statuses, *command.torque_counts, *command.speed_counts,
                                   *answer.statuses, *answer.angle_counts, *answer.speed_counts,
@@ -491,10 +510,11 @@ class WireRecorder:
 
     def record(self) -> dict[str, np.ndarray]:
         """The record as arrays (int64)."""
-        table = np.array(self.rows, dtype=np.int64).reshape(len(self.rows), 1 + 7 * len(WIRE_FIELDS) + 1)
+        n = self.n
+        table = np.array(self.rows, dtype=np.int64).reshape(len(self.rows), 1 + n * len(WIRE_FIELDS) + 1)
         record = {"frame": table[:, 0]}
         for i, name in enumerate(WIRE_FIELDS):
-            record[name] = table[:, 1 + 7 * i : 8 + 7 * i]
+            record[name] = table[:, 1 + n * i : 1 + n * (i + 1)]
         record["master_status"] = table[:, -1]
         return record
 
@@ -507,13 +527,15 @@ def simulate_ideal(
     certificate: Certificate | None = None,
     *,
     model: Robot | None = None,
+    drives: ArmDrives | None = None,
 ) -> SimulationResult:
     """Integrate the continuous-time closed loop of Eq. (27) with scipy's Radau (stiff) method.
 
     The disturbance of Eq. (25) is not modelled separately: the full dynamics (8) are integrated.
 
     RMRC (13) with the null-space term, PI (14)-(15) with the gain file's K_p, K_i (the emulator's
-    drive PI when the file has none), no friction, no sampling: the system of Proposition 1. A gain set with
+    drive PI when the file has none: ``drives``, default the arm's), no friction, no sampling: the system of
+    Proposition 1. A gain set with
     another architecture runs its law (:func:`~pa10_tuning.architecture.inner_torque`) with ``model``'s nominal
     ĝ and diag(M̂) (default: ``robot``'s).
     """
@@ -524,7 +546,7 @@ def simulate_ideal(
     if gains.inner_gains_known:
         Kp, Ki = gains.joint_gains(n)
     else:
-        drive = DriveSettings()
+        drive = (drives if drives is not None else arm_drives(model or robot)).settings
         Kp = np.array(drive.velocity_kp_Nm_s_per_rad)[:n]
         Ki = np.array(drive.velocity_ki_Nm_per_rad)[:n]
     law = TwoLoopController(robot, gains, task, "B")  # its RMRC law only; the PI is integrated here

@@ -22,8 +22,9 @@
  *
  * What is random (period jitter, lost 'C' frames, speed noise) is drawn in Python from the reference's streams
  * and comes in as arrays; the drive ticks to run after each frame come in as ticks_after (the cabinet's
- * nanosecond arithmetic done in Python). The layout of the integer and real configuration arrays, and the
- * protocol's constants, are #defines written by the Python side before this file (one source of truth).
+ * nanosecond arithmetic done in Python). The number of axes (AXES), the layout of the integer and real
+ * configuration arrays, and the protocol's constants, are #defines written by the Python side before this file
+ * (one source of truth).
  *
  * Every formula keeps the reference's order of floating-point operations where the reference is scalar or
  * elementwise; matrix products, the Cholesky solve and the norms are plain loops (numpy calls BLAS and LAPACK
@@ -32,8 +33,6 @@
 
 #include <math.h>
 #include <string.h>
-
-#define AXES 7
 
 enum { CABINET_STOP = 0, CABINET_CONTROL = 1, CABINET_ALARM = 2 };
 
@@ -49,6 +48,7 @@ typedef struct {
   int coulomb;
   const double* tick_parameters;
   const double* torque_per_count;
+  const double* speed_limit;
   casadi_int* iw;
   casadi_real* w;
 } cabinet_t;
@@ -70,7 +70,10 @@ static void drives_refresh(cabinet_t* c) {
       if (counts > TORQUE_COUNTS_AT_RATED) counts = TORQUE_COUNTS_AT_RATED;
       reference = (double)counts * c->torque_per_count[i];
     }
-    c->u[i] = (double)c->speed_counts[i] / SPEED_COUNTS_PER_RAD_S;
+    double target = (double)c->speed_counts[i] / SPEED_COUNTS_PER_RAD_S;
+    if (target > c->speed_limit[i]) target = c->speed_limit[i];  /* DriveSettings.speed_limit_rad_s (inf: none) */
+    if (target < -c->speed_limit[i]) target = -c->speed_limit[i];
+    c->u[i] = target;
     c->u[AXES + i] = reference;
     c->u[2 * AXES + i] = (active && !torque_mode) ? 1.0 : 0.0;
     c->u[3 * AXES + i] = active ? 1.0 : 0.0;
@@ -298,6 +301,7 @@ int pa10_twin_run(const long long* ic, const double* dc, const double* tick_para
   c->coulomb = (int)ic[IC_COULOMB];
   c->tick_parameters = tick_parameters;
   c->torque_per_count = dc + DC_NM_PER_COUNT;
+  c->speed_limit = dc + DC_SPEED_LIMIT;
   c->iw = iw;
   c->w = w;
   memcpy(c->x, initial_state, sizeof c->x);

@@ -205,6 +205,14 @@ class Problem:
         self.angle_rows = [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")]
         template_name = "paper_case_a" if options.case == "A" else "paper_case_b"
         template = load_gains(template_name)
+        if template.inner_gains_known:  # the chapter's 7 gains stand in until gains() sets the candidate's n
+            template = dataclasses.replace(template, Kp=np.ones(n), Ki=np.ones(n))
+        if template.K.shape != (robot.task_dim, robot.task_dim):  # and its 6 x 6 K until gains() sets the m x m one
+            template = dataclasses.replace(template, K=np.eye(robot.task_dim))
+        if (
+            robot.name not in template.fits
+        ):  # the chapter's sets fit the PA10 models; a set for another arm fits it alone
+            template = dataclasses.replace(template, robots=())
         inner = options.inner_period_s or options.controller_period_s
         self.template = dataclasses.replace(
             template, name=options.name, robot=robot.name, source="", architecture=options.architecture,
@@ -212,7 +220,7 @@ class Problem:
             controller_period_s=options.controller_period_s, inner_period_s=inner,
             null_space_gain=options.null_space_gain if task.secondary is not None else 0.0, notes=(),
         )  # fmt: skip
-        self.wrist = np.arange(n) >= min(4, n)
+        self.wrist = np.arange(n) >= max(n - 3, 0)  # the last three joints: the PA10's 5-7, a UR5's 4-6
         self.check_options = linear.VerifyOptions(case=options.case, margins=options.margins, predict=False,
                                                   lyapunov=False)  # fmt: skip
         # the perturbed arms are controlled with the nominal model (pi+gravity, scheduled: docs/theory.md A3)

@@ -189,8 +189,11 @@ def _limit_analysis(problem: Problem, best: Candidate, payload_kg: float) -> str
 
 
 def _chapter_point(problem: Problem) -> Candidate | None:
-    """The chapter's set of the same case on the trade-off: simulated RMS and uniform gain margin."""
+    """The chapter's set of the same case on the trade-off: simulated RMS and uniform gain margin (None on an arm the
+    chapter's sets are not for: they are the PA10's)."""
     gains = load_gains("paper_case_a" if problem.options.case == "A" else "paper_case_b")
+    if problem.robot.name not in gains.fits:
+        return None
     run_options = SimulationOptions(case=problem.options.case, engine=problem.options.engine)
     summary = dict(simulate(problem.robot, gains, problem.task, run_options).summary)
     margin = problem.uniform_margin(gains)

@@ -312,8 +312,6 @@ def synthesize_cases(
     otherwise run a second speculation runs it (the run's verification of the chapter's sets). Its results, in
     order, are appended to ``beside_results``."""
     for options in cases:
-        if robot.n_joints != 7:
-            raise InputError("robot", robot.name, "a 7-axis arm: tracking is scored on the emulated PA10 cabinet")
         if not isinstance(options, TrackingOptions):
             raise InputError("options", options, "TrackingOptions")
     executor = executor if executor is not None else InProcess()

@@ -17,6 +17,8 @@ gear_ratio: [50, 50, 50, 50, 50, 50, 50]
 operating_limits_deg: [177, 94, 174, 137, 255, 165, 255]
 
 drives:
+  # The cabinet's ARCNET protocol and count scale (docs/arcnet.md), and the emulator's drive gains (docs/drives.md).
+  transport: arcnet-pa10
   # Chapter section 4.1: velocity loop at 400 us and current loop at 100 us inside the servo drives
   # (not confirmed by any public source we could read, docs/model.md §3.6).
   velocity_loop_period_s: 0.0004

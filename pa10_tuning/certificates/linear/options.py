@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from ...emulator import DriveSettings
 from ...errors import InputError
 from ..per_axis import MarginRequirement
+
+if TYPE_CHECKING:
+    from ...robot import Robot
 
 Case = Literal["A", "B"]
 Integration = Literal["exact", "semi-implicit-euler"]
@@ -30,7 +33,8 @@ class VerifyOptions:
         integration: Plant per drive tick: ``exact`` (matrix exponential) or ``semi-implicit-euler`` (the
             simulator's integrator).
         friction: Include the robot file's viscous friction in the plant.
-        drive_settings: The drives' PI and lag (default: the emulator's, those the simulator uses).
+        drive_settings: The drives' tick, PI and lag, n gains per PI term for an n-axis arm (default: the arm's own,
+            :meth:`drives_for`).
         lyapunov: Search the common quadratic Lyapunov function (without it nothing can be certified).
         lyapunov_configurations: Path configurations the semidefinite program starts with (evenly spaced; the
             worst violators of its solution are added, and every solution is checked at every path configuration).
@@ -73,7 +77,47 @@ class VerifyOptions:
         if self.integration not in ("exact", "semi-implicit-euler"):
             raise InputError("integration", self.integration, "exact or semi-implicit-euler")
 
-    @property
-    def drives(self) -> DriveSettings:
-        """The drive settings the plant uses."""
-        return self.drive_settings or DriveSettings()
+    def drives_for(self, robot: Robot) -> DriveSettings:
+        """The drive settings the plants of ``robot`` use: :attr:`drive_settings`, else the arm's own
+        (``pa10_tuning.drive_model.arm_drives(robot).settings``), else, for a 7-axis arm only, the emulator's
+        defaults (the PA10's drives).
+
+        In velocity mode (case B) the drives' PI is in the loop: it must have one gain per joint. In torque mode only
+        the tick and the current-loop lag enter, and the gains are not read.
+
+        Raises:
+            InputError: an arm with other than 7 axes and no drive settings; in case B, settings whose gains are not
+                one per joint.
+        """
+        n = robot.n_joints
+        settings = self.drive_settings if self.drive_settings is not None else default_drives(robot)
+        gains = len(settings.velocity_kp_Nm_s_per_rad)
+        if self.case == "B" and (gains != n or len(settings.velocity_ki_Nm_per_rad) != n):
+            raise InputError("drive_settings.velocity_kp_Nm_s_per_rad", list(settings.velocity_kp_Nm_s_per_rad),
+                             f"{n} gains, one per joint of {robot.name}")  # fmt: skip
+        return settings
+
+
+#: The number of axes of the emulator's default drives (the PA10's).
+EMULATOR_AXES = 7
+
+
+def default_drives(robot: Robot) -> DriveSettings:
+    """The drive settings of ``robot`` when none are given: its robot file's (``pa10_tuning.drive_model``, when that
+    module exists), else the emulator's defaults, which are the PA10's seven drives: for a 7-axis arm only.
+
+    Raises:
+        InputError: no drive model and an arm with other than 7 axes.
+    """
+    try:
+        from ...drive_model import arm_drives  # type: ignore[import-not-found,unused-ignore]
+    except ModuleNotFoundError as exc:  # not there yet: only a missing drive_model itself is tolerated
+        if exc.name != f"{__package__.split('.')[0]}.drive_model":
+            raise
+        arm_drives = None
+    if arm_drives is not None:
+        return arm_drives(robot).settings  # type: ignore[no-any-return]
+    if robot.n_joints != EMULATOR_AXES:
+        raise InputError("drive_settings", None, f"the drives of the {robot.n_joints}-axis arm {robot.name} "
+                         "(VerifyOptions.drive_settings): the emulator's defaults are the PA10's 7 drives")  # fmt: skip
+    return DriveSettings()

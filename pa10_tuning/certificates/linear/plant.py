@@ -51,7 +51,9 @@ class PlantKey:
 
     Attributes:
         case: ``A`` torque mode or ``B`` velocity mode.
-        integration, friction, drive: As :class:`~.options.VerifyOptions`.
+        integration, friction: As :class:`~.options.VerifyOptions`.
+        drive: The arm's drives: tick, PI (one gain per joint in velocity mode) and current-loop lag
+            (:meth:`~.options.VerifyOptions.drives_for`).
         controller_period_s: The RMRC period [s].
         inner_period_s: The PI period in torque mode [s] (None in velocity mode: the drives' PI runs at the tick).
         joint_range_rad: The secondary task's joint ranges Δ_i [rad] (Eq. (55)), None without a secondary task.
@@ -73,14 +75,24 @@ class PlantKey:
     controller_model: str | None = None
 
     @classmethod
-    def of(cls, options: VerifyOptions, gains: GainSet, task: Task, *, model: Robot | None = None) -> PlantKey:
-        """The key of the plants that check ``gains`` on ``task``, the inner loop's model terms computed with the
-        controller model ``model`` (None: each checked arm is its own; :func:`build_plants`)."""
+    def of(
+        cls, options: VerifyOptions, gains: GainSet, task: Task, *, model: Robot | None = None,
+        robot: Robot | None = None,
+    ) -> PlantKey:  # fmt: skip
+        """The key of the plants of ``robot`` that check ``gains`` on ``task``, the inner loop's model terms computed
+        with the controller model ``model`` (None: each checked arm is its own; :func:`build_plants`).
+
+        The drives are ``robot``'s (:meth:`~.options.VerifyOptions.drives_for`; ``model``'s when ``robot`` is not
+        given): plants of arms with other drives have other keys. With neither, the given
+        :attr:`~.options.VerifyOptions.drive_settings`, else the emulator's (the PA10's seven drives).
+        """
         ranges = None if task.secondary is None else tuple(float(r) for r in task.secondary.joint_range_rad)
         architecture = loop_architecture(options.case, gains)
         identity = controller_model_id(model) if model is not None and uses_model(architecture) else None
+        arm = robot if robot is not None else model
+        drive = options.drives_for(arm) if arm is not None else (options.drive_settings or DriveSettings())
         return cls(
-            options.case, options.integration, options.friction, options.drives, float(gains.controller_period_s),
+            options.case, options.integration, options.friction, drive, float(gains.controller_period_s),
             float(gains.inner_period_s) if options.case == "A" else None, ranges, architecture, identity,
         )  # fmt: skip
 
@@ -111,7 +123,8 @@ class FrozenPlant:
         gravity_stiffness: G = ∂g/∂q [N m/rad], (n, n).
         jacobian: The analytic task Jacobian J [SI/rad], (m, n); pseudo_inverse: J†, (n, m).
         null_space_direction: ``N ∂q̇0/∂q`` per unit λ, ``(I − J†J) diag(−2/Δ_i²)`` [1/rad²·rad = 1/rad], (n, n)
-            (zeros without a secondary task); the null-space term of Eq. (13) with Eq. (55) is λ times it.
+            (zeros without a secondary task, and exactly zero on an arm without a null space, n = m); the
+            null-space term of Eq. (13) with Eq. (55) is λ times it.
         frame_period_s: The period of one frame [s]: the RMRC period (case B) or the PI period (case A).
         frames_per_rmrc: PI frames per RMRC period (case A; 1 in case B).
         transition, frame_input: Φ and Γ of one frame, ``x⁺ = Φ x + Γ u`` (u the held speed command, case B,
@@ -153,6 +166,11 @@ class FrozenPlant:
     @property
     def n_joints(self) -> int:
         return int(self.q.size)
+
+    @property
+    def null_space_dimension(self) -> int:
+        """n − m: the dimension of the null space of J (0 when n = m: no self-motion, no null-space term)."""
+        return max(0, self.n_joints - int(self.jacobian.shape[0]))
 
     @property
     def architecture(self) -> str:
@@ -270,6 +288,27 @@ def _ramp_lift(A: np.ndarray, B: np.ndarray, ticks: int, dt: float) -> np.ndarra
     return total
 
 
+def null_space_dimension(robot: Robot) -> int:
+    """The dimension of the null space of J, n − m (0 for a non-redundant arm, n = m: no self-motion, no secondary
+    task term; J of full rank, as in D_q)."""
+    return max(0, robot.n_joints - robot.task_dim)
+
+
+def check_drives(key: PlantKey, robot: Robot) -> None:
+    """That ``key``'s drives fit ``robot``: in velocity mode their PI has one gain per joint
+    (:class:`~pa10_tuning.errors.InputError` otherwise; in torque mode only the tick and the lag enter), and the
+    secondary task has one joint range per joint."""
+    n = robot.n_joints
+    drive = key.drive
+    if key.case == "B" and (len(drive.velocity_kp_Nm_s_per_rad) != n or len(drive.velocity_ki_Nm_per_rad) != n):
+        raise InputError("drive_settings.velocity_kp_Nm_s_per_rad", list(drive.velocity_kp_Nm_s_per_rad),
+                         f"{n} gains, one per joint of {robot.name} (PlantKey.of(..., robot=) takes the arm's "
+                         "drives)")  # fmt: skip
+    if key.joint_range_rad is not None and len(key.joint_range_rad) != n:
+        raise InputError("task.secondary.joint_range_rad", list(key.joint_range_rad),
+                         f"{n} joint ranges, one per joint of {robot.name}")  # fmt: skip
+
+
 def controller_model(robot: Robot, key: PlantKey, model: Robot | None) -> Robot:
     """The controller model the plants of ``robot`` with ``key`` are built with: ``model``, or ``robot`` itself;
     it must be the one the key names (:class:`~pa10_tuning.errors.InputError` otherwise)."""
@@ -308,6 +347,10 @@ def build_plants(
         model_arm = arm if controller is robot else ArmModel(controller)
     configurations = np.atleast_2d(np.asarray(configurations, dtype=float))
     count, n = configurations.shape
+    if n != robot.n_joints:
+        raise InputError("configurations", list(configurations.shape), f"(K, {robot.n_joints}): one angle per joint "
+                         f"of {robot.name}")  # fmt: skip
+    check_drives(key, robot)
     if count == 0:
         return []
     terms = model_terms(key.architecture, arm, model_arm, configurations)
@@ -320,11 +363,11 @@ def build_plants(
         inverses.append(pseudo_inverse(jacobian))
     M, G, J, J_pinv = np.array(masses), np.array(stiffness), np.array(jacobians), np.array(inverses)
     friction = np.diag(robot.viscous_friction_Nm_s_per_rad) if key.friction else np.zeros((n, n))
-    null_projector = np.eye(n) - J_pinv @ J
-    if key.joint_range_rad is None:
+    if key.joint_range_rad is None or null_space_dimension(robot) == 0:
+        # no secondary task, or no null space (n = m: I − J†J = 0, the term of Eq. (13) is absent, not rounded)
         null_direction = np.zeros((count, n, n))
     else:
-        null_direction = null_projector @ np.diag(-2.0 / np.asarray(key.joint_range_rad) ** 2)
+        null_direction = (np.eye(n) - J_pinv @ J) @ np.diag(-2.0 / np.asarray(key.joint_range_rad) ** 2)
     drive = key.drive
     dt = drive.velocity_period_s
     lag = 1.0 if drive.current_lag_s is None else 1.0 - math.exp(-dt / drive.current_lag_s)
@@ -335,8 +378,8 @@ def build_plants(
     if key.case == "B":
         period = key.controller_period_s
         ticks = ticks_per(period, dt, "controller.period_s")
-        kp = np.diag(np.asarray(drive.velocity_kp_Nm_s_per_rad, float)[:n])
-        ki = np.diag(np.asarray(drive.velocity_ki_Nm_per_rad, float)[:n])
+        kp = np.diag(np.asarray(drive.velocity_kp_Nm_s_per_rad, float))  # one per joint: check_drives
+        ki = np.diag(np.asarray(drive.velocity_ki_Nm_per_rad, float))
         gain = kp + ki * dt  # drive output before the lag: (K_p + K_i dt)(u − q̇) + I, the integrator I⁺ = I + K_i dt e
         torque_row = np.hstack([zero, -lag * gain, lag * eye, (1 - lag) * eye])  # τ⁺ as a function of x
         torque_input = lag * gain  # ∂τ⁺/∂u
@@ -449,6 +492,6 @@ def frozen_loop(
     """The lifted closed loop at the frozen configuration ``q`` [rad] with K scaled by ``gain_scale`` (one plant
     built and closed; to check many gain sets at the same configurations, keep the plants: :class:`PlantCache`);
     ``model``: the controller's nominal model (default: ``robot`` itself)."""
-    key = PlantKey.of(options, gains, task, model=model)
+    key = PlantKey.of(options, gains, task, model=model, robot=robot)
     plant = build_plants(robot, np.asarray(q, dtype=float)[None, :], key, arm, model=model)[0]
     return plant.close(gains, gain_scale)

@@ -9,9 +9,10 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from ...architecture import DESCRIPTIONS, scheduled, uses_model
+from ...emulator import DriveSettings
 from ...wording import format_number
 from .model_terms import controller_model_id
-from .verdict import Check, InnerLoopTerms, LinearCertificate
+from .verdict import DRIVE_NOTE, Check, InnerLoopTerms, LinearCertificate
 
 if TYPE_CHECKING:
     from ...robot import Robot
@@ -34,6 +35,42 @@ DOES_NOT_COVER = (
     "torque saturation, integrator wind-up, Coulomb friction and the wire's count quantisation",
     "the predicted peak error rests on the frozen-configuration approximation along the path",
 )
+
+
+def _emulator_drives(drive: DriveSettings, n: int) -> bool:
+    """The emulator's default drives (the PA10's seven) on a 7-axis arm."""
+    return n == 7 and drive == DriveSettings()
+
+
+def _drive_origin(drive: DriveSettings, robot: Robot) -> str:
+    """Where the drives' PI gains come from, in words (the PA10's own wording for the emulator's defaults)."""
+    if _emulator_drives(drive, robot.n_joints):
+        if robot.name.startswith("pa10"):
+            return "the emulator's choice, not Mitsubishi's data"
+        return f"the emulator's PA10 drives (its choice, not Mitsubishi's data), assumed for the {robot.name} arm"
+    return f"the drive settings given for the {robot.name} arm, assumed, not identified on it"
+
+
+def drive_texts(drive: DriveSettings, robot: Robot) -> tuple[tuple[str, ...], tuple[str, ...], str]:
+    """What the certificate covers and does not, and the drive-torque breaking point's note, for the drives
+    ``drive`` of ``robot`` (:data:`COVERS`, :data:`DOES_NOT_COVER` and :data:`~.verdict.DRIVE_NOTE` are the PA10's
+    with the emulator's drives)."""
+    if _emulator_drives(drive, robot.n_joints) and robot.name.startswith("pa10"):
+        return COVERS, DOES_NOT_COVER, DRIVE_NOTE
+    tick = format_number(drive.velocity_period_s * 1e6)
+    origin = _drive_origin(drive, robot)
+    covers = (f"sampling: the controller at its period, the drives at their {tick} µs tick, the ZOH between them",
+              *COVERS[1:])  # fmt: skip
+    does_not_cover = (*DOES_NOT_COVER[:2],
+                      f"the drives' real PI gains: velocity mode uses assumed drive gains ({origin}); the drive-torque "
+                      "margins are a property of them", *DOES_NOT_COVER[3:])  # fmt: skip
+    note = f"a property of the drives' assumed PI gains ({origin}) and of the arm: it does not depend on K"
+    return covers, does_not_cover, note
+
+
+def null_space_text(n: int, m: int) -> str:
+    """The clause an arm without a null space (n = m) adds where a redundant arm's self-motion would be named."""
+    return f"no null space (n = m = {n}): no self-motion mode, no secondary-task term" if n == m else ""
 
 
 def inner_loop_terms(architecture: str, model: Robot | None) -> InnerLoopTerms:
@@ -123,8 +160,10 @@ def format_linear_certificate(certificate: LinearCertificate) -> str:
     lines.append(f"  uniform gain margin in K: {_fmt(mg['uniform_K_gain_margin'])} (along the task "
                  f"{_fmt(mg['uniform_K_gain_margin_along_task'])}, over the domain "
                  f"{_fmt(mg['uniform_K_gain_margin_domain_worst'])})")  # fmt: skip
+    n = int(c.configurations.all.shape[1])
+    null = null_space_text(n, n - int(sm.get("null_space_dimension", 1)))
     lines.append(f"  slowest mode: |λ| = {_fmt(sm['rho'])} per {sm['per']}, decay time {_fmt(sm['decay_time_s'])} s, "
-                 f"{sm['kind']}")  # fmt: skip
+                 f"{sm['kind']}" + (f"; {null}" if null else ""))  # fmt: skip
     if pe.get("position_m") is not None:
         lines.append(
             f"  predicted peak error over the task: |p̃| ≤ {_fmt(1e3 * pe['position_m'])} mm, |φ̃| ≤ "

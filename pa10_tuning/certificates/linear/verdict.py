@@ -265,7 +265,8 @@ def margin_summary(certificate: LinearCertificate) -> dict[str, Any]:
                                                 certificate.requirement.phase_margin_deg).sum()),
         }  # fmt: skip
         if name == "drive torque":
-            per_point[name]["note"] = DRIVE_NOTE
+            per_point[name]["note"] = next((c.note for c in certificate.checks
+                                            if c.name.startswith("drive torque") and c.note), DRIVE_NOTE)  # fmt: skip
     below = []
     for index in certificate.short():
         worst_g = min(float(m.smallest_gain[index]) for m in certificate.breaking_points.values())

@@ -43,7 +43,7 @@ from .margins import Margins, loop_margins, uniform_gain_margin
 from .options import VerifyOptions
 from .plant import FrozenPlant, PlantCache, PlantKey
 from .prediction import predict
-from .text import COVERS, DOES_NOT_COVER, inner_loop_terms, statement
+from .text import COVERS, DOES_NOT_COVER, drive_texts, inner_loop_terms, statement
 from .verdict import DRIVE_NOTE, ArmVerdicts, Check, Extreme, InnerLoopTerms, LinearCertificate
 
 #: Domain configurations of the uniform gain margin in K: those with the smallest velocity-command gain margins
@@ -125,7 +125,7 @@ def screen(
     """One arm's checks before the semidefinite program (module docstring); ``model``: the controller's nominal
     model (default: ``robot`` itself)."""
     started = time.perf_counter()
-    key = PlantKey.of(options, gains, task, model=model)
+    key = PlantKey.of(options, gains, task, model=model, robot=robot)
     plants = cache.plants(robot, configurations.all, key, model=model)
     screening = screen_plants(robot, gains, task, configurations, options, [(plants, cache)], arm)
     return with_lyapunov(screening, hints, time.perf_counter() - started)
@@ -191,7 +191,8 @@ def screen_plants(
     slowest = _slowest_mode(loops[worst])
     period = loops[0].period_s
     decay = -period / math.log(slowest[0]) if 0 < slowest[0] < 1 else math.inf
-    slowest_mode = {"rho": slowest[0], "decay_time_s": decay, "kind": slowest[1], "per": f"RMRC period ({period:g} s)"}
+    slowest_mode = {"rho": slowest[0], "decay_time_s": decay, "kind": slowest[1], "per": f"RMRC period ({period:g} s)",
+                    "null_space_dimension": loops[worst].plant.null_space_dimension}  # fmt: skip
     prediction: dict[str, Any] = {"position_m": None, "orientation_rad": None}
     if options.predict and stable and path_loops:
         prediction = predict(robot, gains, task, path_loops, configurations.path_velocity)
@@ -246,12 +247,13 @@ def _margin_reasons(margins: Mapping[str, Margins], options: VerifyOptions) -> l
 
 def _slowest_mode(loop: FrozenLoop) -> tuple[float, str]:
     """The slowest mode's |eigenvalue| and kind: ``self-motion`` when it moves the joints in the null space of
-    J (|J δq| small against |J| |δq|), ``task`` otherwise."""
+    J (|J δq| small against |J| |δq|), ``task`` otherwise; always ``task`` on an arm without a null space (n = m:
+    a small |J δq| is then a near-singular J, not a self-motion)."""
     values, vectors = np.linalg.eig(loop.A)
     index = int(np.argmax(np.abs(values)))
     joints = vectors[loop.blocks["q"], index]
     moving = np.linalg.norm(joints)
-    if moving < 1e-12:
+    if moving < 1e-12 or loop.plant.null_space_dimension == 0:
         return float(abs(values[index])), "task"
     ratio = np.linalg.norm(loop.jacobian @ joints) / (np.linalg.norm(loop.jacobian, 2) * moving)
     return float(abs(values[index])), "self-motion" if ratio < 0.05 else "task"
@@ -287,13 +289,18 @@ def finish(
             f"{options.rho_max:g}"
         )
     certified = s.stable and lyapunov.found and not reasons
+    covers: tuple[str, ...] = COVERS
+    does_not_cover: tuple[str, ...] = DOES_NOT_COVER
+    drive_note = DRIVE_NOTE
+    if s.robot is not None:  # the arm's drives in words (the PA10's with the emulator's drives: the constants)
+        covers, does_not_cover, drive_note = drive_texts(options.drives_for(s.robot), s.robot)
     domain, path = len(s.configurations.domain), len(s.configurations.path)
     requirement = options.margins
     checks = [Check("spectral radius", domain, path, True, s.stable)]
     for name, m in s.breaking_points.items():
         short = m.short(requirement.gain_margin, requirement.phase_margin_deg)
         checks.append(Check(f"{name} margins (loop at a time)", domain, path, True, s.stable and not short.any(),
-                            DRIVE_NOTE if name == "drive torque" else ""))  # fmt: skip
+                            drive_note if name == "drive torque" else ""))  # fmt: skip
         disk_ok = None if options.disk_margin is None else bool(np.all(m.disk >= options.disk_margin))
         checks.append(Check(f"{name} disk margin (all joints at once)", domain, path, options.disk_margin is not None,
                             disk_ok if options.disk_margin is not None else s.stable))  # fmt: skip
@@ -304,7 +311,7 @@ def finish(
     return LinearCertificate(
         certified, options.case, s.arm, s.configurations, s.radii, s.breaking_points, requirement, options.disk_margin,
         options.rho_max, lyapunov, s.uniform, s.slowest_mode, s.prediction, tuple(checks), tuple(reasons), text,
-        COVERS + inner_loop.covers, DOES_NOT_COVER + inner_loop.does_not_cover, s.period_s, inner_loop,
+        covers + inner_loop.covers, does_not_cover + inner_loop.does_not_cover, s.period_s, inner_loop,
     )  # fmt: skip
 
 
@@ -359,7 +366,12 @@ def verify_arms(
                                       model=model)  # fmt: skip
             hints.add(screenings[name].lyapunov.P)
     else:
-        key = PlantKey.of(options, gains, task, model=model)
+        key = PlantKey.of(options, gains, task, model=model, robot=first)
+        for name, robot in arms.items():  # one key for the chunks of every arm: the same drives on each
+            if PlantKey.of(options, gains, task, model=model, robot=robot) != key:
+                raise InputError(f"arms[{name!r}] drives", PlantKey.of(options, gains, task, model=model,
+                                 robot=robot).drive, f"the drives of the first arm, {key.drive} (the chunked plants "
+                                 "of every arm share one plant key): verify such arms one at a time")  # fmt: skip
         plants = plants if plants is not None else ChunkedPlants(executor, key, model if uses_model(architecture)
                                                                  else None)  # fmt: skip
         if plants.key != key:
