@@ -23,7 +23,7 @@ reduced by 0.8 per axis until it does.
 
 from __future__ import annotations
 
-import hashlib
+import dataclasses
 import math
 import warnings
 from collections.abc import Mapping
@@ -38,7 +38,7 @@ import pinocchio as pin
 from .emulator.drives import DriveSettings
 from .emulator.protocol import S16_MAX, SPEED_COUNTS_PER_RAD_S, Scaling
 from .errors import RobotModelError
-from .robot import Robot
+from .robot import Robot, load_robot
 
 #: The wires an arm's drives can sit behind: the PA10 cabinet's ARCNET, or the generic codec.
 TRANSPORTS = ("arcnet-pa10", "generic")
@@ -79,6 +79,7 @@ _KEYS = (
     "torque_limit_Nm",
     "speed_limit_rad_s",
     "watchdog_public_doc_s",
+    "torque_mode_period_s",
 )
 
 
@@ -257,6 +258,9 @@ class ArmDrives:
         gear_ratio: Gear ratio per axis [1], (n,), the sidecar's (the PA10's 50; None: 1 on every axis):
             :meth:`scaling`'s rated motor torque is ``torque_limit / gear_ratio``.
         robot_name: The arm's name, for :meth:`describe`.
+        torque_mode_period_s: The period of the controller's torque frames in torque mode (case A: the PI runs in
+            the controller at it, the RMRC at its own period) [s], a whole number of ticks; None: the RMRC's period
+            (the chapter's 10 ms on the PA10). From the sidecar's ``drives.torque_mode_period_s``.
     """
 
     settings: DriveSettings
@@ -267,6 +271,7 @@ class ArmDrives:
     rule: DriveRule | None = None
     gear_ratio: np.ndarray | None = None
     robot_name: str = ""
+    torque_mode_period_s: float | None = None
 
     def __post_init__(self) -> None:
         n = self.settings.n_axes
@@ -278,6 +283,14 @@ class ArmDrives:
             object.__setattr__(self, name, _readonly(array))
         if self.transport not in TRANSPORTS:
             raise RobotModelError("drives.transport", self.transport, f"one of {', '.join(TRANSPORTS)}")
+        period = self.torque_mode_period_s
+        if period is not None:
+            ticks = round(period / self.settings.velocity_period_s)
+            if ticks < 1 or abs(ticks * self.settings.velocity_period_s - period) > 1e-9:
+                tick = self.settings.velocity_period_s
+                raise RobotModelError(
+                    "drives.torque_mode_period_s", period, f"a whole number of the drives' {tick:g} s ticks"
+                )
         if self.transport == "arcnet-pa10" and n != 7:
             raise RobotModelError("drives.transport", self.transport, f"generic (arcnet-pa10 carries 7 axes; n = {n})")
         provenance = dict(self.provenance)
@@ -355,6 +368,11 @@ class ArmDrives:
             )
         else:
             parts.append(f"The gains are the sidecar's, {gains}.")
+        if self.torque_mode_period_s is not None:
+            parts.append(
+                f"In torque mode the controller sends a torque frame every {self.torque_mode_period_s * 1e3:g} ms "
+                "(the sidecar's torque_mode_period_s): the torque-mode PI runs at that period, the RMRC at its own."
+            )
         return " ".join(parts)
 
     def as_dict(self) -> dict[str, Any]:
@@ -373,6 +391,7 @@ class ArmDrives:
             "provenance": dict(self.provenance),
             "assumed": self.assumed,
             "rule": None if self.rule is None else self.rule.as_dict(),
+            "torque_mode_period_s": self.torque_mode_period_s,
         }
 
 
@@ -597,29 +616,28 @@ def derive_drive_rule(
 
 # --- The drives of an arm -----------------------------------------------------------------------------------------
 
-_CACHE: dict[tuple[str, int, int, str], ArmDrives] = {}
+_CACHE: dict[tuple[str, str, int, int, str, str], ArmDrives] = {}
 _CACHE_SIZE = 32
 
 
-def _fingerprint(robot: Robot) -> str:
-    """What the drives depend on beyond the files' hash: a copy with other inertias (a perturbed arm) differs."""
-    digest = hashlib.sha256()
-    for joint in range(1, robot.model.njoints):
-        digest.update(np.asarray(robot.model.inertias[joint].toDynamicParameters()).tobytes())
-    for array in (robot.model.armature, robot.lower_limit_rad, robot.upper_limit_rad):
-        digest.update(np.asarray(array, dtype=float).tobytes())
-    for array in (robot.effort_limit_Nm, robot.velocity_limit_rad_s):
-        digest.update(np.asarray(array, dtype=float).tobytes())
-    digest.update(repr(sorted((str(k), repr(v)) for k, v in robot.drives.items())).encode())
-    digest.update(robot.name.encode())
-    return digest.hexdigest()
+def _nominal(robot: Robot) -> Robot:
+    """The arm as its files describe it: a perturbed copy (other masses, inertias, a payload) keeps the files' hash
+    and is given the drives of its nominal arm, which are hardware: they do not change with what the arm carries."""
+    try:
+        nominal = load_robot(robot.spec, tip_frame=robot.tip_frame)
+    except RobotModelError:
+        return robot
+    if nominal.model_hash != robot.model_hash:
+        return robot
+    return dataclasses.replace(nominal, drives=robot.drives, name=robot.name)  # a drives block given in code: kept
 
 
 def arm_drives(robot: Robot, *, samples: int = 2000, seed: int = 0) -> ArmDrives:
     """The drives of ``robot``: its sidecar's ``drives`` block, the PA10's defaults, or the rule of docs/drives.md.
 
-    Cached per ``robot.model_hash`` (and ``samples``, ``seed`` and the model's inertias, so that a perturbed copy
-    of the arm is not mistaken for it; the drives of a real arm are those of its nominal model).
+    The drives are those of the arm its files describe (:func:`_nominal`): a perturbed copy of the arm, as a
+    campaign or the certificate's perturbed arms make, has the same drives. Cached per files' hash, tip frame,
+    ``samples`` and ``seed``.
 
     Args:
         robot: The arm.
@@ -630,10 +648,17 @@ def arm_drives(robot: Robot, *, samples: int = 2000, seed: int = 0) -> ArmDrives
         RobotModelError: a value of the block is invalid (the message names the field, the value and what is
             valid), or the rule cannot meet its margins.
     """
-    key = (robot.model_hash, samples, seed, _fingerprint(robot))
+    key = (
+        robot.model_hash,
+        robot.tip_frame,
+        samples,
+        seed,
+        repr(sorted((str(k), repr(v)) for k, v in robot.drives.items())),
+        robot.name,
+    )
     cached = _CACHE.get(key)
     if cached is None:
-        cached = _build(robot, samples=samples, seed=seed)
+        cached = _build(_nominal(robot), samples=samples, seed=seed)
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = cached
@@ -723,6 +748,7 @@ def _build(robot: Robot, *, samples: int, seed: int) -> ArmDrives:
         rule=rule,
         gear_ratio=np.array(gear, dtype=float),
         robot_name=robot.name,
+        torque_mode_period_s=block.period("torque_mode_period_s") if block.has("torque_mode_period_s") else None,
     )
 
 

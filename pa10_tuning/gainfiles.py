@@ -366,6 +366,7 @@ def write_tracking_gain_files(
         "what_limits_it": result.limiting.get("statement"),
         "constraint_generation_rounds": len(result.refinement),
         "proposition1": dict(proposition1),
+        "drives": summary.get("drives"),  # what the simulations and the certificate ran: the arm's (docs/drives.md)
     }
     document = recommended.gains.to_dict()
     document["provenance"] = provenance
@@ -381,6 +382,10 @@ def write_tracking_gain_files(
             else ". Not certified is not unstable."
         )
     )
+    drives = summary.get("drives") or {}
+    if drives.get("assumed"):
+        header += ("\nDrives: ASSUMED, not measured: the drives' velocity-PI gains were derived from the model by the "
+                   "rule of docs/drives.md (provenance.drives).")  # fmt: skip
     joints = list(bounds.robot.get("joint_names") or [f"joint{j + 1}" for j in range(int(bounds.robot["n_joints"]))])
     effort = np.array(bounds.robot["effort_limit_Nm"], dtype=float)
     ros2 = (

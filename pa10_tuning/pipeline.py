@@ -189,7 +189,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     sampling = SamplingOptions(options.samples, options.seed, workers=options.workers, progress=options.progress)
     if options.tracking_evaluations:
         for architecture in options.architectures:
-            _tracking_options(options, "A", architecture)
+            _tracking_options(options, "A", architecture, robot)
     uncertainty = _campaign_uncertainty(robot, options) if options.campaign_runs else None
     if written_task is not None:
         import yaml
@@ -384,7 +384,8 @@ def _tracking(
 
     documents = {}
     report = (lambda line: print(f"    {line}", flush=True)) if options.progress else None
-    main = [_tracking_options(options, "A", a) for a in options.architectures] + [_tracking_options(options, "B")]
+    main = [_tracking_options(options, "A", a, robot) for a in options.architectures]
+    main.append(_tracking_options(options, "B", robot=robot))
     front = [replace(o, margins=MarginRequirement(gm, pm)) for o in main if o.case == "A"
              for gm, pm in options.margin_front]  # fmt: skip
     chapter = list((chapter_sets or {}).items())
@@ -445,9 +446,12 @@ def _parametrisation(choice: str, case: str, architecture: str) -> str:
     return RUN_PARAMETRISATIONS[architecture] if choice == "auto" else choice
 
 
-def _tracking_options(options: PipelineOptions, case: str, architecture: str = "pi") -> Any:
+def _tracking_options(options: PipelineOptions, case: str, architecture: str = "pi", robot: Robot | None = None) -> Any:
+    """The tracking synthesis of one case and inner loop in ``run``; case A's PI at the arm's torque-frame period
+    (its sidecar's ``drives.torque_mode_period_s``; default the RMRC's, the chapter's 10 ms)."""
     from .tracking import TrackingOptions
 
+    inner = arm_drives(robot).torque_mode_period_s if robot is not None and case == "A" else None
     return TrackingOptions(
         case=case,  # type: ignore[arg-type]
         architecture=check_architecture(architecture),
@@ -455,7 +459,7 @@ def _tracking_options(options: PipelineOptions, case: str, architecture: str = "
         evaluations=options.tracking_evaluations, engine=options.engine, seed=options.seed,
         verify_configurations=options.verify_configurations, verify_path_configurations=_path_count(options),
         verify_lyapunov=options.verify_lyapunov,
-        refinement_rounds=options.tracking_refinement_rounds,
+        refinement_rounds=options.tracking_refinement_rounds, inner_period_s=inner,
     )  # fmt: skip
 
 

@@ -270,6 +270,7 @@ def _tracking_entry(results: Mapping[str, Any], key: str) -> dict[str, Any]:
         "arms": arms, "configurations": _configurations(results, label), "payload_kg": payload,
         "campaign": campaign, "campaign_note": campaign_note,
         "perturbed": _perturbed(results, label, certified, payload),
+        "drives_transport": (results.get("drives") or {}).get("transport", "arcnet-pa10"),
     }  # fmt: skip
     if not document.get("recommended"):
         entry["nothing"] = " ".join(document.get("out_of_reach") or []) or document.get("statement")
@@ -292,6 +293,7 @@ def _chapter_entry(results: Mapping[str, Any], name: str, case: str) -> dict[str
         "arms": arms, "configurations": _configurations(results, name), "payload_kg": payload,
         "campaign": None, "campaign_note": "no campaign of the chapter's sets",
         "perturbed": _perturbed(results, run, certified, payload), "loadable": False,
+        "drives_transport": (results.get("drives") or {}).get("transport", "arcnet-pa10"),
     }  # fmt: skip
     entry["title"] = title(name, certified)
     entry["caveats"] = _caveats(entry)
@@ -367,7 +369,11 @@ def _caveats(entry: Mapping[str, Any]) -> str:
     if simulation and not simulation["success"]:
         parts.append(f"its simulated run {simulation['outcome']}")
     if entry.get("case") == "B" and entry["role"] != "proposition1":
-        parts.append("the drives' PI gains are the emulator's assumption, not Mitsubishi's data")
+        if entry.get("drives_transport", "arcnet-pa10") == "arcnet-pa10":
+            parts.append("the drives' PI gains are the emulator's assumption, not Mitsubishi's data")
+        else:
+            parts.append("the drives' PI gains are assumed (derived from the model by the rule of docs/drives.md), "
+                         "not the vendor's")  # fmt: skip
     campaign = entry.get("campaign")
     if campaign and campaign["successes"] < campaign["runs"]:
         failed = campaign["runs"] - campaign["successes"]

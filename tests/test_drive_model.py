@@ -240,10 +240,11 @@ def test_results_are_cached_per_model(arms):
     robot = arms["xarm7"]
     assert arm_drives(robot) is arm_drives(load_robot("xarm7"))  # same files, same hash: computed once
     assert arm_drives(robot, seed=1) is not arm_drives(robot)
+    # the drives are hardware: a copy of the arm with other inertias (a campaign's or the certificate's perturbed
+    # arm: the files' hash kept) has the nominal arm's drives, not drives derived from its own inertias
     heavier = robot.model.copy()
     heavier.armature = np.full(robot.n_joints, 0.01)
-    other = arm_drives(dataclasses.replace(robot, model=heavier))
-    assert other.rule is not None and np.all(other.rule.inertia_min_kg_m2 > arm_drives(robot).rule.inertia_min_kg_m2)
+    assert arm_drives(dataclasses.replace(robot, model=heavier)) is arm_drives(robot)
 
 
 # --- Sidecar overrides --------------------------------------------------------------------------------------------
@@ -348,7 +349,8 @@ BAD = [
     ),
     (
         {"gains": 1},
-        r"drives\.gains = 1: expected a known key of drives \(transport, tick_s, .*watchdog_public_doc_s\)$",
+        r"drives\.gains = 1: expected a known key of drives \(transport, tick_s, .*watchdog_public_doc_s, "
+        r"torque_mode_period_s\)$",
     ),
 ]
 
@@ -371,3 +373,15 @@ def test_arm_drives_validates_itself():
     with pytest.raises(RobotModelError, match=r"^drives\.provenance = .*: expected a value among"):
         ArmDrives(settings, np.ones(7), np.ones(7), "generic", {"tick": "guess"})
     assert TRANSPORTS == ("arcnet-pa10", "generic")
+
+
+# --- The torque-mode frame period ----------------------------------------------------------------------------------
+
+
+def test_the_torque_mode_period_is_the_sidecars_and_a_whole_number_of_ticks(arms):
+    assert arm_drives(arms["ur5"]).torque_mode_period_s == pytest.approx(0.002)  # the shipped sidecar's
+    assert arm_drives(load_robot("pa10_7ce")).torque_mode_period_s is None  # the RMRC's: the chapter's 10 ms
+    assert "torque frame every 2 ms" in arm_drives(arms["ur5"]).describe()
+    with pytest.raises(RobotModelError, match=r"^drives\.torque_mode_period_s = 0\.0021: expected a whole number of "
+                                              r"the drives' 0\.0004 s ticks$"):  # fmt: skip
+        arm_drives(with_drives(arms["ur5"], transport="generic", torque_mode_period_s=0.0021))

@@ -326,15 +326,60 @@ def _met(ok: bool) -> str:
     return "met" if ok else "NOT met"
 
 
+#: Any arm's run (issue 18): the runs of the robustness campaign it includes, and its wall time [s].
+TARGET_CAMPAIGN_RUNS = 200
+TARGET_RUN_TIME_S = 300.0
+
+
+def _arm_targets(results: Mapping[str, Any]) -> list[Phrase]:
+    """The targets of a run on an arm the chapter's sets are not for: certified case A and case B tracking sets, a
+    campaign of at least 200 runs with its interval, five minutes."""
+    from ..recommendation import verified_envelope
+
+    sets = results["sets"]
+    targets: list[Phrase] = []
+    for case in ("A", "B"):
+        rows = {label: row for label, row in sets.items()
+                if label.startswith("recommended_") and row.get("case") == case}  # fmt: skip
+        certified = {label: row for label, row in rows.items() if row.get("verify_certified") and row.get("success")}
+        parts: list[str | Num] = [f"Case {case}: a tracking set certified on every arm with a healthy run: "
+                                  f"{_met(bool(certified))}"]  # fmt: skip
+        if certified:
+            best = min(certified, key=lambda label: certified[label]["rms_position_error_mm"])
+            payload = verified_envelope(results, best)["payload_kg"]
+            parts += [f" ({len(certified)} of {len(rows)}; the best, {set_title(results, best)}: ",
+                      num(results, f"sets.{best}.rms_position_error_mm", "mm"),
+                      f", certified with {payload:g} kg" if payload else ", certified without a payload", ")"]  # fmt: skip
+        parts.append(".")
+        targets.append(Phrase(tuple(parts)))
+    campaigns = results.get("campaigns") or {}
+    runs = sum(c["summary"]["runs"] for c in campaigns.values())
+    parts = [f"Robustness campaign of at least {TARGET_CAMPAIGN_RUNS} runs: {_met(runs >= TARGET_CAMPAIGN_RUNS)} "
+             f"({runs} runs"]  # fmt: skip
+    for label, campaign in campaigns.items():
+        summary = campaign["summary"]
+        low, high = summary["success_rate_ci95"]
+        parts.append(f"; {set_title(results, label)}: {summary['successes']} of {summary['runs']} succeeded, 95 % "
+                     f"Clopper–Pearson interval {100 * low:.1f}–{100 * high:.1f} %")  # fmt: skip
+    parts.append(").")
+    targets.append(Phrase(tuple(parts)))
+    wall = (results.get("wall_time_s") or {}).get("compute")
+    if wall is not None:
+        targets.append(Phrase((f"The run in at most {TARGET_RUN_TIME_S / 60:g} minutes: {_met(wall <= TARGET_RUN_TIME_S)} "
+                               f"({wall:.0f} s before the report, on this machine).",)))  # fmt: skip
+    return targets
+
+
 def _targets(results: Mapping[str, Any]) -> list[Phrase]:
     """The targets, met or not (each recommended set's tracking, certificate, payload and saturation; the pi set
     with friction; case B against the chapter's), and each tracking synthesis in a few numbers."""
     from ..recommendation import label_of, verified_envelope
 
     sets = results["sets"]
-    targets: list[Phrase] = []
+    pa10 = bool(results.get("chapter_gains"))  # the chapter's targets are the PA10's; any arm has its own
+    targets: list[Phrase] = [] if pa10 else _arm_targets(results)
     for key, document in (results.get("tracking") or {}).items():
-        if document.get("case", key[:1]) != "A":
+        if document.get("case", key[:1]) != "A" or not pa10:
             continue
         architecture = document.get("architecture", "pi")
         limit, aim = ARCHITECTURE_TARGETS_MM.get(architecture, (None, None))

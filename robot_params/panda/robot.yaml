@@ -17,6 +17,9 @@ drives:
   # The drives' gains are not public: derived by the rule of docs/drives.md (assumption A2). The tick
   # (400 us) and current lag (100 us) are the toolkit's stated defaults, not Franka data.
   transport: generic
+  # Torque mode (case A): the controller's torque frames, and the PI, at 2 ms (the RMRC stays at 10 ms). Assumed:
+  # a rate such controllers accept (Franka's FCI takes torque commands at 1 kHz); the PA10 keeps the chapter's 10 ms.
+  torque_mode_period_s: 0.002
 
 friction:
   # No friction is modelled (assumption A3).
