@@ -241,7 +241,12 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--target-ultimate-bound", type=float, default=None, help="κη̄ target for --objective gamma")
     tune.add_argument("--mode", choices=("rigorous", "paper"), default="rigorous", help="default rigorous")
     tune.add_argument("--period-s", type=float, default=0.01, help="RMRC controller period [s] (default 0.01)")
-    tune.add_argument("--inner-period-s", type=float, default=None, help="PI period [s] (default: --period-s)")
+    tune.add_argument(
+        "--inner-period-s",
+        type=float,
+        default=None,
+        help="PI period [s] (default: the sidecar's drives.torque_mode_period_s, else --period-s)",
+    )
     tune.add_argument("--gain-margin", type=float, default=2.0, help="required gain margin (default 2)")
     tune.add_argument("--phase-margin-deg", type=float, default=30.0, help="required phase margin (default 30)")
     tune.add_argument(
@@ -664,6 +669,14 @@ def _run_tune_tracking(args: argparse.Namespace, bounds: Any) -> int:
     from .taskfit import check_fits
 
     check_fits(robot, task, s_min=bounds.domain.s_min, c_min=bounds.domain.c_min)
+    from .drive_model import arm_drives
+
+    drives = arm_drives(robot)
+    if args.case == "A" and args.inner_period_s is None:  # the arm's torque frames (its sidecar's), as run tunes it
+        if drives.torque_mode_period_s is not None:
+            all_options = [replace(options, inner_period_s=drives.torque_mode_period_s) for options in all_options]
+    for options in all_options:  # before any work: the periods in whole ticks of this arm's drives
+        options.for_arm(drives.settings.velocity_period_s)
     from .cluster import describe_executor, executor_for
 
     with executor_for(args.workers, args.scheduler) as executor:

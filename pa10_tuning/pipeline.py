@@ -189,7 +189,7 @@ def run_pipeline(options: PipelineOptions | None = None) -> Path:
     sampling = SamplingOptions(options.samples, options.seed, workers=options.workers, progress=options.progress)
     if options.tracking_evaluations:
         for architecture in options.architectures:
-            _tracking_options(options, "A", architecture, robot)
+            _tracking_options(options, "A", architecture, robot).for_arm(arm_drives(robot).settings.velocity_period_s)
     uncertainty = _campaign_uncertainty(robot, options) if options.campaign_runs else None
     if written_task is not None:
         import yaml

@@ -45,12 +45,14 @@ def test_shipped_arm_loads_from_example_robot_data(arms, name):
     assert robot.sidecar_path == (robot_params_dir() / name / "robot.yaml").resolve()
     assert (robot.name, robot.tip_frame, robot.n_joints, robot.locked_joints) == (name, tip, n, locked)
     assert robot.task_coordinates == ("x", "y", "z", "alpha", "beta", "gamma")
-    assert robot.drives == {"transport": "generic", "torque_mode_period_s": 0.002}  # gains derived by the rule
-    np.testing.assert_array_equal(robot.armature_kg_m2, np.zeros(n))
+    assert robot.drives["transport"] == "generic"  # gains derived by the rule, the torque frames' period stated
+    assert set(robot.drives) <= {"transport", "torque_mode_period_s", "tick_s"}
+    np.testing.assert_array_equal(robot.armature_kg_m2, np.full(n, 0.1))  # assumed (A1), as MuJoCo Menagerie's
     assert not robot.viscous_friction_Nm_s_per_rad.any() and not robot.coulomb_friction_Nm.any()
     assert ERD in robot.sources and "not checked here" in robot.sources
     assert list(robot.assumptions)[:3] == ["A1", "A2", "A3"]
-    assert "armature 0" in robot.assumptions["A1"] and "docs/drives.md" in robot.assumptions["A2"]
+    assert "0.1 kg m^2" in robot.assumptions["A1"] and "Menagerie" in robot.assumptions["A1"]
+    assert "docs/drives.md" in robot.assumptions["A2"]
     assert robot.description
 
 

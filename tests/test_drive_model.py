@@ -143,7 +143,8 @@ def test_derived_gains_keep_the_sampled_loop_stable_with_margins(arms, name):
     assert np.all(rule.gain_margin_at_min >= 2) and np.all(rule.gain_margin_at_max >= 2)
     assert np.all(rule.phase_margin_deg_at_min >= 45) and np.all(rule.phase_margin_deg_at_max >= 45)
     assert np.all(rule.crossover_ratio == 0.15)  # no reduction was needed on the shipped arms
-    assert s.velocity_period_s == 0.0004 and s.current_lag_s == 0.0001
+    tick = 0.0005 if name == "panda" else 0.0004  # the Panda's: a divisor of its 1 ms torque frames (sidecar)
+    assert s.velocity_period_s == tick and s.current_lag_s == 0.0001
 
 
 @pytest.mark.parametrize("name", ARMS)
@@ -186,7 +187,7 @@ def test_derived_drives_take_the_urdf_limits_and_say_assumed(arms, name):
     assert drives.provenance == {
         "velocity_kp": "assumed",
         "velocity_ki": "assumed",
-        "tick": "assumed",
+        "tick": "sidecar" if name == "panda" else "assumed",
         "current_lag": "assumed",
         "torque_limit": "urdf",
         "speed_limit": "urdf",

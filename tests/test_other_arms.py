@@ -133,3 +133,26 @@ def test_the_drives_clamp_the_speed_target_at_the_speed_limit():
                                                           initial_offset_rad=(0.05,) * robot.n_joints),
                     record_wire=True)  # fmt: skip
     assert (np.abs(free.wire["speed_counts"]) / 5000.0).max() > 1.0  # without the clamp the joints run fast
+
+
+@pytest.mark.parametrize("command", ["simulate", "verify", "certify"])
+def test_the_chapters_sets_are_the_pa10s_and_refused_on_another_arm_in_one_line(tmp_path, capsys, command):
+    import yaml
+
+    from pa10_tuning.bounds import ConfigurationDomain, SamplingOptions, compute_model_bounds
+    from pa10_tuning.cli import main
+
+    robot = load_robot("ur5")
+    document, _ = make_task(robot)
+    task = tmp_path / "task.yaml"
+    task.write_text(yaml.safe_dump(document, sort_keys=False))
+    if command == "simulate":
+        argv = ["simulate", "--robot", "ur5", "--gains", "paper_case_b", "--task", str(task)]
+    else:
+        bounds = compute_model_bounds(robot, ConfigurationDomain.for_robot(robot), SamplingOptions(300, 0, workers=1))
+        path = bounds.save(tmp_path / "bounds.json")
+        argv = [command, "--bounds", str(path), "--gains", "paper_case_a", "--task", str(task)]
+    assert main(argv) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "robots = ['pa10_7ce', 'pa10_7ce_humans']" in error
+    assert "'ur5'" in error

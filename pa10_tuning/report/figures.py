@@ -521,7 +521,8 @@ def pareto(results: Mapping[str, Any]) -> Figure:
         if points:
             margins, rms = zip(*points, strict=True)
             axis.scatter(margins, rms, s=12, color="#8c8c8c", label="feasible candidates")
-        front = [(c["uniform_K_gain_margin"], c["rms_position_mm"]) for c in document.get("pareto", [])]
+        front = [(c["uniform_K_gain_margin"], c["rms_position_mm"]) for c in document.get("pareto", [])
+                 if c.get("uniform_K_gain_margin") is not None and c.get("rms_position_mm") is not None]  # fmt: skip
         if front:
             margins, rms = zip(*sorted(front), strict=True)
             axis.plot(margins, rms, "-o", ms=3, color="#4c72b0", label="Pareto front")

@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from ..architecture import ARCHITECTURES, DEFAULT_ARCHITECTURE, Architecture, scheduled
-from ..emulator import DriveSettings
 from ..errors import InputError
 from ..gains import check_pi_period
 from ..sampled_data import MarginRequirement
@@ -130,6 +129,22 @@ class TrackingOptions:
             return self.refinement_evaluations
         return max(5, self.evaluations // 3)
 
+    @staticmethod
+    def check_ticks(name: str, period: float, tick: float) -> None:
+        """``period`` [s] is a positive whole number of the drives' ``tick`` [s] (the cabinet exchanges frames on
+        drive ticks), else :class:`InputError` naming ``name``."""
+        ticks = round(period / tick)
+        if ticks < 1 or abs(ticks * tick - period) > 1e-9 * max(1.0, period):
+            raise InputError(name, period, f"a positive whole number of the drives' {tick:g} s ticks [s]")
+
+    def for_arm(self, tick: float) -> TrackingOptions:
+        """These options checked against an arm's drive tick [s] (:meth:`check_ticks` of both periods)."""
+        for name in ("controller_period_s", "inner_period_s"):
+            period = getattr(self, name)
+            if period is not None:
+                self.check_ticks(name, period, tick)
+        return self
+
     def __post_init__(self) -> None:
         if self.case not in ("A", "B"):
             raise InputError("case", self.case, "A (torque mode) or B (velocity mode)")
@@ -157,15 +172,13 @@ class TrackingOptions:
                 raise InputError(name, value, f"a whole number >= {least}")
         if not (math.isfinite(self.null_space_gain) and self.null_space_gain >= 0):
             raise InputError("null_space_gain", self.null_space_gain, "a number >= 0")
-        tick = DriveSettings().velocity_period_s  # the cabinet exchanges frames on drive ticks
         for name in ("controller_period_s", "inner_period_s"):
             period = getattr(self, name)
             if period is None:
                 continue
             if isinstance(period, bool) or not isinstance(period, int | float) or not math.isfinite(period):
                 raise InputError(name, period, "a positive period [s]")
-            ticks = round(period / tick)
-            if ticks < 1 or abs(ticks * tick - period) > 1e-9 * max(1.0, period):
-                raise InputError(name, period, f"a positive whole number of the drives' {tick:g} s ticks [s]")
+            if period <= 0:  # a whole number of the arm's drive ticks: for_arm, once the arm is known
+                raise InputError(name, period, "a positive whole number of the drives' ticks [s]")
         if self.inner_period_s is not None:
             check_pi_period(self.controller_period_s, self.inner_period_s, "inner_period_s")

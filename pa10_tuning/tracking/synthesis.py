@@ -21,6 +21,7 @@ from typing import Any
 from ..bounds import ModelBounds
 from ..certificates import linear
 from ..cluster import InProcess
+from ..drive_model import arm_drives
 from ..errors import InputError
 from ..robot import Robot
 from ..task import Task
@@ -314,6 +315,7 @@ def synthesize_cases(
     for options in cases:
         if not isinstance(options, TrackingOptions):
             raise InputError("options", options, "TrackingOptions")
+        options.for_arm(arm_drives(robot).settings.velocity_period_s)
     executor = executor if executor is not None else InProcess()
     shown = _Progress(progress, bar)
     client = getattr(executor, "client", None)

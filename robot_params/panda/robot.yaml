@@ -10,16 +10,20 @@ tip_frame: panda_hand_tcp
 # Operational coordinates x = [p; ZYX Euler angles], chapter section 4.2.
 task_coordinates: [x, y, z, alpha, beta, gamma]
 
-# Rotor inertias are not in the URDF and not known to us: none are added (assumption A1).
-armature_kg_m2: [0, 0, 0, 0, 0, 0, 0]
+# Rotor inertias are not in the URDF and Franka publishes none: 0.1 kg m^2 per joint, the value of the public
+# MuJoCo Menagerie model (google-deepmind/mujoco_menagerie franka_emika_panda/panda.xml, commit 1b428b08, joint
+# armature 0.1), a modelling choice of that model, not Franka data (assumption A1).
+armature_kg_m2: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
 
 drives:
-  # The drives' gains are not public: derived by the rule of docs/drives.md (assumption A2). The tick
-  # (400 us) and current lag (100 us) are the toolkit's stated defaults, not Franka data.
+  # The drives' gains are not public: derived by the rule of docs/drives.md (assumption A2). The current lag
+  # (100 us) is the toolkit's stated default, not Franka data.
   transport: generic
-  # Torque mode (case A): the controller's torque frames, and the PI, at 2 ms (the RMRC stays at 10 ms). Assumed:
-  # a rate such controllers accept (Franka's FCI takes torque commands at 1 kHz); the PA10 keeps the chapter's 10 ms.
-  torque_mode_period_s: 0.002
+  # Torque mode (case A): the controller's torque frames, and the PI, at 1 ms, the rate of Franka's FCI (1 kHz
+  # torque commands); the drive tick then 500 us (assumed, a divisor of 1 ms; not Franka data). The RMRC stays
+  # at 10 ms.
+  tick_s: 0.0005
+  torque_mode_period_s: 0.001
 
 friction:
   # No friction is modelled (assumption A3).
@@ -33,13 +37,18 @@ sources: >-
   (2.175/2.61 rad/s) and effort limits (87 N m on joints 1-4, 12 N m on joints 5-7) are the values that
   URDF carries, which follow the limits Franka Emika publishes for the arm; they were not checked here
   against a Franka document. The link inertial parameters in that URDF are not Franka's identified model.
+  Rotor inertias: the MuJoCo Menagerie model franka_emika_panda/panda.xml (google-deepmind/mujoco_menagerie,
+  commit 1b428b08, Apache-2.0), joint armature 0.1 kg m^2. Torque-mode rate: Franka's FCI takes torque
+  commands at 1 kHz.
 
 assumptions:
   A1: >-
-    Rotor inertias (reflected through the gears) are unknown: armature 0, so M(q) is the links' alone and
-    the joint inertias, hence the derived drive gains, are lower than the real arm's.
+    Rotor inertias (reflected through the gears) are not published by Franka: 0.1 kg m^2 on every joint, as
+    the public MuJoCo Menagerie model of the Panda sets them (franka_emika_panda/panda.xml, joint armature
+    0.1), not a measurement. With none, M(q) is the links' alone and joints 1 and 3, collinear when joint 2 is
+    at 0, share an effective inertia of about 0.035 kg m^2, 100 times below M_11's largest value.
   A2: >-
-    The drives' velocity-loop gains, tick (400 us) and current-loop lag (100 us) are assumed: the gains are
+    The drives' velocity-loop gains, tick (500 us) and current-loop lag (100 us) are assumed: the gains are
     derived from the sampled joint inertias by the rule of docs/drives.md, not Franka data (the real arm
     takes torque, velocity or position commands at 1 kHz through its own interface).
   A3: >-

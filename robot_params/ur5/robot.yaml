@@ -9,15 +9,18 @@ tip_frame: tool0
 # Operational coordinates x = [p; ZYX Euler angles], chapter section 4.2.
 task_coordinates: [x, y, z, alpha, beta, gamma]
 
-# Rotor inertias are not in the URDF and not known to us: none are added (assumption A1).
-armature_kg_m2: [0, 0, 0, 0, 0, 0]
+# Rotor inertias are not in the URDF and the vendor publishes none: 0.1 kg m^2 per joint, the value of the
+# public MuJoCo Menagerie model universal_robots_ur5e/ur5e.xml (commit 832d908f, joint armature 0.1; a model
+# of the UR5e, the UR5's successor), not vendor data (assumption A1).
+armature_kg_m2: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
 
 drives:
   # The drives' gains are not public: derived by the rule of docs/drives.md (assumption A2). The tick
   # (400 us) and current lag (100 us) are the toolkit's stated defaults, not Universal Robots data.
   transport: generic
-  # Torque mode (case A): the controller's torque frames, and the PI, at 2 ms (the RMRC stays at 10 ms). Assumed:
-  # a rate such controllers accept (UR e-Series controllers take joint commands at 500 Hz); the PA10 keeps the chapter's 10 ms.
+  # Torque mode (case A): the controller's torque frames, and the PI, at 2 ms (the RMRC stays at 10 ms).
+  # Assumed: the rate UR e-Series controllers take joint commands at (500 Hz); the PA10 keeps the chapter's
+  # 10 ms.
   torque_mode_period_s: 0.002
 
 friction:
@@ -32,11 +35,14 @@ sources: >-
   (+-2 pi, elbow +-pi), velocity (3.15/3.2 rad/s) and effort (150/150/150/28/28/28 N m) limits are the
   values that URDF carries, which follow Universal Robots' published UR5 specification as ROS-Industrial
   transcribed it; they were not checked here against a Universal Robots document.
+  Rotor inertias: the MuJoCo Menagerie model universal_robots_ur5e/ur5e.xml (google-deepmind/mujoco_menagerie,
+  commit 832d908f), joint armature 0.1 kg m^2.
 
 assumptions:
   A1: >-
-    Rotor inertias (reflected through the gears) are unknown: armature 0, so M(q) is the links' alone and
-    the joint inertias, hence the derived drive gains, are lower than the real arm's.
+    Rotor inertias (reflected through the gears) are not published: 0.1 kg m^2 on every joint, as the public
+    MuJoCo Menagerie model sets them (universal_robots_ur5e/ur5e.xml, commit 832d908f, joint armature 0.1;
+    a model of the UR5e, the UR5's successor), not a measurement.
   A2: >-
     The drives' velocity-loop gains, tick (400 us) and current-loop lag (100 us) are assumed: the gains are
     derived from the sampled joint inertias by the rule of docs/drives.md, not Universal Robots data (the

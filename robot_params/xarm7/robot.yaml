@@ -9,15 +9,17 @@ tip_frame: link_eef
 # Operational coordinates x = [p; ZYX Euler angles], chapter section 4.2.
 task_coordinates: [x, y, z, alpha, beta, gamma]
 
-# Rotor inertias are not in the URDF and not known to us: none are added (assumption A1).
-armature_kg_m2: [0, 0, 0, 0, 0, 0, 0]
+# Rotor inertias are not in the URDF and no public model gives them: 0.1 kg m^2 per joint, assumed as the
+# public MuJoCo Menagerie models of the Panda and the UR5e set theirs (a harmonic-drive joint of this class: a
+# rotor of about 1e-5 kg m^2 behind a 1:100 gear), not UFactory data (assumption A1).
+armature_kg_m2: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
 
 drives:
   # The drives' gains are not public: derived by the rule of docs/drives.md (assumption A2). The tick
   # (400 us) and current lag (100 us) are the toolkit's stated defaults, not UFactory data.
   transport: generic
-  # Torque mode (case A): the controller's torque frames, and the PI, at 2 ms (the RMRC stays at 10 ms). Assumed:
-  # a rate such controllers accept (chosen as for the UR5 and the Panda); the PA10 keeps the chapter's 10 ms.
+  # Torque mode (case A): the controller's torque frames, and the PI, at 2 ms (the RMRC stays at 10 ms).
+  # Assumed, as for the UR5; the PA10 keeps the chapter's 10 ms.
   torque_mode_period_s: 0.002
 
 friction:
@@ -34,8 +36,11 @@ sources: >-
 
 assumptions:
   A1: >-
-    Rotor inertias (reflected through the gears) are unknown: armature 0, so M(q) is the links' alone and
-    the joint inertias, hence the derived drive gains, are lower than the real arm's.
+    Rotor inertias (reflected through the gears) are not published and no public model of the xArm7 gives
+    them (the MuJoCo Menagerie's has none): 0.1 kg m^2 on every joint, assumed as the Menagerie's Panda and
+    UR5e models set theirs, about a 1e-5 kg m^2 rotor behind a 1:100 harmonic drive; not a measurement.
+    With none, M(q) is the links' alone (joint 7 about 1.4e-4 kg m^2) and a torque count (20/4096 N m) is a
+    large share of what the torque-mode PI commands there.
   A2: >-
     The drives' velocity-loop gains, tick (400 us) and current-loop lag (100 us) are assumed: the gains are
     derived from the sampled joint inertias by the rule of docs/drives.md, not UFactory data.
