@@ -314,7 +314,7 @@ def simulate(
         robot,
         gains,
         task,
-        options.case,
+        options.case,  # type: ignore[arg-type]  # "ideal" returned above, "C" refused by SimulationOptions
         scaling=scaling,
         model=model,
         codec=codec,  # type: ignore[arg-type]

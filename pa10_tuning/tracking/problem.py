@@ -205,7 +205,7 @@ class Problem:
         self.angle_rows = [i for i, c in enumerate(robot.task_coordinates) if c in ("alpha", "beta", "gamma")]
         template_name = "paper_case_a" if options.case == "A" else "paper_case_b"
         template = load_gains(template_name)
-        if template.inner_gains_known and template.Kp.size not in (1, n):  # the chapter's 7 gains on another arm:
+        if template.Kp is not None and template.Kp.size not in (1, n):  # the chapter's 7 gains on another arm:
             template = dataclasses.replace(template, Kp=np.ones(n), Ki=np.ones(n))  # placeholders until gains()
         if template.K.shape != (robot.task_dim, robot.task_dim):  # and its 6 x 6 K until gains() sets the m x m one
             template = dataclasses.replace(template, K=np.eye(robot.task_dim))

@@ -86,8 +86,8 @@ class VerifyOptions:
         the tick and the current-loop lag enter, and the gains are not read.
 
         Raises:
-            InputError: an arm with other than 7 axes and no drive settings; in case B, settings whose gains are not
-                one per joint.
+            InputError: in case B, settings whose gains are not one per joint.
+            RobotModelError: the arm's sidecar drives block is invalid (no settings given).
         """
         n = robot.n_joints
         settings = self.drive_settings if self.drive_settings is not None else default_drives(robot)
@@ -98,26 +98,9 @@ class VerifyOptions:
         return settings
 
 
-#: The number of axes of the emulator's default drives (the PA10's).
-EMULATOR_AXES = 7
-
-
 def default_drives(robot: Robot) -> DriveSettings:
-    """The drive settings of ``robot`` when none are given: its robot file's (``pa10_tuning.drive_model``, when that
-    module exists), else the emulator's defaults, which are the PA10's seven drives: for a 7-axis arm only.
+    """The drive settings of ``robot`` when none are given: its robot file's (docs/drives.md,
+    :func:`pa10_tuning.drive_model.arm_drives`; the PA10's are the emulator's defaults)."""
+    from ...drive_model import arm_drives
 
-    Raises:
-        InputError: no drive model and an arm with other than 7 axes.
-    """
-    try:
-        from ...drive_model import arm_drives  # type: ignore[import-not-found,unused-ignore]
-    except ModuleNotFoundError as exc:  # not there yet: only a missing drive_model itself is tolerated
-        if exc.name != f"{__package__.split('.')[0]}.drive_model":
-            raise
-        arm_drives = None
-    if arm_drives is not None:
-        return arm_drives(robot).settings  # type: ignore[no-any-return]
-    if robot.n_joints != EMULATOR_AXES:
-        raise InputError("drive_settings", None, f"the drives of the {robot.n_joints}-axis arm {robot.name} "
-                         "(VerifyOptions.drive_settings): the emulator's defaults are the PA10's 7 drives")  # fmt: skip
-    return DriveSettings()
+    return arm_drives(robot).settings
