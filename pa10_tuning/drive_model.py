@@ -317,11 +317,19 @@ class ArmDrives:
         The PA10 with the emulator's torque limit gets ``Scaling()`` itself (the ARCNET scale, rated motor torque
         x gear 50); any other arm ``Scaling(torque_limit / gear_ratio, gear_ratio)``.
         """
+        cached = self.__dict__.get("_scaling")
+        if cached is not None:  # built once per arm: simulate and its engines ask for it per run
+            return cached
         if self.provenance["torque_limit"] == "emulator default (PA10)":
-            return Scaling()
-        gear = np.ones(self.n_axes) if self.gear_ratio is None else self.gear_ratio  # None only before __post_init__
-        rated = self.torque_limit_Nm / gear
-        return Scaling(rated_motor_torque_Nm=tuple(rated.tolist()), gear_ratio=tuple(gear.tolist()))
+            scaling = Scaling()
+        else:
+            gear = (
+                np.ones(self.n_axes) if self.gear_ratio is None else self.gear_ratio
+            )  # None only before __post_init__
+            rated = self.torque_limit_Nm / gear
+            scaling = Scaling(rated_motor_torque_Nm=tuple(rated.tolist()), gear_ratio=tuple(gear.tolist()))
+        object.__setattr__(self, "_scaling", scaling)
+        return scaling
 
     def describe(self) -> str:
         """A paragraph for the report: the transport, tick, lag, gains and limits, what each rests on, and the rule."""

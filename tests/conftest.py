@@ -64,6 +64,13 @@ def domain(pa10: Robot) -> ConfigurationDomain:
     return ConfigurationDomain.for_robot(pa10)
 
 
+def assert_same_wire(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> None:
+    """Two wire records (:attr:`SimulationResult.wire`) hold the same counts in every field and frame."""
+    assert set(a) == set(b)
+    for name, values in a.items():
+        np.testing.assert_array_equal(values, b[name], err_msg=name)
+
+
 def same_frames(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> int:
     """Leading 'C' exchanges whose counts (command and reply) are identical in the two wire records."""
     rows = min(a["frame"].size, b["frame"].size)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_logs_close, same_frames
+from conftest import assert_logs_close, assert_same_wire, same_frames
 
 from pa10_tuning import cli
 from pa10_tuning.campaign import CampaignInputs, CampaignSpec, run_perturbation, simulation_options
@@ -47,12 +47,6 @@ def run(robot, gains, task, options, engine):
     result = simulate(robot, gains, task, dataclasses.replace(options, engine=engine), record_wire=True)
     assert result.summary["engine"] == engine, "this machine has a C compiler: every engine must build here"
     return result
-
-
-def assert_same_wire(a, b) -> None:
-    assert set(a) == set(b)
-    for name, values in a.items():
-        np.testing.assert_array_equal(values, b[name], err_msg=name)
 
 
 def assert_same_logs(a, b, rows=None, rtol=1e-9) -> None:

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import assert_logs_close, same_frames
+from conftest import assert_logs_close, assert_same_wire, same_frames
 
 from pa10_tuning.drive_model import arm_drives
 from pa10_tuning.gains import GainSet, load_gains
@@ -59,12 +59,6 @@ def run(robot: Robot, gains: GainSet, task: Task, case: str, engine: str):
     result = simulate(robot, gains, task, SimulationOptions(case=case, engine=engine), record_wire=True)
     assert result.summary["engine"] == engine, "this machine has a C compiler: every engine must build here"
     return result
-
-
-def assert_same_wire(a, b) -> None:
-    assert set(a) == set(b)
-    for name, values in a.items():
-        np.testing.assert_array_equal(values, b[name], err_msg=name)
 
 
 def test_every_arm_gets_its_own_drives_behind_the_generic_wire(arm):

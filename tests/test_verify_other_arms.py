@@ -285,9 +285,9 @@ def test_ur5_has_no_null_space_term_nor_self_motion_wording():
     assert "self-motion," not in text and "task; no null space" in text
 
 
+@pytest.mark.parametrize("arm", ["panda"], indirect=True)  # the redundant one of the two (the UR5 has n = m)
 def test_a_redundant_arm_keeps_its_null_space(arm):
-    if arm.n_joints == arm.task_dim:
-        pytest.skip("no null space")
+    assert arm.n_joints > arm.task_dim
     task = line_task(arm)
     opts = options(arm, "B")
     q = START[arm.name]
